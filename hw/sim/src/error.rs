@@ -1,0 +1,43 @@
+//! The simulator's error type.
+
+use std::path::PathBuf;
+
+/// What went wrong building or running a simulated robot. Every variant names
+/// the file, field, joint or link involved.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// The URDF could not be read or does not describe a usable robot.
+    #[error("URDF {file}: {reason}")]
+    Urdf {
+        /// The URDF file (or `<built-in>`).
+        file: PathBuf,
+        /// What was wrong, naming the element or field.
+        reason: String,
+    },
+    /// The rig file could not be read or is inconsistent with its URDF.
+    #[error("rig {file}: {field}: {reason}")]
+    Rig {
+        /// The rig file (or `<built-in>`).
+        file: PathBuf,
+        /// The offending field (e.g. `joints[2].name`).
+        field: String,
+        /// What was wrong.
+        reason: String,
+    },
+    /// A mesh file could not be found or read.
+    #[error("mesh {path}: {reason}")]
+    Mesh {
+        /// The resolved path (or the URDF `filename` if it could not be
+        /// resolved).
+        path: PathBuf,
+        /// What was wrong.
+        reason: String,
+    },
+    /// An argument was unusable (e.g. an empty list of measurements).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+    /// An error from the device layer (e.g. a rejected joint command).
+    #[error(transparent)]
+    Hw(#[from] amb_hw::HwError),
+}

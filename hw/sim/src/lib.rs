@@ -1,0 +1,48 @@
+//! # amb-sim: a simulated RGB-D robot for amb
+//!
+//! A robot read from URDF (primitives, STL, OBJ and Collada meshes,
+//! `package://` paths), driven through the [`amb_hw`] traits:
+//!
+//! - **Camera** ([`render`], [`kinect`]): software z-buffer rasterisation
+//!   into registered 640x480 depth and colour, with a Kinect v1 depth model
+//!   (1/8-pixel disparity quantisation, σ(z) = 1.5 mm·z², dropouts at edges,
+//!   grazing angles and outside 0.5–4 m), procedural texture and lighting on
+//!   every surface, a wall, a floor and a moving distractor.
+//! - **Actuators**: position control at bounded speed, stepped at the frame
+//!   rate in lock-step with the camera; incremental encoders that read
+//!   `true − power-on offset`; joint play; every joint-limit hit and every
+//!   collision ([`collision`], parry3d) recorded as a [`Fault`] that stops
+//!   the motion.
+//! - **Faults on demand** ([`Injection`]): dropped frames, a frozen camera,
+//!   encoder glitches, an occluder.
+//! - **Ground truth** ([`GroundTruth`]) for scoring, behind an explicit call.
+//!
+//! Rigs ([`Rig`]) are TOML files naming the URDF, the camera mount, the
+//! actuated joints, power-on offsets, noise and scene (docs/RIG.md).
+//!
+//! ```
+//! use amb_hw::{Actuators, DepthCamera};
+//! let mut sim = amb_sim::Sim::default_rig()?; // BERT-like torso, noise on
+//! let frame = sim.grab()?;                    // advances time by 1/30 s
+//! assert!(frame.depth.valid_count() > 100_000);
+//! let hand = sim.ground_truth().camera_from_hand(); // evaluation only
+//! assert!(hand.translation.z > 0.5); // the hand is in front of the camera
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod collision;
+mod error;
+mod iso9283;
+pub mod kinect;
+pub mod mesh;
+pub mod render;
+mod rig;
+pub mod robot;
+mod sim;
+
+pub use error::SimError;
+pub use iso9283::{Repeatability, measure_repeatability, repeatability};
+pub use kinect::DepthNoise;
+pub use mesh::TriMesh;
+pub use rig::{CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject};
+pub use sim::{Fault, FaultKind, GroundTruth, Injection, Sim};

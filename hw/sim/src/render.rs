@@ -1,0 +1,492 @@
+//! Software z-buffer rasteriser: ideal depth and shaded colour.
+//!
+//! Two passes over a 640x480 grid, both single-threaded:
+//!
+//! 1. *Visibility*: every triangle is moved into the camera frame, clipped
+//!    against the near plane, projected, and scan-converted row by row (the
+//!    span of each row is solved from the three edge equations, so large
+//!    triangles cost only the pixels they cover). The z-buffer holds `1/z`,
+//!    which is affine in screen space, and the id of the nearest triangle.
+//! 2. *Shading*: each covered pixel is back-projected to its camera-frame
+//!    point; the incidence angle between the viewing ray and the triangle's
+//!    normal is kept for the sensor model's grazing-angle dropout, and the
+//!    colour is albedo × procedural texture × (ambient + Lambert) from a
+//!    light fixed in the world.
+//!
+//! The texture is a tileable value-noise image sampled by *planar projection*
+//! in the mesh's own frame along the triangle's dominant normal axis, so it
+//! moves rigidly with each object, as block matching and edge detection need.
+//!
+//! Nothing here is physically exact; it is what the sensor model in
+//! [`crate::kinect`] needs: exact geometry, per-pixel incidence, texture.
+
+use amb_hw::Intrinsics;
+use glam::{Affine3A, Vec3, Vec3A};
+
+use crate::mesh::TriMesh;
+
+/// Near clipping plane, metres along the optical axis. Closer geometry still
+/// occludes in colour down to this distance; the depth sensor's own minimum
+/// range is applied later.
+pub const NEAR_PLANE: f32 = 0.02;
+
+/// Side of the square texture tile, texels (a power of two).
+const TEX_SIZE: usize = 256;
+/// Texel pitch on a surface, metres: 256 texels tile every 0.64 m.
+const TEXEL_M: f32 = 0.0025;
+
+/// One mesh to draw.
+#[derive(Clone, Copy, Debug)]
+pub struct DrawItem<'a> {
+    /// The mesh, in its own frame.
+    pub mesh: &'a TriMesh,
+    /// Pose of the mesh in the camera frame.
+    pub camera_from_mesh: Affine3A,
+    /// Linear albedo in `[0, 1]`.
+    pub albedo: Vec3,
+    /// Offsets the texture so that different objects do not share a pattern.
+    pub texture_seed: u32,
+}
+
+/// Per-triangle data gathered in the visibility pass.
+#[derive(Clone, Copy, Debug)]
+struct TriInfo {
+    /// Unit normal in the camera frame, facing the camera.
+    normal: Vec3A,
+    /// Albedo × lighting, linear.
+    base_colour: Vec3A,
+    /// Rows of mesh_from_camera that give texture u and v (metres).
+    tex_u: Vec3A,
+    tex_u0: f32,
+    tex_v: Vec3A,
+    tex_v0: f32,
+}
+
+/// Output of one render: ideal (noise-free) depth, incidence and colour.
+#[derive(Clone, Debug)]
+pub struct IdealFrame {
+    /// Inverse depth `1/z` along the optical axis (1/metres); `0.0` where
+    /// nothing was hit. (Inverse depth is what the z-buffer holds and what a
+    /// disparity sensor measures: disparity = f·b / z.)
+    pub inv_depth: Vec<f32>,
+    /// `|cos|` of the angle between the viewing ray and the surface normal,
+    /// `0.0` where nothing was hit.
+    pub cos_incidence: Vec<f32>,
+    /// Row-major RGB8 colour.
+    pub colour: Vec<u8>,
+}
+
+/// A reusable rasteriser for one camera. Buffers are kept between frames.
+#[derive(Clone, Debug)]
+pub struct Renderer {
+    intrinsics: Intrinsics,
+    inv_z: Vec<f32>,
+    tri_id: Vec<u32>,
+    tris: Vec<TriInfo>,
+    cam_verts: Vec<Vec3A>,
+    texture: Vec<f32>,
+    /// Per pixel, the camera-frame ray `((u − cx)/fx, (v − cy)/fy, 1)` and
+    /// `1/|ray|`, so that the shading pass needs no square roots.
+    rays: Vec<[f32; 4]>,
+    /// Direction towards the light, camera frame (set per frame).
+    light_in_camera: Vec3A,
+    /// Ambient light fraction.
+    pub ambient: f32,
+    /// Colour of pixels where nothing is hit (RGB8).
+    pub background: [u8; 3],
+}
+
+impl Renderer {
+    /// A renderer for a camera with these intrinsics.
+    pub fn new(intrinsics: Intrinsics) -> Self {
+        let n = intrinsics.pixel_count();
+        Self {
+            intrinsics,
+            inv_z: vec![0.0; n],
+            tri_id: vec![u32::MAX; n],
+            tris: Vec::new(),
+            cam_verts: Vec::new(),
+            texture: value_noise_texture(0x5eed_7e47),
+            rays: (0..n)
+                .map(|i| {
+                    let (u, v) = ((i % intrinsics.width as usize) as f32, (i / intrinsics.width as usize) as f32);
+                    let r = Vec3::new((u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, 1.0);
+                    [r.x, r.y, r.z, 1.0 / r.length()]
+                })
+                .collect(),
+            light_in_camera: Vec3A::Z,
+            ambient: 0.35,
+            background: [24, 24, 28],
+        }
+    }
+
+    /// The camera's intrinsics.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intrinsics
+    }
+
+    /// Renders `items` seen by a camera whose light direction (unit, towards
+    /// the light) in the camera frame is `light_in_camera`, into `out`.
+    pub fn render(&mut self, items: &[DrawItem<'_>], light_in_camera: Vec3, out: &mut IdealFrame) {
+        let n = self.intrinsics.pixel_count();
+        self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
+        self.inv_z.clear();
+        self.inv_z.resize(n, 0.0);
+        self.tri_id.clear();
+        self.tri_id.resize(n, u32::MAX);
+        self.tris.clear();
+        for item in items {
+            self.draw(item);
+        }
+        self.shade(out);
+    }
+
+    fn draw(&mut self, item: &DrawItem<'_>) {
+        let m = item.mesh;
+        self.cam_verts.clear();
+        self.cam_verts.extend(
+            m.positions
+                .iter()
+                .map(|&p| item.camera_from_mesh.transform_point3a(Vec3A::from(p))),
+        );
+        let mesh_from_camera = item.camera_from_mesh.inverse();
+        let rot_t = mesh_from_camera.matrix3.transpose(); // rows of mesh_from_camera
+        let rows = [rot_t.x_axis, rot_t.y_axis, rot_t.z_axis];
+        let tr = mesh_from_camera.translation;
+        let albedo = Vec3A::from(item.albedo);
+        let seed_off = (item.texture_seed % 97) as f32 * 0.173;
+        let (k, far) = (self.intrinsics, 1e4f32);
+        let (w, h) = (k.width as f32, k.height as f32);
+        for t in &m.triangles {
+            let a = self.cam_verts[t[0] as usize];
+            let b = self.cam_verts[t[1] as usize];
+            let c = self.cam_verts[t[2] as usize];
+            // Cheap frustum rejection (all behind the near plane or beyond far).
+            if a.z < NEAR_PLANE && b.z < NEAR_PLANE && c.z < NEAR_PLANE {
+                continue;
+            }
+            if a.z > far && b.z > far && c.z > far {
+                continue;
+            }
+            let mut normal = (b - a).cross(c - a);
+            let facing = normal.dot(a);
+            if facing >= 0.0 {
+                if m.closed {
+                    continue; // back face of a closed mesh
+                }
+                normal = -normal;
+            }
+            let Some(normal) = normal.try_normalize() else {
+                continue;
+            };
+            // Flat Lambert shading with the light fixed in the world.
+            let lambert = normal.dot(self.light_in_camera).max(0.0);
+            let base_colour = albedo * (self.ambient + (1.0 - self.ambient) * lambert);
+            // Planar texture projection along the dominant mesh-frame normal axis.
+            let n_mesh = mesh_from_camera.matrix3 * normal;
+            let an = n_mesh.abs();
+            let (iu, iv) = if an.x >= an.y && an.x >= an.z {
+                (1, 2)
+            } else if an.y >= an.z {
+                (0, 2)
+            } else {
+                (0, 1)
+            };
+            let tri_index = self.tris.len() as u32;
+            self.tris.push(TriInfo {
+                normal,
+                base_colour,
+                tex_u: rows[iu] / TEXEL_M,
+                tex_u0: tr[iu] / TEXEL_M + seed_off * 37.0,
+                tex_v: rows[iv] / TEXEL_M,
+                tex_v0: tr[iv] / TEXEL_M + seed_off * 61.0,
+            });
+            // Near-plane clipping (Sutherland–Hodgman against z = NEAR_PLANE).
+            let verts = [a, b, c];
+            if verts.iter().all(|v| v.z >= NEAR_PLANE) {
+                self.raster(verts, tri_index, w, h);
+            } else {
+                let mut poly: [Vec3A; 4] = [Vec3A::ZERO; 4];
+                let mut np = 0;
+                for i in 0..3 {
+                    let (p, q) = (verts[i], verts[(i + 1) % 3]);
+                    let (pin, qin) = (p.z >= NEAR_PLANE, q.z >= NEAR_PLANE);
+                    if pin {
+                        poly[np] = p;
+                        np += 1;
+                    }
+                    if pin != qin {
+                        let s = (NEAR_PLANE - p.z) / (q.z - p.z);
+                        poly[np] = p + (q - p) * s;
+                        np += 1;
+                    }
+                }
+                for i in 1..np.saturating_sub(1) {
+                    self.raster([poly[0], poly[i], poly[i + 1]], tri_index, w, h);
+                }
+            }
+        }
+    }
+
+    /// Scan-converts one triangle (camera frame, all z ≥ near).
+    #[inline]
+    fn raster(&mut self, v: [Vec3A; 3], id: u32, w: f32, h: f32) {
+        let k = &self.intrinsics;
+        let proj = |p: Vec3A| {
+            let iz = 1.0 / p.z;
+            (k.fx * p.x * iz + k.cx, k.fy * p.y * iz + k.cy, iz)
+        };
+        let (mut x0, mut y0, mut w0) = proj(v[0]);
+        let (mut x1, mut y1, mut w1) = proj(v[1]);
+        let (x2, y2, w2) = proj(v[2]);
+        let mut area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
+        if area.abs() < 1e-12 || !area.is_finite() {
+            return;
+        }
+        if area < 0.0 {
+            std::mem::swap(&mut x0, &mut x1);
+            std::mem::swap(&mut y0, &mut y1);
+            std::mem::swap(&mut w0, &mut w1);
+            area = -area;
+        }
+        let ymin = y0.min(y1).min(y2).ceil().max(0.0);
+        let ymax = y0.max(y1).max(y2).floor().min(h - 1.0);
+        let xmin_t = x0.min(x1).min(x2).ceil().max(0.0);
+        let xmax_t = x0.max(x1).max(x2).floor().min(w - 1.0);
+        if ymin > ymax || xmin_t > xmax_t {
+            return;
+        }
+        // 1/z as an affine function of the pixel: iz = A x + B y + C.
+        let inv_area = 1.0 / area;
+        let (d1x, d1y, d2x, d2y) = (x1 - x0, y1 - y0, x2 - x0, y2 - y0);
+        let (dw1, dw2) = (w1 - w0, w2 - w0);
+        let ga = (dw1 * d2y - dw2 * d1y) * inv_area;
+        let gb = (dw2 * d1x - dw1 * d2x) * inv_area;
+        let gc = w0 - ga * x0 - gb * y0;
+        // Edge i: E(x, y) = ex * (y - py) - ey * (x - px) >= 0 inside.
+        let edges = [(x0, y0, x1 - x0, y1 - y0), (x1, y1, x2 - x1, y2 - y1), (x2, y2, x0 - x2, y0 - y2)];
+        let width = self.intrinsics.width as usize;
+        let mut y = ymin;
+        while y <= ymax {
+            let (mut lo, mut hi) = (xmin_t, xmax_t);
+            let mut empty = false;
+            for &(px, py, ex, ey) in &edges {
+                // ex*(y-py) - ey*(x-px) >= 0  <=>  ey*x <= ex*(y-py) + ey*px
+                let rhs = ex * (y - py) + ey * px;
+                if ey > 0.0 {
+                    hi = hi.min(((rhs / ey) + 1e-4).floor());
+                } else if ey < 0.0 {
+                    lo = lo.max(((rhs / ey) - 1e-4).ceil());
+                } else if ex * (y - py) < -1e-6 {
+                    empty = true;
+                }
+            }
+            if !empty && lo <= hi {
+                let row = y as usize * width;
+                let (s, e) = (lo as usize, hi as usize);
+                let mut iz = ga * lo + gb * y + gc;
+                let zb = &mut self.inv_z[row + s..=row + e];
+                let ids = &mut self.tri_id[row + s..=row + e];
+                for (z, t) in zb.iter_mut().zip(ids.iter_mut()) {
+                    if iz > *z {
+                        *z = iz;
+                        *t = id;
+                    }
+                    iz += ga;
+                }
+            }
+            y += 1.0;
+        }
+    }
+
+    fn shade(&self, out: &mut IdealFrame) {
+        let n = self.intrinsics.pixel_count();
+        out.inv_depth.resize(n, 0.0);
+        out.cos_incidence.resize(n, 0.0);
+        out.colour.resize(3 * n, 0);
+        let mask = (TEX_SIZE - 1) as i32;
+        let colour = out.colour.chunks_exact_mut(3);
+        let per_pixel = self
+            .tri_id
+            .iter()
+            .zip(&self.inv_z)
+            .zip(&self.rays)
+            .zip(out.inv_depth.iter_mut().zip(out.cos_incidence.iter_mut()))
+            .zip(colour);
+        for ((((&id, &iz), ray), (inv_depth, cos)), rgb) in per_pixel {
+            if id == u32::MAX {
+                *inv_depth = 0.0;
+                *cos = 0.0;
+                rgb.copy_from_slice(&self.background);
+                continue;
+            }
+            let t = &self.tris[id as usize];
+            let r = Vec3A::new(ray[0], ray[1], ray[2]);
+            *inv_depth = iz;
+            *cos = t.normal.dot(r).abs() * ray[3];
+            let p = r * (1.0 / iz);
+            // Offsetting by 2^16 texels makes truncation a floor (cheaper than
+            // floorf on baseline x86-64) for any surface within ±160 m.
+            let tu = (t.tex_u.dot(p) + t.tex_u0 + 65536.0) as i32 & mask;
+            let tv = (t.tex_v.dot(p) + t.tex_v0 + 65536.0) as i32 & mask;
+            let tex = self.texture[tv as usize * TEX_SIZE + tu as usize];
+            let c = (t.base_colour * tex).min(Vec3A::ONE) * 255.0;
+            rgb[0] = c.x as u8;
+            rgb[1] = c.y as u8;
+            rgb[2] = c.z as u8;
+        }
+    }
+}
+
+impl IdealFrame {
+    /// An empty frame (buffers are sized by the first render).
+    pub fn new() -> Self {
+        Self {
+            inv_depth: Vec::new(),
+            cos_incidence: Vec::new(),
+            colour: Vec::new(),
+        }
+    }
+}
+
+impl Default for IdealFrame {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A tileable three-octave value-noise texture with values in `[0.55, 1.0]`:
+/// blotches of several sizes, so that 8x8 block matching has structure at
+/// any distance and no period within a block's search window.
+fn value_noise_texture(seed: u64) -> Vec<f32> {
+    let mut state = seed | 1;
+    let mut next = || {
+        // splitmix64
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut tex = vec![0.0f32; TEX_SIZE * TEX_SIZE];
+    let mut total = 0.0;
+    for (cells, weight) in [(8usize, 0.5f32), (32, 0.3), (128, 0.2)] {
+        total += weight;
+        let grid: Vec<f32> = (0..cells * cells).map(|_| next()).collect();
+        let step = TEX_SIZE as f32 / cells as f32;
+        for y in 0..TEX_SIZE {
+            for x in 0..TEX_SIZE {
+                let (fx, fy) = (x as f32 / step, y as f32 / step);
+                let (ix, iy) = (fx as usize, fy as usize);
+                let (sx, sy) = (smooth(fx - ix as f32), smooth(fy - iy as f32));
+                let g = |i: usize, j: usize| grid[(j % cells) * cells + (i % cells)];
+                let top = g(ix, iy) * (1.0 - sx) + g(ix + 1, iy) * sx;
+                let bot = g(ix, iy + 1) * (1.0 - sx) + g(ix + 1, iy + 1) * sx;
+                tex[y * TEX_SIZE + x] += weight * (top * (1.0 - sy) + bot * sy);
+            }
+        }
+    }
+    for t in &mut tex {
+        *t = 0.55 + 0.45 * (*t / total);
+    }
+    tex
+}
+
+fn smooth(t: f32) -> f32 {
+    t * t * (3.0 - 2.0 * t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane_at(z: f32) -> TriMesh {
+        TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.01)).clone_translated(Vec3::new(0.0, 0.0, z + 0.005))
+    }
+
+    impl TriMesh {
+        fn clone_translated(&self, t: Vec3) -> TriMesh {
+            let mut m = TriMesh {
+                closed: self.closed,
+                ..Default::default()
+            };
+            m.append_transformed(self, |p| p + t);
+            m
+        }
+    }
+
+    #[test]
+    fn fronto_parallel_plane_has_exact_depth_everywhere() {
+        let mesh = plane_at(1.0);
+        let mut r = Renderer::new(Intrinsics::kinect_v1());
+        let mut out = IdealFrame::new();
+        let item = DrawItem {
+            mesh: &mesh,
+            camera_from_mesh: Affine3A::IDENTITY,
+            albedo: Vec3::ONE,
+            texture_seed: 0,
+        };
+        r.render(&[item], Vec3::NEG_Z, &mut out);
+        for (i, &iz) in out.inv_depth.iter().enumerate() {
+            assert!((1.0 / iz - 1.0).abs() < 1e-6, "pixel {i}: {}", 1.0 / iz);
+        }
+        assert!(out.cos_incidence[240 * 640 + 320] > 0.9999);
+        // Corner pixels see the plane obliquely: cos = z / |p|.
+        let c = out.cos_incidence[0];
+        let p = Vec3::new(-319.5 / 525.0, -239.5 / 525.0, 1.0);
+        assert!((c - 1.0 / p.length()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn nearer_surface_wins_and_back_faces_are_culled() {
+        let far = plane_at(2.0);
+        let near = TriMesh::cuboid(Vec3::new(0.2, 0.2, 0.2)); // centred at z = 1
+        let mut r = Renderer::new(Intrinsics::kinect_v1());
+        let mut out = IdealFrame::new();
+        let items = [
+            DrawItem {
+                mesh: &far,
+                camera_from_mesh: Affine3A::IDENTITY,
+                albedo: Vec3::ONE,
+                texture_seed: 0,
+            },
+            DrawItem {
+                mesh: &near,
+                camera_from_mesh: Affine3A::from_translation(Vec3::new(0.0, 0.0, 1.0)),
+                albedo: Vec3::ONE,
+                texture_seed: 1,
+            },
+        ];
+        r.render(&items, Vec3::NEG_Z, &mut out);
+        // The cube's front face at z = 0.9 covers the centre, not its back face at 1.1.
+        assert!((1.0 / out.inv_depth[240 * 640 + 320] - 0.9).abs() < 1e-6);
+        // The cube spans ±0.1 m at 0.9 m: ±58 px; beyond it the far plane.
+        assert!((1.0 / out.inv_depth[240 * 640 + 320 + 70] - 2.0).abs() < 1e-6);
+        // Order of drawing does not matter.
+        let mut out2 = IdealFrame::new();
+        r.render(&[items[1], items[0]], Vec3::NEG_Z, &mut out2);
+        assert_eq!(out.inv_depth, out2.inv_depth);
+    }
+
+    #[test]
+    fn geometry_behind_the_camera_is_clipped_not_wrapped() {
+        // A plane passing through the camera (tilted floor): nothing at z < near.
+        let floor = TriMesh::cuboid(Vec3::new(10.0, 0.01, 10.0));
+        let mut r = Renderer::new(Intrinsics::kinect_v1());
+        let mut out = IdealFrame::new();
+        let item = DrawItem {
+            mesh: &floor,
+            camera_from_mesh: Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+            albedo: Vec3::ONE,
+            texture_seed: 0,
+        };
+        r.render(&[item], Vec3::NEG_Y, &mut out);
+        // Upper half sees nothing (floor is below), lower rows see the floor at
+        // z = fy * 0.5 / (v - cy) (top of the slab at y = 0.495).
+        assert_eq!(out.inv_depth[100 * 640 + 320], 0.0);
+        let v = 400usize;
+        let expect = 525.0 * 0.495 / (v as f32 - 239.5);
+        let z = 1.0 / out.inv_depth[v * 640 + 320];
+        assert!((z - expect).abs() < 1e-4, "{z}");
+    }
+}

@@ -1,0 +1,769 @@
+//! The simulated robot: actuators, camera, scene and fault log behind one
+//! shareable handle.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use amb_hw::image::RgbImage;
+use amb_hw::{
+    Actuators, DepthCamera, DepthImage, HwError, Intrinsics, JointInfo, JointKind, JointLimits,
+    JointState, JointTarget, RgbdFrame,
+};
+use glam::{Affine3A, DAffine3, DQuat, DVec3, EulerRot, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+
+use crate::SimError;
+use crate::collision::{CollisionChecker, Obstacle};
+use crate::mesh::TriMesh;
+use crate::render::{DrawItem, IdealFrame, Renderer};
+use crate::rig::{DEFAULT_URDF, Rig};
+use crate::robot::{JointType, MeshPaths, RobotModel};
+
+/// A fault the simulated robot suffered: the run can be scored for damage.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fault {
+    /// Simulated time, seconds.
+    pub time: f64,
+    /// What happened.
+    pub kind: FaultKind,
+}
+
+/// Kinds of [`Fault`].
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum FaultKind {
+    /// A joint was driven into its true limit; it stopped there.
+    JointLimit {
+        /// Joint name.
+        joint: String,
+        /// Where the motion was heading, true joint coordinates (rad or m).
+        target: f64,
+        /// The limit it stopped at (rad or m).
+        limit: f64,
+    },
+    /// Two bodies would have collided; the motion stopped before contact.
+    Collision {
+        /// First body (a link).
+        a: String,
+        /// Second body (a link or a scene obstacle).
+        b: String,
+    },
+}
+
+/// Faults to inject on demand, to test how algorithms cope.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Injection {
+    /// The next `frames` grabs time out ([`HwError::Timeout`]); time still
+    /// advances one frame each.
+    DroppedFrames {
+        /// How many grabs fail.
+        frames: u32,
+    },
+    /// The next `frames` grabs return the previous frame's images again
+    /// (with new timestamps), as a stalled driver does.
+    FrozenCamera {
+        /// How many grabs repeat.
+        frames: u32,
+    },
+    /// The joint's encoder jumps by `jump` (rad or m) and keeps the error, as
+    /// after missed counts.
+    EncoderGlitch {
+        /// Joint name.
+        joint: String,
+        /// Size of the jump (rad or m).
+        jump: f64,
+    },
+    /// A box passes in front of the camera, left to right, over `frames`
+    /// frames at `distance` metres.
+    Occluder {
+        /// Duration of the pass, frames.
+        frames: u32,
+        /// Distance from the camera, metres.
+        distance: f64,
+    },
+}
+
+struct Servo {
+    /// Encoder offset = true position at power-on.
+    offset: f64,
+    /// True-coordinate target (commanded + offset + play).
+    target: f64,
+    /// Current speed, rad/s or m/s.
+    speed: f64,
+    max_speed: f64,
+    /// Accumulated encoder glitches.
+    glitch: f64,
+}
+
+struct Occluder {
+    frames: u32,
+    elapsed: u32,
+    distance: f64,
+}
+
+struct SceneItem {
+    mesh: Arc<TriMesh>,
+    world_from_mesh: DAffine3,
+    colour: Vec3,
+}
+
+struct World {
+    rig: Rig,
+    robot: RobotModel,
+    /// Index in `robot.joints` of each actuated joint.
+    actuated: Vec<usize>,
+    hand_link: usize,
+    camera_link: Option<usize>,
+    link_from_camera: DAffine3,
+    /// True positions of every URDF joint.
+    q: Vec<f64>,
+    servos: Vec<Servo>,
+    poses: Vec<DAffine3>,
+    checker: CollisionChecker,
+    scene: Vec<SceneItem>,
+    distractor_mesh: Arc<TriMesh>,
+    occluder_mesh: Arc<TriMesh>,
+    time: f64,
+    sequence: u64,
+    renderer: Renderer,
+    ideal: IdealFrame,
+    edge_scratch: Vec<f32>,
+    rng_depth: Pcg64Mcg,
+    rng_colour: Pcg64Mcg,
+    rng_play: Pcg64Mcg,
+    faults: Vec<Fault>,
+    drop_frames: u32,
+    freeze_frames: u32,
+    last_frame: Option<(DepthImage, RgbImage)>,
+    occluder: Option<Occluder>,
+}
+
+/// A simulated robot with an RGB-D camera, implementing [`Actuators`] and
+/// [`DepthCamera`].
+///
+/// `Sim` is a cheap handle: clones share one simulated world, so an
+/// algorithm can take the robot's arm and camera as two `&mut` trait objects.
+/// Simulated time advances only when a frame is grabbed (or [`Sim::step`] is
+/// called): joints move in lock-step with the camera at the rig's frame rate.
+///
+/// Ground truth is deliberately behind [`Sim::ground_truth`], for evaluation
+/// code only.
+///
+/// ```
+/// use amb_hw::{Actuators, DepthCamera, JointTarget};
+/// let mut sim = amb_sim::Sim::default_rig()?;
+/// let frame = sim.grab()?;
+/// assert_eq!((frame.depth.width(), frame.depth.height()), (640, 480));
+/// sim.command(&[JointTarget::new("r_elbow", 0.1, 0.2)])?;
+/// while !sim.is_settled()? {
+///     sim.step();
+/// }
+/// assert!((sim.read_positions()?.positions[5] - 0.1).abs() < 1e-3);
+/// assert!(sim.faults().is_empty());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone)]
+pub struct Sim {
+    world: Arc<Mutex<World>>,
+    joint_info: Arc<[JointInfo]>,
+    intrinsics: Intrinsics,
+}
+
+impl std::fmt::Debug for Sim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sim")
+            .field("joints", &self.joint_info.len())
+            .field("intrinsics", &self.intrinsics)
+            .finish()
+    }
+}
+
+fn rpy_deg(rpy: [f64; 3]) -> DQuat {
+    let [r, p, y] = rpy.map(f64::to_radians);
+    DQuat::from_euler(EulerRot::ZYX, y, p, r)
+}
+
+fn affine_f32(a: &DAffine3) -> Affine3A {
+    Affine3A::from_cols_array(&a.to_cols_array().map(|v| v as f32))
+}
+
+/// Per-unit scale of rig degrees: radians for revolute joints, metres (from
+/// millimetres) for prismatic ones.
+fn rig_unit(kind: JointType) -> f64 {
+    if kind == JointType::Prismatic { 1e-3 } else { 1f64.to_radians() }
+}
+
+impl Sim {
+    /// The built-in BERT-like rig (Chapter 3) with default noise.
+    pub fn default_rig() -> Result<Self, SimError> {
+        Self::new(Rig::default_rig(), Path::new("."))
+    }
+
+    /// Reads a rig file and builds its simulator.
+    pub fn from_rig_file(path: &Path) -> Result<Self, SimError> {
+        let (rig, dir) = Rig::from_file(path)?;
+        Self::new(rig, &dir)
+    }
+
+    /// Builds a simulator for `rig`, resolving relative paths against
+    /// `base_dir` (the rig file's folder). Fails with a typed error naming
+    /// the file and field when the rig and its URDF disagree.
+    pub fn new(rig: Rig, base_dir: &Path) -> Result<Self, SimError> {
+        let rig_file = base_dir.join("rig.toml");
+        let rig_err = |field: String, reason: String| SimError::Rig {
+            file: rig_file.clone(),
+            field,
+            reason,
+        };
+        let package_dirs: Vec<PathBuf> = rig.package_paths.iter().map(|p| base_dir.join(p)).collect();
+        let robot = if rig.urdf == Path::new("<built-in>") {
+            RobotModel::from_urdf_str(
+                DEFAULT_URDF,
+                Path::new("<built-in bert.urdf>"),
+                &MeshPaths {
+                    base_dir: base_dir.to_owned(),
+                    package_dirs,
+                },
+            )?
+        } else {
+            RobotModel::from_urdf_file(&base_dir.join(&rig.urdf), &package_dirs)?
+        };
+        let hand_link = robot.link_index(&rig.hand_link).ok_or_else(|| {
+            rig_err("hand_link".into(), format!("no link {:?} in the URDF", rig.hand_link))
+        })?;
+        let camera_link = if rig.camera.link == "world" {
+            None
+        } else {
+            Some(robot.link_index(&rig.camera.link).ok_or_else(|| {
+                rig_err("camera.link".into(), format!("no link {:?} in the URDF", rig.camera.link))
+            })?)
+        };
+        let link_from_camera =
+            DAffine3::from_rotation_translation(rpy_deg(rig.camera.rpy_deg), DVec3::from_array(rig.camera.xyz));
+
+        let mut q = vec![0.0; robot.joints.len()];
+        // Passive movable joints rest at zero, or at the limit nearest zero.
+        for (i, j) in robot.joints.iter().enumerate() {
+            if j.is_movable() {
+                q[i] = 0.0f64.clamp(j.lower, j.upper);
+            }
+        }
+        let mut actuated = Vec::new();
+        let mut servos = Vec::new();
+        let mut joint_info = Vec::new();
+        for (i, rj) in rig.joints.iter().enumerate() {
+            let ji = robot.joint_index(&rj.name).ok_or_else(|| {
+                rig_err(format!("joints[{i}].name"), format!("no joint {:?} in the URDF", rj.name))
+            })?;
+            let j = &robot.joints[ji];
+            if !j.is_movable() {
+                return Err(rig_err(format!("joints[{i}].name"), format!("{:?} is a fixed joint", rj.name)));
+            }
+            let unit = rig_unit(j.kind);
+            let power_on = rj.power_on_deg * unit;
+            if power_on < j.lower || power_on > j.upper {
+                return Err(rig_err(
+                    format!("joints[{i}].power_on_deg"),
+                    format!(
+                        "{} is outside the URDF limits [{:.3}, {:.3}]",
+                        rj.power_on_deg,
+                        j.lower / unit,
+                        j.upper / unit
+                    ),
+                ));
+            }
+            q[ji] = power_on;
+            let max_speed = (rj.max_speed_deg_s * unit).min(j.max_velocity);
+            actuated.push(ji);
+            servos.push(Servo {
+                offset: power_on,
+                target: power_on,
+                speed: 0.0,
+                max_speed,
+                glitch: 0.0,
+            });
+            joint_info.push(JointInfo {
+                name: rj.name.clone(),
+                kind: if j.kind == JointType::Prismatic {
+                    JointKind::Prismatic
+                } else {
+                    JointKind::Revolute
+                },
+                limits: JointLimits {
+                    lower: j.lower,
+                    upper: j.upper,
+                    max_speed,
+                },
+            });
+        }
+
+        // Scene: wall, floor, static objects (also collision obstacles).
+        let mut scene = Vec::new();
+        let mut obstacles = Vec::new();
+        let mut add_box = |name: String, size: DVec3, pose: DAffine3, colour: Vec3| {
+            let mesh = Arc::new(TriMesh::cuboid(size.as_vec3()));
+            if let Some(hull) = parry3d::shape::ConvexPolyhedron::from_convex_hull(&mesh.positions) {
+                obstacles.push(Obstacle::new(name, pose, Arc::new(hull)));
+            }
+            scene.push(SceneItem {
+                mesh,
+                world_from_mesh: pose,
+                colour,
+            });
+        };
+        let s = &rig.scene;
+        if let Some(d) = s.wall_distance {
+            add_box(
+                "wall".into(),
+                DVec3::new(0.05, 6.0, 4.0),
+                DAffine3::from_translation(DVec3::new(d + 0.025, 0.0, 0.5)),
+                Vec3::new(0.78, 0.76, 0.70),
+            );
+        }
+        if let Some(h) = s.floor_height {
+            add_box(
+                "floor".into(),
+                DVec3::new(6.0, 6.0, 0.05),
+                DAffine3::from_translation(DVec3::new(1.0, 0.0, h - 0.025)),
+                Vec3::new(0.42, 0.40, 0.38),
+            );
+        }
+        for (i, o) in s.objects.iter().enumerate() {
+            add_box(
+                format!("object {i}"),
+                DVec3::from_array(o.size),
+                DAffine3::from_rotation_translation(rpy_deg(o.rpy_deg), DVec3::from_array(o.xyz)),
+                Vec3::from_array(o.colour),
+            );
+        }
+        let poses = robot.link_poses(&q);
+        let checker = CollisionChecker::new(&robot, obstacles, &poses);
+
+        let seed = rig.noise.seed;
+        let intrinsics = rig.camera.intrinsics;
+        let world = World {
+            renderer: Renderer::new(intrinsics),
+            ideal: IdealFrame::new(),
+            edge_scratch: Vec::new(),
+            rng_depth: Pcg64Mcg::seed_from_u64(seed ^ 0xde97_0001),
+            rng_colour: Pcg64Mcg::seed_from_u64(seed ^ 0xc010_0002),
+            rng_play: Pcg64Mcg::seed_from_u64(seed ^ 0x91a7_0003),
+            distractor_mesh: Arc::new(TriMesh::cuboid(Vec3::new(0.14, 0.14, 0.14))),
+            occluder_mesh: Arc::new(TriMesh::cuboid(Vec3::new(0.12, 0.5, 0.02))),
+            rig,
+            robot,
+            actuated,
+            hand_link,
+            camera_link,
+            link_from_camera,
+            q,
+            servos,
+            poses,
+            checker,
+            scene,
+            time: 0.0,
+            sequence: 0,
+            faults: Vec::new(),
+            drop_frames: 0,
+            freeze_frames: 0,
+            last_frame: None,
+            occluder: None,
+        };
+        Ok(Self {
+            world: Arc::new(Mutex::new(world)),
+            joint_info: joint_info.into(),
+            intrinsics,
+        })
+    }
+
+    fn lock(&self) -> MutexGuard<'_, World> {
+        // A panic while holding the lock is a bug in this crate; the state is
+        // still consistent (every update is applied at once), so keep going.
+        self.world.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Advances simulated time by one frame without rendering.
+    pub fn step(&mut self) {
+        self.lock().step();
+    }
+
+    /// Simulated time, seconds since power-on.
+    pub fn time(&self) -> f64 {
+        self.lock().time
+    }
+
+    /// Faults recorded so far (limit hits and collisions).
+    pub fn faults(&self) -> Vec<Fault> {
+        self.lock().faults.clone()
+    }
+
+    /// Injects a fault; see [`Injection`].
+    pub fn inject(&mut self, injection: Injection) -> Result<(), SimError> {
+        let mut w = self.lock();
+        match injection {
+            Injection::DroppedFrames { frames } => w.drop_frames += frames,
+            Injection::FrozenCamera { frames } => w.freeze_frames += frames,
+            Injection::EncoderGlitch { joint, jump } => {
+                let i = self
+                    .joint_info
+                    .iter()
+                    .position(|j| j.name == joint)
+                    .ok_or(HwError::UnknownJoint { name: joint })?;
+                if !jump.is_finite() {
+                    return Err(SimError::InvalidArgument(format!("encoder glitch {jump} is not finite")));
+                }
+                w.servos[i].glitch += jump;
+            }
+            Injection::Occluder { frames, distance } => {
+                if frames == 0 || !(distance > 0.0) {
+                    return Err(SimError::InvalidArgument(
+                        "occluder needs frames > 0 and distance > 0".into(),
+                    ));
+                }
+                w.occluder = Some(Occluder {
+                    frames,
+                    elapsed: 0,
+                    distance,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The rig this simulator was built from.
+    pub fn rig(&self) -> Rig {
+        self.lock().rig.clone()
+    }
+
+    /// Ground truth, for evaluation code only: algorithm crates must never
+    /// call this (it is what they are scored against).
+    pub fn ground_truth(&self) -> GroundTruth {
+        GroundTruth { sim: self.clone() }
+    }
+}
+
+impl World {
+    fn dt(&self) -> f64 {
+        1.0 / self.rig.frame_rate_hz
+    }
+
+    /// Moves every joint one frame towards its target, stopping everything
+    /// at a joint limit or before a collision (both recorded as faults).
+    fn step(&mut self) {
+        let dt = self.dt();
+        self.time += dt;
+        let mut proposed = self.q.clone();
+        let mut moved = false;
+        let mut limit_fault = None;
+        for (k, s) in self.servos.iter().enumerate() {
+            let ji = self.actuated[k];
+            let cur = self.q[ji];
+            let err = s.target - cur;
+            if err == 0.0 {
+                continue;
+            }
+            moved = true;
+            let stepsize = s.speed * dt;
+            let mut next = if err.abs() <= stepsize { s.target } else { cur + stepsize * err.signum() };
+            let j = &self.robot.joints[ji];
+            if next > j.upper || next < j.lower {
+                let limit = next.clamp(j.lower, j.upper);
+                limit_fault.get_or_insert(FaultKind::JointLimit {
+                    joint: j.name.clone(),
+                    target: s.target,
+                    limit,
+                });
+                next = limit;
+            }
+            proposed[ji] = next;
+        }
+        if !moved {
+            return;
+        }
+        let poses = self.robot.link_poses(&proposed);
+        if let Some((a, b)) = self.checker.first_collision(&self.robot, &poses) {
+            self.faults.push(Fault {
+                time: self.time,
+                kind: FaultKind::Collision { a, b },
+            });
+            self.halt();
+            return;
+        }
+        self.q = proposed;
+        self.poses = poses;
+        if let Some(kind) = limit_fault {
+            self.faults.push(Fault { time: self.time, kind });
+            self.halt();
+        }
+    }
+
+    /// Stops every joint where it is.
+    fn halt(&mut self) {
+        for (k, s) in self.servos.iter_mut().enumerate() {
+            s.target = self.q[self.actuated[k]];
+        }
+    }
+
+    fn world_from_camera(&self) -> DAffine3 {
+        match self.camera_link {
+            Some(l) => self.poses[l] * self.link_from_camera,
+            None => self.link_from_camera,
+        }
+    }
+
+    fn render(&mut self) -> (DepthImage, RgbImage) {
+        let world_from_camera = self.world_from_camera();
+        let camera_from_world = world_from_camera.inverse();
+        let mut items: Vec<(Arc<TriMesh>, DAffine3, Vec3, u32)> = Vec::new();
+        for (li, link) in self.robot.links.iter().enumerate() {
+            for (vi, v) in link.visuals.iter().enumerate() {
+                items.push((
+                    v.mesh.clone(),
+                    camera_from_world * self.poses[li] * v.link_from_mesh,
+                    v.colour,
+                    (li * 16 + vi) as u32,
+                ));
+            }
+        }
+        for (i, s) in self.scene.iter().enumerate() {
+            items.push((s.mesh.clone(), camera_from_world * s.world_from_mesh, s.colour, 1000 + i as u32));
+        }
+        let sc = &self.rig.scene;
+        if sc.distractor {
+            let phase = std::f64::consts::TAU * self.time / sc.distractor_period_s;
+            let c = DVec3::from_array(sc.distractor_centre) + DVec3::Y * sc.distractor_amplitude * phase.sin();
+            let pose = DAffine3::from_rotation_translation(DQuat::from_rotation_z(0.5 * phase), c);
+            items.push((
+                self.distractor_mesh.clone(),
+                camera_from_world * pose,
+                Vec3::new(0.3, 0.6, 0.35),
+                2000,
+            ));
+        }
+        if let Some(o) = &mut self.occluder {
+            let s = o.elapsed as f64 / o.frames as f64;
+            let half_width = o.distance * 0.7; // beyond the ±31° field of view
+            let x = -half_width + 2.0 * half_width * s;
+            items.push((
+                self.occluder_mesh.clone(),
+                DAffine3::from_translation(DVec3::new(x, 0.0, o.distance)),
+                Vec3::new(0.5, 0.2, 0.2),
+                3000,
+            ));
+            o.elapsed += 1;
+            if o.elapsed > o.frames {
+                self.occluder = None;
+            }
+        }
+        let draw: Vec<DrawItem<'_>> = items
+            .iter()
+            .map(|(m, pose, colour, seed)| DrawItem {
+                mesh: m,
+                camera_from_mesh: affine_f32(pose),
+                albedo: *colour,
+                texture_seed: *seed,
+            })
+            .collect();
+        // Light from above, behind and to the left of the robot (it lights the wall).
+        let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
+        let light_cam = camera_from_world.matrix3 * light_world;
+        self.renderer.render(&draw, light_cam.as_vec3(), &mut self.ideal);
+
+        let k = self.rig.camera.intrinsics;
+        let (w, h) = (k.width, k.height);
+        let mut depth = DepthImage::new(w, h);
+        self.rig.noise.depth.apply(
+            &self.ideal,
+            w as usize,
+            &mut self.rng_depth,
+            &mut self.edge_scratch,
+            depth.as_mut_slice(),
+        );
+        let mut colour = std::mem::take(&mut self.ideal.colour);
+        let sigma = self.rig.noise.colour_sigma;
+        if sigma > 0.0 {
+            // Per channel the difference of two uniform bytes: triangular,
+            // zero mean, standard deviation 104.5 before scaling (fixed
+            // point, 8 fractional bits).
+            let scale = (sigma / 104.5 * 256.0).round() as i32;
+            let rng = &mut self.rng_colour;
+            for px in colour.chunks_exact_mut(3) {
+                let r = rng.next_u64().to_le_bytes();
+                for c in 0..3 {
+                    let n = (r[2 * c] as i32 - r[2 * c + 1] as i32) * scale;
+                    px[c] = (px[c] as i32 + ((n + 128) >> 8)).clamp(0, 255) as u8;
+                }
+            }
+        }
+        let image = RgbImage::from_raw(w, h, colour).unwrap_or_else(|| RgbImage::new(w, h));
+        (depth, image)
+    }
+}
+
+impl Actuators for Sim {
+    fn joints(&self) -> &[JointInfo] {
+        &self.joint_info
+    }
+
+    fn command(&mut self, targets: &[JointTarget]) -> Result<(), HwError> {
+        // Validate everything first: on any error, nothing moves.
+        let mut indexed = Vec::with_capacity(targets.len());
+        for t in targets {
+            let i = self.joint_index(&t.joint)?;
+            t.validate()?;
+            indexed.push((i, t));
+        }
+        let mut w = self.lock();
+        let sigma = w.rig.noise.joint_play_deg;
+        for (i, t) in indexed {
+            let ji = w.actuated[i];
+            let kind = w.robot.joints[ji].kind;
+            let (lower, upper) = (w.robot.joints[ji].lower, w.robot.joints[ji].upper);
+            let s = &w.servos[i];
+            let mut target = t.position + s.offset - s.glitch;
+            let max_speed = s.max_speed;
+            if sigma > 0.0 {
+                let g: f64 = StandardNormal.sample(&mut w.rng_play);
+                let played = target + g * sigma * rig_unit(kind);
+                // Play never pushes a reachable target past a limit.
+                target = if (lower..=upper).contains(&target) {
+                    played.clamp(lower, upper)
+                } else {
+                    played
+                };
+            }
+            let s = &mut w.servos[i];
+            s.target = target;
+            s.speed = t.speed.min(max_speed);
+        }
+        Ok(())
+    }
+
+    fn read_positions(&mut self) -> Result<JointState, HwError> {
+        let w = self.lock();
+        let positions = w
+            .servos
+            .iter()
+            .zip(&w.actuated)
+            .map(|(s, &ji)| w.q[ji] - s.offset + s.glitch)
+            .collect();
+        Ok(JointState {
+            positions,
+            timestamp: w.time,
+        })
+    }
+
+    fn is_settled(&mut self) -> Result<bool, HwError> {
+        let w = self.lock();
+        Ok(w.servos.iter().zip(&w.actuated).all(|(s, &ji)| w.q[ji] == s.target))
+    }
+}
+
+impl DepthCamera for Sim {
+    fn intrinsics(&self) -> Intrinsics {
+        self.intrinsics
+    }
+
+    fn grab(&mut self) -> Result<RgbdFrame, HwError> {
+        let mut w = self.lock();
+        w.step();
+        if w.drop_frames > 0 {
+            w.drop_frames -= 1;
+            let after_s = w.dt();
+            return Err(HwError::Timeout {
+                device: "simulated depth camera".into(),
+                after_s,
+            });
+        }
+        let frozen = if w.freeze_frames > 0 { w.last_frame.clone() } else { None };
+        let (depth, colour) = match frozen {
+            Some(last) => {
+                w.freeze_frames -= 1;
+                last
+            }
+            None => {
+                let f = w.render();
+                if w.freeze_frames > 0 {
+                    w.freeze_frames -= 1;
+                }
+                w.last_frame = Some(f.clone());
+                f
+            }
+        };
+        w.sequence += 1;
+        Ok(RgbdFrame {
+            depth,
+            colour,
+            intrinsics: self.intrinsics,
+            timestamp: w.time,
+            sequence: w.sequence,
+        })
+    }
+}
+
+/// Ground truth of a [`Sim`], for evaluation code only.
+///
+/// Everything an estimator could be scored against: true joint angles,
+/// encoder offsets, link and camera poses, the hand's mesh. Algorithm code
+/// must not use it; examples use it to score their results.
+#[derive(Clone, Debug)]
+pub struct GroundTruth {
+    sim: Sim,
+}
+
+impl GroundTruth {
+    /// True positions of the actuated joints (rad or m), in command order.
+    pub fn joint_positions(&self) -> Vec<f64> {
+        let w = self.sim.lock();
+        w.actuated.iter().map(|&ji| w.q[ji]).collect()
+    }
+
+    /// Encoder offsets (true position at power-on) of the actuated joints.
+    pub fn encoder_offsets(&self) -> Vec<f64> {
+        self.sim.lock().servos.iter().map(|s| s.offset).collect()
+    }
+
+    /// Pose of a link in the world (URDF root) frame.
+    pub fn world_from_link(&self, link: &str) -> Option<DAffine3> {
+        let w = self.sim.lock();
+        w.robot.link_index(link).map(|i| w.poses[i])
+    }
+
+    /// Pose of the camera's optical frame in the world frame.
+    pub fn world_from_camera(&self) -> DAffine3 {
+        self.sim.lock().world_from_camera()
+    }
+
+    /// Pose of the hand link in the camera frame.
+    pub fn camera_from_hand(&self) -> DAffine3 {
+        let w = self.sim.lock();
+        w.world_from_camera().inverse() * w.poses[w.hand_link]
+    }
+
+    /// The hand's visual geometry as one mesh in the hand link's frame.
+    pub fn hand_mesh(&self) -> TriMesh {
+        let w = self.sim.lock();
+        let mut out = TriMesh {
+            closed: true,
+            ..Default::default()
+        };
+        for v in &w.robot.links[w.hand_link].visuals {
+            let f = v.link_from_mesh;
+            out.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+        }
+        out
+    }
+
+    /// The robot model (links, joints, geometry) as loaded from the URDF.
+    pub fn robot(&self) -> RobotModel {
+        self.sim.lock().robot.clone()
+    }
+
+    /// Number of collision pairs tested each step.
+    pub fn collision_pairs(&self) -> usize {
+        self.sim.lock().checker.pair_count()
+    }
+}
