@@ -1,1 +1,106 @@
-fn main(){}
+//! Frame-rate benchmarks of the simulator (docs/BENCHMARKS.md).
+//!
+//! `cargo bench -p amb-sim --bench render`
+//!
+//! - `grab/default_rig`: one full RGB-D frame of the built-in rig with all
+//!   noise on: one 30 Hz actuator step with collision checks, rasterisation,
+//!   shading, the Kinect depth model and colour noise.
+//! - `grab/default_rig_noise_off`: the same with every noise source off.
+//! - `step/default_rig`: one actuator step without rendering.
+//! - `kinect/apply`: the depth sensor model alone on a rendered frame.
+
+use amb_hw::{Actuators, DepthCamera, JointTarget};
+use amb_sim::render::{DrawItem, IdealFrame, Renderer};
+use amb_sim::{DepthNoise, Noise, Rig, Sim, TriMesh};
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::{Affine3A, Vec3};
+use rand::SeedableRng;
+use std::hint::black_box;
+use std::path::Path;
+
+fn moving_sim(noise: Noise) -> Sim {
+    let mut rig = Rig::default_rig();
+    rig.noise = noise;
+    let mut sim = Sim::new(rig, Path::new(".")).expect("default rig");
+    // Keep the arm moving through the whole benchmark: a slow sweep of
+    // shoulder and elbow, so that every frame includes a collision check.
+    let targets: Vec<JointTarget> = ["r_shoulder_yaw", "r_elbow"]
+        .iter()
+        .map(|j| JointTarget::new(*j, 0.5, 0.01))
+        .collect();
+    sim.command(&targets).expect("command");
+    sim
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("grab");
+    let mut sim = moving_sim(Noise::default());
+    g.bench_function("default_rig", |b| b.iter(|| black_box(sim.grab().expect("grab"))));
+    let mut sim = moving_sim(Noise::off());
+    g.bench_function("default_rig_noise_off", |b| {
+        b.iter(|| black_box(sim.grab().expect("grab")))
+    });
+    g.finish();
+
+    let mut sim = moving_sim(Noise::default());
+    c.bench_function("step/default_rig", |b| b.iter(|| sim.step()));
+
+    // The sensor model alone, on an ideal frame of the hand in front of a wall.
+    let sim = Sim::default_rig().expect("default rig");
+    let gt = sim.ground_truth();
+    let hand = gt.hand_mesh();
+    let wall = TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.05));
+    let camera_from_hand = Affine3A::from_cols_array(
+        &gt.camera_from_hand().to_cols_array().map(|v| v as f32),
+    );
+    let items = [
+        DrawItem {
+            mesh: &hand,
+            camera_from_mesh: camera_from_hand,
+            albedo: Vec3::splat(0.8),
+            texture_seed: 1,
+        },
+        DrawItem {
+            mesh: &wall,
+            camera_from_mesh: Affine3A::from_translation(Vec3::new(0.0, 0.0, 1.5)),
+            albedo: Vec3::splat(0.7),
+            texture_seed: 2,
+        },
+    ];
+    let mut renderer = Renderer::new(sim.intrinsics());
+    let mut ideal = IdealFrame::new();
+    c.bench_function("render/hand_and_wall", |b| {
+        b.iter(|| renderer.render(black_box(&items), Vec3::NEG_Z, &mut ideal))
+    });
+    let noise = DepthNoise::default();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut scratch = amb_sim::kinect::KinectScratch::default();
+    let mut out = vec![0.0f32; 640 * 480];
+    c.bench_function("kinect/apply", |b| {
+        b.iter(|| noise.apply(black_box(&ideal), 640, &mut rng, &mut scratch, &mut out))
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3));
+    targets = bench
+}
+
+
+fn bench_rng(c: &mut Criterion) {
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    c.bench_function("rng/standard_normal_f32_x1000", |b| {
+        b.iter(|| {
+            let mut s = 0.0f32;
+            for _ in 0..1000 {
+                let g: f32 = StandardNormal.sample(&mut rng);
+                s += g;
+            }
+            black_box(s)
+        })
+    });
+}
+criterion_group!(rng_benches, bench_rng);
+criterion_main!(benches, rng_benches);

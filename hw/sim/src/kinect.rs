@@ -23,9 +23,11 @@
 
 use amb_hw::INVALID_DEPTH;
 use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
 
-use crate::render::IdealFrame;
+use crate::gauss::Ziggurat;
+use crate::render::{IdealFrame, Renderer, round_bits};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// Parameters of the depth sensor model; `Default` is a Kinect v1.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -118,74 +120,268 @@ impl DepthNoise {
         (total * total - q * q / 12.0).max(0.0).sqrt()
     }
 
-    /// Writes the sensor's depth for `ideal` into `out` (metres,
-    /// [`INVALID_DEPTH`] where there is no return). `scratch` holds the
-    /// per-pixel disparities between calls.
+    /// First pass over one row: true disparity `f·b/z` (0 where nothing was
+    /// hit) and whether the pixel can return at all (range, incidence).
+    pub fn prepare_row(&self, inv_depth: &[f32], cos2: &[f32], disparity: &mut [f32], ok: &mut [u8]) {
+        let fb = self.focal_baseline;
+        let cos_min = self.max_incidence_deg.to_radians().cos();
+        let cos2_min = if self.max_incidence_deg >= 90.0 { f32::MIN } else { cos_min * cos_min };
+        let (d_min, d_max) = (fb / self.max_range, fb / self.min_range);
+        for (((d, o), &iz), &c2) in disparity.iter_mut().zip(ok.iter_mut()).zip(inv_depth).zip(cos2) {
+            *d = fb * iz;
+            *o = (*d >= d_min && *d <= d_max && c2 >= cos2_min) as u8;
+        }
+    }
+
+    /// Second pass over one row: drops pixels whose disparity jumps by more
+    /// than `edge_disparity_px` to a 4-neighbour (`above` and `below` are
+    /// the neighbouring rows' disparities, `None` at the image border), then
+    /// adds Gaussian disparity noise, quantises and converts to depth.
+    #[allow(clippy::too_many_arguments)]
+    pub fn finish_row(
+        &self,
+        above: Option<&[f32]>,
+        cur: &[f32],
+        below: Option<&[f32]>,
+        ok: &mut [u8],
+        rng: &mut impl Rng,
+        scratch: &mut KinectScratch,
+        out: &mut [f32],
+    ) {
+        let width = cur.len();
+        let t = self.edge_disparity_px;
+        if t.is_finite() && width > 0 {
+            // Branch-free passes that the compiler vectorises: first whether
+            // each pixel and its right neighbour agree, then both sides.
+            let agree = &mut scratch.agree;
+            agree.clear();
+            agree.extend(cur.windows(2).map(|p| ((p[0] - p[1]).abs() <= t) as u8));
+            agree.push(1);
+            ok[0] &= agree[0];
+            for ((o, &right), &left) in ok[1..].iter_mut().zip(&agree[1..]).zip(&agree[..width - 1]) {
+                *o &= right & left;
+            }
+            for nb in [above, below].into_iter().flatten() {
+                for ((o, &a), &b) in ok.iter_mut().zip(cur).zip(nb) {
+                    *o &= ((a - b).abs() <= t) as u8;
+                }
+            }
+        }
+        let sd = self.disparity_sigma_px();
+        if self.disparity_step_px > 0.0 {
+            // Depth from a table indexed by the integer disparity count, as in
+            // the sensor itself: no division per pixel.
+            let step = self.disparity_step_px;
+            let inv_step = 1.0 / step;
+            let fb = self.focal_baseline;
+            let d_max = fb / self.min_range;
+            let max_count = ((d_max + 8.0 * sd) * inv_step) as usize + 2;
+            let table = &mut scratch.depth_table;
+            if table.len() != max_count + 1 || table.get(1) != Some(&(fb / step)) {
+                table.clear();
+                table.push(INVALID_DEPTH);
+                table.extend((1..=max_count).map(|m| fb / (m as f32 * step)));
+            }
+            let last = table.len() as i32 - 1;
+            let table = &scratch.depth_table;
+            for ((o, &d), &valid) in out.iter_mut().zip(cur).zip(ok.iter()) {
+                *o = if valid == 0 {
+                    INVALID_DEPTH
+                } else {
+                    let noisy = if sd > 0.0 { d + scratch.gauss.sample(rng) * sd } else { d };
+                    // Negative disparities clamp to count 0 (no return).
+                    table[round_bits(noisy * inv_step).clamp(0, last) as usize]
+                };
+            }
+        } else {
+            for ((o, &d), &valid) in out.iter_mut().zip(cur).zip(ok.iter()) {
+                *o = if valid == 0 {
+                    INVALID_DEPTH
+                } else if sd > 0.0 {
+                    self.depth_from_disparity(d + scratch.gauss.sample(rng) * sd)
+                } else {
+                    self.depth_from_disparity(d)
+                };
+            }
+        }
+    }
+
+    /// Writes the sensor's depth for a whole ideal frame into `out` (metres,
+    /// [`INVALID_DEPTH`] where there is no return): [`DepthNoise::prepare_row`]
+    /// and [`DepthNoise::finish_row`] over every row.
     pub fn apply(
         &self,
         ideal: &IdealFrame,
         width: usize,
         rng: &mut impl Rng,
-        scratch: &mut Vec<f32>,
+        scratch: &mut KinectScratch,
         out: &mut [f32],
     ) {
-        let n = ideal.inv_depth.len();
-        let height = n / width.max(1);
-        let fb = self.focal_baseline;
-        // Pass 1: true disparity, negative where there is no return (range,
-        // incidence, nothing hit).
-        let cos_min = self.max_incidence_deg.to_radians().cos();
-        let (d_min, d_max) = (fb / self.max_range, fb / self.min_range);
-        scratch.clear();
-        scratch.extend(ideal.inv_depth.iter().zip(&ideal.cos_incidence).map(|(&iz, &c)| {
-            let d = fb * iz;
-            if d >= d_min && d <= d_max && c >= cos_min { d } else { -d - 1e-9 }
-        }));
-        // Pass 2: the matcher fails across disparity jumps; both sides go.
-        // Nothing hit is infinitely far (disparity 0). The sign carries
-        // validity, so mark by negating.
-        if self.edge_disparity_px.is_finite() {
-            let t = self.edge_disparity_px;
-            for v in 0..height {
-                let row = v * width;
-                for u in 0..width {
-                    let i = row + u;
-                    let a = scratch[i].abs();
-                    if u + 1 < width && (a - scratch[i + 1].abs()).abs() > t {
-                        scratch[i] = -a - 1e-9;
-                        scratch[i + 1] = -scratch[i + 1].abs() - 1e-9;
-                    }
-                    if v + 1 < height && (a - scratch[i + width].abs()).abs() > t {
-                        scratch[i] = -a - 1e-9;
-                        scratch[i + width] = -scratch[i + width].abs() - 1e-9;
-                    }
-                }
+        let height = ideal.inv_depth.len() / width.max(1);
+        let mut rows = RowRing::new(width);
+        let prep = |v: usize, rows: &mut RowRing| {
+            let r = v * width..(v + 1) * width;
+            let (d, ok) = rows.slot(v);
+            self.prepare_row(&ideal.inv_depth[r.clone()], &ideal.cos2_incidence[r], d, ok);
+        };
+        if height > 0 {
+            prep(0, &mut rows);
+        }
+        for v in 0..height {
+            if v + 1 < height {
+                prep(v + 1, &mut rows);
             }
+            let (above, cur, below, ok) = rows.window(v, height);
+            self.finish_row(above, cur, below, ok, rng, scratch, &mut out[v * width..(v + 1) * width]);
         }
-        // Pass 3: Gaussian disparity noise, quantisation, back to depth.
-        let sd = self.disparity_sigma_px();
-        for (o, &d) in out.iter_mut().zip(scratch.iter()) {
-            *o = if d <= 0.0 {
-                INVALID_DEPTH
-            } else if sd > 0.0 {
-                let g: f32 = StandardNormal.sample(rng);
-                self.depth_from_disparity(d + g * sd)
-            } else {
-                self.depth_from_disparity(d)
-            };
+    }
+}
+
+/// Three rows of disparity and validity, so that the edge test can see each
+/// row's neighbours while the frame streams through row by row.
+#[derive(Clone, Debug, Default)]
+pub struct RowRing {
+    d: [Vec<f32>; 3],
+    ok: [Vec<u8>; 3],
+}
+
+impl RowRing {
+    /// A ring for rows of `width` pixels.
+    pub fn new(width: usize) -> Self {
+        Self {
+            d: std::array::from_fn(|_| vec![0.0; width]),
+            ok: std::array::from_fn(|_| vec![0; width]),
         }
+    }
+
+    /// The buffers that hold row `v` (to be filled by `prepare_row`).
+    pub fn slot(&mut self, v: usize) -> (&mut [f32], &mut [u8]) {
+        (&mut self.d[v % 3], &mut self.ok[v % 3])
+    }
+
+    /// Rows `v − 1`, `v`, `v + 1` (the outer two `None` at the borders) and
+    /// row `v`'s validity.
+    pub fn window(&mut self, v: usize, height: usize) -> (Option<&[f32]>, &[f32], Option<&[f32]>, &mut [u8]) {
+        let [d0, d1, d2] = &self.d;
+        let by_slot = [d0.as_slice(), d1.as_slice(), d2.as_slice()];
+        let above = (v > 0).then(|| by_slot[(v + 2) % 3]);
+        let below = (v + 1 < height).then(|| by_slot[(v + 1) % 3]);
+        (above, by_slot[v % 3], below, &mut self.ok[v % 3])
+    }
+}
+
+/// Buffers reused by the depth model from frame to frame.
+#[derive(Clone, Debug, Default)]
+pub struct KinectScratch {
+    gauss: Ziggurat,
+    agree: Vec<u8>,
+    /// Depth (metres) of each integer disparity count.
+    depth_table: Vec<f32>,
+}
+
+/// The simulated Kinect: rendered rows go through the depth model and the
+/// colour noise while they are still in cache (one pass over the frame
+/// instead of one per stage: the stages are memory-bound at 640x480).
+#[derive(Clone, Debug)]
+pub struct KinectSensor {
+    /// Depth model.
+    pub depth: DepthNoise,
+    /// Colour noise per channel, standard deviation in 8-bit levels.
+    pub colour_sigma: f32,
+    scratch: KinectScratch,
+    rows: RowRing,
+    row_iz: Vec<f32>,
+    row_c2: Vec<f32>,
+    noise_bytes: Vec<u8>,
+    rng_depth: Xoshiro256PlusPlus,
+    rng_colour: Xoshiro256PlusPlus,
+}
+
+impl KinectSensor {
+    /// A sensor with its own random streams derived from `seed`.
+    pub fn new(depth: DepthNoise, colour_sigma: f32, seed: u64) -> Self {
+        Self {
+            depth,
+            colour_sigma,
+            scratch: KinectScratch::default(),
+            rows: RowRing::default(),
+            row_iz: Vec::new(),
+            row_c2: Vec::new(),
+            noise_bytes: Vec::new(),
+            rng_depth: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xde97_0001),
+            rng_colour: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xc010_0002),
+        }
+    }
+
+    /// Reads out a frame that `renderer` has rasterised: depth (metres) into
+    /// `depth` and RGB8 into `colour`, both full-frame row-major.
+    pub fn capture(&mut self, renderer: &Renderer, depth: &mut [f32], colour: &mut [u8]) {
+        let k = renderer.intrinsics();
+        let (w, h) = (k.width as usize, k.height as usize);
+        if self.rows.d[0].len() != w {
+            self.rows = RowRing::new(w);
+        }
+        self.row_iz.resize(w, 0.0);
+        self.row_c2.resize(w, 0.0);
+        let shade = |s: &mut Self, v: usize, colour: &mut [u8]| {
+            renderer.shade_row(v, &mut s.row_iz, &mut s.row_c2, &mut colour[3 * v * w..3 * (v + 1) * w]);
+            let (d, ok) = s.rows.slot(v);
+            s.depth.prepare_row(&s.row_iz, &s.row_c2, d, ok);
+        };
+        if h > 0 {
+            shade(self, 0, colour);
+        }
+        for v in 0..h {
+            if v + 1 < h {
+                shade(self, v + 1, colour);
+            }
+            let (above, cur, below, ok) = self.rows.window(v, h);
+            self.depth.finish_row(
+                above,
+                cur,
+                below,
+                ok,
+                &mut self.rng_depth,
+                &mut self.scratch,
+                &mut depth[v * w..(v + 1) * w],
+            );
+            add_colour_noise(
+                self.colour_sigma,
+                &mut self.rng_colour,
+                &mut self.noise_bytes,
+                &mut colour[3 * v * w..3 * (v + 1) * w],
+            );
+        }
+    }
+}
+
+/// Adds noise of standard deviation `sigma` (8-bit levels) to every channel:
+/// per channel the difference of two uniform random bytes (triangular, zero
+/// mean, σ = 104.5 before scaling, fixed point with 8 fractional bits).
+/// Bytes are drawn in bulk so that the loop vectorises.
+fn add_colour_noise(sigma: f32, rng: &mut impl Rng, bytes: &mut Vec<u8>, colour: &mut [u8]) {
+    if !(sigma > 0.0) {
+        return;
+    }
+    let scale = (sigma / 104.5 * 256.0).round() as i32;
+    let m = colour.len();
+    bytes.resize(2 * m, 0);
+    rng.fill_bytes(bytes);
+    let (a, b) = bytes.split_at(m);
+    for ((c, &x), &y) in colour.iter_mut().zip(a).zip(b) {
+        let n = (x as i32 - y as i32) * scale;
+        *c = (*c as i32 + ((n + 128) >> 8)).clamp(0, 255) as u8;
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     fn flat(z: f32, n: usize) -> IdealFrame {
         IdealFrame {
             inv_depth: vec![1.0 / z; n],
-            cos_incidence: vec![1.0; n],
+            cos2_incidence: vec![1.0; n],
             colour: vec![0; 3 * n],
         }
     }
@@ -207,11 +403,11 @@ mod tests {
         let mut ideal = flat(1.0, w * 4);
         ideal.inv_depth[0] = 1.0 / 0.4; // too near
         ideal.inv_depth[1] = 1.0 / 4.5; // too far
-        ideal.cos_incidence[2] = 0.2; // 78°
+        ideal.cos2_incidence[2] = 0.04; // 78°
         ideal.inv_depth[w + 4] = 1.0 / 0.8; // jump of 10.9 px from 1 m: it and its neighbours go
         let mut out = vec![0.0; w * 4];
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
-        k.apply(&ideal, w, &mut rng, &mut Vec::new(), &mut out);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        k.apply(&ideal, w, &mut rng, &mut KinectScratch::default(), &mut out);
         for i in [0, 1, 2, w + 4, w + 3, w + 5, 4, 2 * w + 4] {
             assert_eq!(out[i], INVALID_DEPTH, "pixel {i}");
         }

@@ -32,6 +32,7 @@
 
 pub mod collision;
 mod error;
+mod gauss;
 mod iso9283;
 pub mod kinect;
 pub mod mesh;

@@ -22,8 +22,9 @@ pub struct TriMesh {
 }
 
 /// Segments around the circumference of tessellated cylinders, capsules and
-/// spheres: enough for sub-millimetre faceting on hand-sized parts.
-const ROUND_SEGMENTS: u32 = 24;
+/// spheres: the chord error is r(1 − cos(π/16)) = 2% of the radius, 0.17 mm
+/// on a finger, well under the depth noise.
+const ROUND_SEGMENTS: u32 = 16;
 
 impl TriMesh {
     /// An axis-aligned box centred on the origin with full side lengths

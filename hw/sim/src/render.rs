@@ -53,8 +53,8 @@ pub struct DrawItem<'a> {
 struct TriInfo {
     /// Unit normal in the camera frame, facing the camera.
     normal: Vec3A,
-    /// Albedo × lighting, linear.
-    base_colour: Vec3A,
+    /// Albedo × lighting as 8-bit levels.
+    base_rgb: [u16; 3],
     /// Rows of mesh_from_camera that give texture u and v (metres).
     tex_u: Vec3A,
     tex_u0: f32,
@@ -69,9 +69,9 @@ pub struct IdealFrame {
     /// nothing was hit. (Inverse depth is what the z-buffer holds and what a
     /// disparity sensor measures: disparity = f·b / z.)
     pub inv_depth: Vec<f32>,
-    /// `|cos|` of the angle between the viewing ray and the surface normal,
+    /// `cos²` of the angle between the viewing ray and the surface normal,
     /// `0.0` where nothing was hit.
-    pub cos_incidence: Vec<f32>,
+    pub cos2_incidence: Vec<f32>,
     /// Row-major RGB8 colour.
     pub colour: Vec<u8>,
 }
@@ -84,10 +84,7 @@ pub struct Renderer {
     tri_id: Vec<u32>,
     tris: Vec<TriInfo>,
     cam_verts: Vec<Vec3A>,
-    texture: Vec<f32>,
-    /// Per pixel, the camera-frame ray `((u − cx)/fx, (v − cy)/fy, 1)` and
-    /// `1/|ray|`, so that the shading pass needs no square roots.
-    rays: Vec<[f32; 4]>,
+    texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
     /// Direction towards the light, camera frame (set per frame).
     light_in_camera: Vec3A,
     /// Ambient light fraction.
@@ -107,13 +104,6 @@ impl Renderer {
             tris: Vec::new(),
             cam_verts: Vec::new(),
             texture: value_noise_texture(0x5eed_7e47),
-            rays: (0..n)
-                .map(|i| {
-                    let (u, v) = ((i % intrinsics.width as usize) as f32, (i / intrinsics.width as usize) as f32);
-                    let r = Vec3::new((u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, 1.0);
-                    [r.x, r.y, r.z, 1.0 / r.length()]
-                })
-                .collect(),
             light_in_camera: Vec3A::Z,
             ambient: 0.35,
             background: [24, 24, 28],
@@ -126,8 +116,28 @@ impl Renderer {
     }
 
     /// Renders `items` seen by a camera whose light direction (unit, towards
-    /// the light) in the camera frame is `light_in_camera`, into `out`.
+    /// the light) in the camera frame is `light_in_camera`, into `out`:
+    /// [`Renderer::rasterise`] then [`Renderer::shade_row`] for every row.
     pub fn render(&mut self, items: &[DrawItem<'_>], light_in_camera: Vec3, out: &mut IdealFrame) {
+        self.rasterise(items, light_in_camera);
+        let n = self.intrinsics.pixel_count();
+        let w = self.intrinsics.width as usize;
+        out.inv_depth.resize(n, 0.0);
+        out.cos2_incidence.resize(n, 0.0);
+        out.colour.resize(3 * n, 0);
+        let rows = out
+            .inv_depth
+            .chunks_exact_mut(w)
+            .zip(out.cos2_incidence.chunks_exact_mut(w))
+            .zip(out.colour.chunks_exact_mut(3 * w));
+        for (v, ((iz, c2), rgb)) in rows.enumerate() {
+            self.shade_row(v, iz, c2, rgb);
+        }
+    }
+
+    /// Visibility pass: fills the z-buffer with the nearest triangle of
+    /// `items` at every pixel. Follow with [`Renderer::shade_row`].
+    pub fn rasterise(&mut self, items: &[DrawItem<'_>], light_in_camera: Vec3) {
         let n = self.intrinsics.pixel_count();
         self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
         self.inv_z.clear();
@@ -138,7 +148,6 @@ impl Renderer {
         for item in items {
             self.draw(item);
         }
-        self.shade(out);
     }
 
     fn draw(&mut self, item: &DrawItem<'_>) {
@@ -168,6 +177,16 @@ impl Renderer {
             if a.z > far && b.z > far && c.z > far {
                 continue;
             }
+            // Outside one side of the view frustum: every vertex beyond the
+            // same image border (no division needed).
+            let outside = |f: &dyn Fn(Vec3A) -> bool| f(a) && f(b) && f(c);
+            if outside(&|p| k.fx * p.x + (k.cx + 0.5) * p.z < 0.0)
+                || outside(&|p| k.fx * p.x + (k.cx + 0.5 - w) * p.z > 0.0)
+                || outside(&|p| k.fy * p.y + (k.cy + 0.5) * p.z < 0.0)
+                || outside(&|p| k.fy * p.y + (k.cy + 0.5 - h) * p.z > 0.0)
+            {
+                continue;
+            }
             let mut normal = (b - a).cross(c - a);
             let facing = normal.dot(a);
             if facing >= 0.0 {
@@ -181,7 +200,9 @@ impl Renderer {
             };
             // Flat Lambert shading with the light fixed in the world.
             let lambert = normal.dot(self.light_in_camera).max(0.0);
-            let base_colour = albedo * (self.ambient + (1.0 - self.ambient) * lambert);
+            let base = (albedo * (self.ambient + (1.0 - self.ambient) * lambert) * 255.0)
+                .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+            let base_rgb = [base.x as u16, base.y as u16, base.z as u16];
             // Planar texture projection along the dominant mesh-frame normal axis.
             let n_mesh = mesh_from_camera.matrix3 * normal;
             let an = n_mesh.abs();
@@ -195,7 +216,7 @@ impl Renderer {
             let tri_index = self.tris.len() as u32;
             self.tris.push(TriInfo {
                 normal,
-                base_colour,
+                base_rgb,
                 tex_u: rows[iu] / TEXEL_M,
                 tex_u0: tr[iu] / TEXEL_M + seed_off * 37.0,
                 tex_v: rows[iv] / TEXEL_M,
@@ -249,10 +270,11 @@ impl Renderer {
             std::mem::swap(&mut w0, &mut w1);
             area = -area;
         }
-        let ymin = y0.min(y1).min(y2).ceil().max(0.0);
-        let ymax = y0.max(y1).max(y2).floor().min(h - 1.0);
-        let xmin_t = x0.min(x1).min(x2).ceil().max(0.0);
-        let xmax_t = x0.max(x1).max(x2).floor().min(w - 1.0);
+        // Clamp before rounding: projected coordinates can be huge.
+        let ymin = ceil_f(y0.min(y1).min(y2).max(0.0));
+        let ymax = floor_f(y0.max(y1).max(y2).min(h - 1.0));
+        let xmin_t = ceil_f(x0.min(x1).min(x2).max(0.0));
+        let xmax_t = floor_f(x0.max(x1).max(x2).min(w - 1.0));
         if ymin > ymax || xmin_t > xmax_t {
             return;
         }
@@ -273,10 +295,12 @@ impl Renderer {
             for &(px, py, ex, ey) in &edges {
                 // ex*(y-py) - ey*(x-px) >= 0  <=>  ey*x <= ex*(y-py) + ey*px
                 let rhs = ex * (y - py) + ey * px;
+                // Bounds are clamped to the image before rounding (they can
+                // be huge for slivers).
                 if ey > 0.0 {
-                    hi = hi.min(((rhs / ey) + 1e-4).floor());
+                    hi = hi.min(floor_f((rhs / ey + 1e-4).clamp(-1.0, w)));
                 } else if ey < 0.0 {
-                    lo = lo.max(((rhs / ey) - 1e-4).ceil());
+                    lo = lo.max(ceil_f((rhs / ey - 1e-4).clamp(-1.0, w)));
                 } else if ex * (y - py) < -1e-6 {
                     empty = true;
                 }
@@ -284,56 +308,92 @@ impl Renderer {
             if !empty && lo <= hi {
                 let row = y as usize * width;
                 let (s, e) = (lo as usize, hi as usize);
-                let mut iz = ga * lo + gb * y + gc;
+                let iz0 = ga * lo + gb * y + gc;
                 let zb = &mut self.inv_z[row + s..=row + e];
                 let ids = &mut self.tri_id[row + s..=row + e];
-                for (z, t) in zb.iter_mut().zip(ids.iter_mut()) {
-                    if iz > *z {
-                        *z = iz;
-                        *t = id;
-                    }
-                    iz += ga;
+                // Branch-free depth test, so that the span vectorises.
+                for (j, (z, t)) in zb.iter_mut().zip(ids.iter_mut()).enumerate() {
+                    let iz = iz0 + j as f32 * ga;
+                    let mask = ((iz > *z) as u32).wrapping_neg();
+                    *z = f32::from_bits((iz.to_bits() & mask) | (z.to_bits() & !mask));
+                    *t = (id & mask) | (*t & !mask);
                 }
             }
             y += 1.0;
         }
     }
 
-    fn shade(&self, out: &mut IdealFrame) {
-        let n = self.intrinsics.pixel_count();
-        out.inv_depth.resize(n, 0.0);
-        out.cos_incidence.resize(n, 0.0);
-        out.colour.resize(3 * n, 0);
+    /// Shading pass for image row `v` after [`Renderer::rasterise`]: writes
+    /// the row's inverse depth, cos² of incidence and RGB8 colour (slices of
+    /// `width`, `width` and `3 * width`). Rows are independent, so a sensor
+    /// model can consume them while they are still in cache.
+    pub fn shade_row(&self, v: usize, inv_depth: &mut [f32], cos2: &mut [f32], rgb: &mut [u8]) {
+        let k = &self.intrinsics;
+        let width = k.width as usize;
+        let row = v * width;
+        let ids = &self.tri_id[row..row + width];
+        inv_depth.copy_from_slice(&self.inv_z[row..row + width]);
         let mask = (TEX_SIZE - 1) as i32;
-        let colour = out.colour.chunks_exact_mut(3);
-        let per_pixel = self
-            .tri_id
-            .iter()
-            .zip(&self.inv_z)
-            .zip(&self.rays)
-            .zip(out.inv_depth.iter_mut().zip(out.cos_incidence.iter_mut()))
-            .zip(colour);
-        for ((((&id, &iz), ray), (inv_depth, cos)), rgb) in per_pixel {
+        let (drx, rx0) = (1.0 / k.fx, -k.cx / k.fx);
+        let ry = (v as f32 - k.cy) / k.fy;
+        let mut u = 0;
+        while u < width {
+            // A run of pixels showing the same triangle: its data are loaded
+            // once and the inner loop has no branches on the id.
+            let id = ids[u];
+            let mut end = u + 1;
+            while end < width && ids[end] == id {
+                end += 1;
+            }
             if id == u32::MAX {
-                *inv_depth = 0.0;
-                *cos = 0.0;
-                rgb.copy_from_slice(&self.background);
+                cos2[u..end].fill(0.0);
+                for px in rgb[3 * u..3 * end].chunks_exact_mut(3) {
+                    px.copy_from_slice(&self.background);
+                }
+                u = end;
                 continue;
             }
             let t = &self.tris[id as usize];
-            let r = Vec3A::new(ray[0], ray[1], ray[2]);
-            *inv_depth = iz;
-            *cos = t.normal.dot(r).abs() * ray[3];
-            let p = r * (1.0 / iz);
-            // Offsetting by 2^16 texels makes truncation a floor (cheaper than
-            // floorf on baseline x86-64) for any surface within ±160 m.
-            let tu = (t.tex_u.dot(p) + t.tex_u0 + 65536.0) as i32 & mask;
-            let tv = (t.tex_v.dot(p) + t.tex_v0 + 65536.0) as i32 & mask;
-            let tex = self.texture[tv as usize * TEX_SIZE + tu as usize];
-            let c = (t.base_colour * tex).min(Vec3A::ONE) * 255.0;
-            rgb[0] = c.x as u8;
-            rgb[1] = c.y as u8;
-            rgb[2] = c.z as u8;
+            // Per run: the ray-dependent parts are affine in rx.
+            let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+            let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
+            let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+            let rr0 = ry * ry + 1.0;
+            let base = t.base_rgb;
+            let (u0, v0) = (t.tex_u0, t.tex_v0);
+            // Chunks of up to 64 pixels: first the arithmetic, with no
+            // gathers so that it vectorises, then the texture lookups.
+            let mut x = u;
+            while x < end {
+                let n = (end - x).min(64);
+                let mut texel = [0u16; 64];
+                let lanes = cos2[x..x + n]
+                    .iter_mut()
+                    .zip(&inv_depth[x..x + n])
+                    .zip(texel[..n].iter_mut())
+                    .enumerate();
+                for (j, ((c2, &iz), tex_index)) in lanes {
+                    let rx = rx0 + (x + j) as f32 * drx;
+                    // Ray r = (rx, ry, 1); point p = r / iz. One division
+                    // gives both cos² = (n·r)²/|r|² and z = 1/iz.
+                    let nr = na * rx + nb;
+                    let rr = rx * rx + rr0;
+                    let inv = 1.0 / (rr * iz);
+                    *c2 = nr * nr * iz * inv;
+                    let z = rr * inv;
+                    let tu = round_bits(z * (ua * rx + ub) + u0) & mask;
+                    let tv = round_bits(z * (va * rx + vb) + v0) & mask;
+                    *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
+                }
+                for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
+                    let tex = self.texture[ti as usize] as u16;
+                    px[0] = ((base[0] * tex) >> 8) as u8;
+                    px[1] = ((base[1] * tex) >> 8) as u8;
+                    px[2] = ((base[2] * tex) >> 8) as u8;
+                }
+                x += n;
+            }
+            u = end;
         }
     }
 }
@@ -343,7 +403,7 @@ impl IdealFrame {
     pub fn new() -> Self {
         Self {
             inv_depth: Vec::new(),
-            cos_incidence: Vec::new(),
+            cos2_incidence: Vec::new(),
             colour: Vec::new(),
         }
     }
@@ -355,10 +415,11 @@ impl Default for IdealFrame {
     }
 }
 
-/// A tileable three-octave value-noise texture with values in `[0.55, 1.0]`:
+/// A tileable three-octave value-noise texture with values in `[0.55, 1.0]`
+/// (as 8-bit levels, 140–255):
 /// blotches of several sizes, so that 8x8 block matching has structure at
 /// any distance and no period within a block's search window.
-fn value_noise_texture(seed: u64) -> Vec<f32> {
+fn value_noise_texture(seed: u64) -> Box<[u8; TEX_SIZE * TEX_SIZE]> {
     let mut state = seed | 1;
     let mut next = || {
         // splitmix64
@@ -386,10 +447,34 @@ fn value_noise_texture(seed: u64) -> Vec<f32> {
             }
         }
     }
-    for t in &mut tex {
-        *t = 0.55 + 0.45 * (*t / total);
+    let mut out = Box::new([0u8; TEX_SIZE * TEX_SIZE]);
+    for (o, t) in out.iter_mut().zip(&tex) {
+        *o = ((0.55 + 0.45 * (t / total)) * 255.0) as u8;
     }
-    tex
+    out
+}
+
+/// `round(x)` for `|x| < 2^22` without a float-to-int conversion (which
+/// Rust saturates, at the cost of compares and moves in the hottest loop):
+/// adding 1.5·2^23 leaves the rounded value in the low mantissa bits.
+#[inline(always)]
+pub(crate) fn round_bits(x: f32) -> i32 {
+    ((x + 12_582_912.0).to_bits() as i32).wrapping_sub(0x4B40_0000)
+}
+
+/// `floor(x)` for `|x| < 2^22`, without libm's `floorf` (a call on
+/// baseline x86-64).
+#[inline(always)]
+fn floor_f(x: f32) -> f32 {
+    let r = round_bits(x) as f32;
+    if r > x { r - 1.0 } else { r }
+}
+
+/// `ceil(x)` for `|x| < 2^22`.
+#[inline(always)]
+fn ceil_f(x: f32) -> f32 {
+    let r = round_bits(x) as f32;
+    if r < x { r + 1.0 } else { r }
 }
 
 fn smooth(t: f32) -> f32 {
@@ -416,6 +501,15 @@ mod tests {
     }
 
     #[test]
+    fn round_bits_rounds_to_nearest() {
+        for x in [-3.7f32, -2.5, -0.2, 0.0, 0.49, 0.51, 1.5, 255.4, 4_000_000.6] {
+            assert_eq!(round_bits(x), x.round_ties_even() as i32, "{x}");
+            assert_eq!(floor_f(x), x.floor(), "{x}");
+            assert_eq!(ceil_f(x), x.ceil(), "{x}");
+        }
+    }
+
+    #[test]
     fn fronto_parallel_plane_has_exact_depth_everywhere() {
         let mesh = plane_at(1.0);
         let mut r = Renderer::new(Intrinsics::kinect_v1());
@@ -430,11 +524,11 @@ mod tests {
         for (i, &iz) in out.inv_depth.iter().enumerate() {
             assert!((1.0 / iz - 1.0).abs() < 1e-6, "pixel {i}: {}", 1.0 / iz);
         }
-        assert!(out.cos_incidence[240 * 640 + 320] > 0.9999);
+        assert!(out.cos2_incidence[240 * 640 + 320] > 0.9999);
         // Corner pixels see the plane obliquely: cos = z / |p|.
-        let c = out.cos_incidence[0];
+        let c2 = out.cos2_incidence[0];
         let p = Vec3::new(-319.5 / 525.0, -239.5 / 525.0, 1.0);
-        assert!((c - 1.0 / p.length()).abs() < 1e-5);
+        assert!((c2 - 1.0 / p.length_squared()).abs() < 1e-5);
     }
 
     #[test]

@@ -10,14 +10,15 @@ use amb_hw::{
     JointState, JointTarget, RgbdFrame,
 };
 use glam::{Affine3A, DAffine3, DQuat, DVec3, EulerRot, Vec3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
-use rand_pcg::Pcg64Mcg;
+use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::SimError;
 use crate::collision::{CollisionChecker, Obstacle};
 use crate::mesh::TriMesh;
-use crate::render::{DrawItem, IdealFrame, Renderer};
+use crate::kinect::KinectSensor;
+use crate::render::{DrawItem, Renderer};
 use crate::rig::{DEFAULT_URDF, Rig};
 use crate::robot::{JointType, MeshPaths, RobotModel};
 
@@ -62,8 +63,9 @@ pub enum Injection {
         /// How many grabs fail.
         frames: u32,
     },
-    /// The next `frames` grabs return the previous frame's images again
-    /// (with new timestamps), as a stalled driver does.
+    /// The camera stalls: the next grab delivers a frame and the `frames`
+    /// grabs after it repeat its images (with new timestamps and sequence
+    /// numbers), as a stalled driver does.
     FrozenCamera {
         /// How many grabs repeat.
         frames: u32,
@@ -129,11 +131,8 @@ struct World {
     time: f64,
     sequence: u64,
     renderer: Renderer,
-    ideal: IdealFrame,
-    edge_scratch: Vec<f32>,
-    rng_depth: Pcg64Mcg,
-    rng_colour: Pcg64Mcg,
-    rng_play: Pcg64Mcg,
+    sensor: KinectSensor,
+    rng_play: Xoshiro256PlusPlus,
     faults: Vec<Fault>,
     drop_frames: u32,
     freeze_frames: u32,
@@ -346,11 +345,8 @@ impl Sim {
         let intrinsics = rig.camera.intrinsics;
         let world = World {
             renderer: Renderer::new(intrinsics),
-            ideal: IdealFrame::new(),
-            edge_scratch: Vec::new(),
-            rng_depth: Pcg64Mcg::seed_from_u64(seed ^ 0xde97_0001),
-            rng_colour: Pcg64Mcg::seed_from_u64(seed ^ 0xc010_0002),
-            rng_play: Pcg64Mcg::seed_from_u64(seed ^ 0x91a7_0003),
+            sensor: KinectSensor::new(rig.noise.depth.clone(), rig.noise.colour_sigma, seed),
+            rng_play: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x91a7_0003),
             distractor_mesh: Arc::new(TriMesh::cuboid(Vec3::new(0.14, 0.14, 0.14))),
             occluder_mesh: Arc::new(TriMesh::cuboid(Vec3::new(0.12, 0.5, 0.02))),
             rig,
@@ -570,34 +566,17 @@ impl World {
         // Light from above, behind and to the left of the robot (it lights the wall).
         let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
         let light_cam = camera_from_world.matrix3 * light_world;
-        self.renderer.render(&draw, light_cam.as_vec3(), &mut self.ideal);
-
+        let t0 = std::time::Instant::now();
+        self.renderer.rasterise(&draw, light_cam.as_vec3());
+        let t1 = std::time::Instant::now();
         let k = self.rig.camera.intrinsics;
         let (w, h) = (k.width, k.height);
         let mut depth = DepthImage::new(w, h);
-        self.rig.noise.depth.apply(
-            &self.ideal,
-            w as usize,
-            &mut self.rng_depth,
-            &mut self.edge_scratch,
-            depth.as_mut_slice(),
-        );
-        let mut colour = std::mem::take(&mut self.ideal.colour);
-        let sigma = self.rig.noise.colour_sigma;
-        if sigma > 0.0 {
-            // Per channel the difference of two uniform bytes: triangular,
-            // zero mean, standard deviation 104.5 before scaling (fixed
-            // point, 8 fractional bits).
-            let scale = (sigma / 104.5 * 256.0).round() as i32;
-            let rng = &mut self.rng_colour;
-            for px in colour.chunks_exact_mut(3) {
-                let r = rng.next_u64().to_le_bytes();
-                for c in 0..3 {
-                    let n = (r[2 * c] as i32 - r[2 * c + 1] as i32) * scale;
-                    px[c] = (px[c] as i32 + ((n + 128) >> 8)).clamp(0, 255) as u8;
-                }
-            }
-        }
+        let mut colour = vec![0u8; 3 * k.pixel_count()];
+        let t2 = std::time::Instant::now();
+        self.sensor.capture(&self.renderer, depth.as_mut_slice(), &mut colour);
+        let t3 = std::time::Instant::now();
+        if std::env::var("AMB_PROF").is_ok() { eprintln!("raster {:?} alloc {:?} capture {:?}", t1-t0, t2-t1, t3-t2); }
         let image = RgbImage::from_raw(w, h, colour).unwrap_or_else(|| RgbImage::new(w, h));
         (depth, image)
     }
@@ -678,6 +657,8 @@ impl DepthCamera for Sim {
                 after_s,
             });
         }
+        // A frozen camera repeats the last frame it delivered; frames are
+        // only kept while a freeze is pending (a copy costs ~0.3 ms).
         let frozen = if w.freeze_frames > 0 { w.last_frame.clone() } else { None };
         let (depth, colour) = match frozen {
             Some(last) => {
@@ -686,10 +667,7 @@ impl DepthCamera for Sim {
             }
             None => {
                 let f = w.render();
-                if w.freeze_frames > 0 {
-                    w.freeze_frames -= 1;
-                }
-                w.last_frame = Some(f.clone());
+                w.last_frame = (w.freeze_frames > 0).then(|| f.clone());
                 f
             }
         };
