@@ -292,6 +292,8 @@ pub struct KinectSensor {
     rows: RowRing,
     row_iz: Vec<f32>,
     row_c2: Vec<f32>,
+    row_depth: Vec<f32>,
+    row_rgb: [Vec<u8>; 2],
     noise_bytes: Vec<u8>,
     rng_depth: Xoshiro256PlusPlus,
     rng_colour: Xoshiro256PlusPlus,
@@ -307,15 +309,18 @@ impl KinectSensor {
             rows: RowRing::default(),
             row_iz: Vec::new(),
             row_c2: Vec::new(),
+            row_depth: Vec::new(),
+            row_rgb: [Vec::new(), Vec::new()],
             noise_bytes: Vec::new(),
             rng_depth: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xde97_0001),
             rng_colour: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xc010_0002),
         }
     }
 
-    /// Reads out a frame that `renderer` has rasterised: depth (metres) into
-    /// `depth` and RGB8 into `colour`, both full-frame row-major.
-    pub fn capture(&mut self, renderer: &Renderer, depth: &mut [f32], colour: &mut [u8]) {
+    /// Reads out a frame that `renderer` has rasterised: depth (metres,
+    /// row-major) and RGB8 colour. Each row is shaded, noised and appended
+    /// while it is in cache; nothing is written twice.
+    pub fn capture(&mut self, renderer: &Renderer) -> (Vec<f32>, Vec<u8>) {
         let k = renderer.intrinsics();
         let (w, h) = (k.width as usize, k.height as usize);
         if self.rows.d[0].len() != w {
@@ -323,54 +328,54 @@ impl KinectSensor {
         }
         self.row_iz.resize(w, 0.0);
         self.row_c2.resize(w, 0.0);
-        let shade = |s: &mut Self, v: usize, colour: &mut [u8]| {
-            renderer.shade_row(v, &mut s.row_iz, &mut s.row_c2, &mut colour[3 * v * w..3 * (v + 1) * w]);
+        self.row_depth.resize(w, 0.0);
+        // Row v's colour is in slot v % 2 while row v + 1 is shaded ahead.
+        for rgb in &mut self.row_rgb {
+            rgb.resize(3 * w, 0);
+        }
+        let mut depth = Vec::with_capacity(w * h);
+        let mut colour = Vec::with_capacity(3 * w * h);
+        let shade = |s: &mut Self, v: usize| {
+            renderer.shade_row(v, &mut s.row_iz, &mut s.row_c2, &mut s.row_rgb[v % 2]);
             let (d, ok) = s.rows.slot(v);
             s.depth.prepare_row(&s.row_iz, &s.row_c2, d, ok);
         };
         if h > 0 {
-            shade(self, 0, colour);
+            shade(self, 0);
         }
         for v in 0..h {
             if v + 1 < h {
-                shade(self, v + 1, colour);
+                shade(self, v + 1);
             }
             let (above, cur, below, ok) = self.rows.window(v, h);
-            self.depth.finish_row(
-                above,
-                cur,
-                below,
-                ok,
-                &mut self.rng_depth,
-                &mut self.scratch,
-                &mut depth[v * w..(v + 1) * w],
-            );
-            add_colour_noise(
-                self.colour_sigma,
-                &mut self.rng_colour,
-                &mut self.noise_bytes,
-                &mut colour[3 * v * w..3 * (v + 1) * w],
-            );
+            self.depth
+                .finish_row(above, cur, below, ok, &mut self.rng_depth, &mut self.scratch, &mut self.row_depth);
+            depth.extend_from_slice(&self.row_depth);
+            let rgb = &mut self.row_rgb[v % 2];
+            add_colour_noise(self.colour_sigma, &mut self.rng_colour, &mut self.noise_bytes, rgb);
+            colour.extend_from_slice(rgb);
         }
+        (depth, colour)
     }
 }
 
 /// Adds noise of standard deviation `sigma` (8-bit levels) to every channel:
-/// per channel the difference of two uniform random bytes (triangular, zero
-/// mean, σ = 104.5 before scaling, fixed point with 8 fractional bits).
-/// Bytes are drawn in bulk so that the loop vectorises.
+/// per channel the difference of the two 4-bit halves of a random byte
+/// (triangular on −15..15, zero mean, σ = √(2·(16² − 1)/12) = 4.61 before
+/// scaling; fixed point with 8 fractional bits). Bytes are drawn in bulk so
+/// that the loop vectorises.
 fn add_colour_noise(sigma: f32, rng: &mut impl Rng, bytes: &mut Vec<u8>, colour: &mut [u8]) {
     if !(sigma > 0.0) {
         return;
     }
-    let scale = (sigma / 104.5 * 256.0).round() as i32;
-    let m = colour.len();
-    bytes.resize(2 * m, 0);
+    // 16-bit lanes (8 per SSE2 register): |n| ≤ 15 · 2000 fits in i16, and
+    // σ beyond 36 levels would be no camera at all.
+    let scale = (sigma / 4.610 * 256.0).round().min(2000.0) as i16;
+    bytes.resize(colour.len(), 0);
     rng.fill_bytes(bytes);
-    let (a, b) = bytes.split_at(m);
-    for ((c, &x), &y) in colour.iter_mut().zip(a).zip(b) {
-        let n = (x as i32 - y as i32) * scale;
-        *c = (*c as i32 + ((n + 128) >> 8)).clamp(0, 255) as u8;
+    for (c, &r) in colour.iter_mut().zip(bytes.iter()) {
+        let n = ((r & 15) as i16 - (r >> 4) as i16) * scale;
+        *c = (*c as i16 + ((n + 128) >> 8)).clamp(0, 255) as u8;
     }
 }
 

@@ -313,7 +313,7 @@ impl Renderer {
                 let ids = &mut self.tri_id[row + s..=row + e];
                 // Branch-free depth test, so that the span vectorises.
                 for (j, (z, t)) in zb.iter_mut().zip(ids.iter_mut()).enumerate() {
-                    let iz = iz0 + j as f32 * ga;
+                    let iz = iz0 + j as i32 as f32 * ga;
                     let mask = ((iz > *z) as u32).wrapping_neg();
                     *z = f32::from_bits((iz.to_bits() & mask) | (z.to_bits() & !mask));
                     *t = (id & mask) | (*t & !mask);
@@ -373,7 +373,7 @@ impl Renderer {
                     .zip(texel[..n].iter_mut())
                     .enumerate();
                 for (j, ((c2, &iz), tex_index)) in lanes {
-                    let rx = rx0 + (x + j) as f32 * drx;
+                    let rx = rx0 + (x + j) as i32 as f32 * drx;
                     // Ray r = (rx, ry, 1); point p = r / iz. One division
                     // gives both cos² = (n·r)²/|r|² and z = 1/iz.
                     let nr = na * rx + nb;

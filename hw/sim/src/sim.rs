@@ -566,17 +566,12 @@ impl World {
         // Light from above, behind and to the left of the robot (it lights the wall).
         let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
         let light_cam = camera_from_world.matrix3 * light_world;
-        let t0 = std::time::Instant::now();
         self.renderer.rasterise(&draw, light_cam.as_vec3());
-        let t1 = std::time::Instant::now();
         let k = self.rig.camera.intrinsics;
         let (w, h) = (k.width, k.height);
-        let mut depth = DepthImage::new(w, h);
-        let mut colour = vec![0u8; 3 * k.pixel_count()];
-        let t2 = std::time::Instant::now();
-        self.sensor.capture(&self.renderer, depth.as_mut_slice(), &mut colour);
-        let t3 = std::time::Instant::now();
-        if std::env::var("AMB_PROF").is_ok() { eprintln!("raster {:?} alloc {:?} capture {:?}", t1-t0, t2-t1, t3-t2); }
+        let (depth, colour) = self.sensor.capture(&self.renderer);
+        // Sizes match by construction; fall back to blank images otherwise.
+        let depth = DepthImage::from_vec(w, h, depth).unwrap_or_else(|_| DepthImage::new(w, h));
         let image = RgbImage::from_raw(w, h, colour).unwrap_or_else(|| RgbImage::new(w, h));
         (depth, image)
     }
