@@ -72,7 +72,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let away: Vec<f64> = joints
         .iter()
         .zip(&start)
-        .map(|(j, &p)| if p + 0.17 < j.limits.upper { 0.17 } else { -0.17 })
+        .map(|(j, &p)| {
+            if p + 0.17 < j.limits.upper {
+                0.17
+            } else {
+                -0.17
+            }
+        })
         .collect();
     let speed = 5f64.to_radians();
     let rep = measure_repeatability(&mut rsim, &pose, &away, 10, speed)?;

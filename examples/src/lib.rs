@@ -79,9 +79,10 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
         Some(len),
         indicatif::ProgressDrawTarget::stderr(),
     );
-    let style = indicatif::ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} {elapsed}")
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> ");
+    let style =
+        indicatif::ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> ");
     bar.set_style(style);
     bar.set_message(what.to_owned());
     bar
@@ -105,25 +106,31 @@ pub fn median(values: &[f64]) -> f64 {
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// False-colour rendering of a depth image: near = red through yellow,
 /// green, cyan to far = blue over `[near, far]` metres; invalid pixels black.
 pub fn depth_to_rgb(depth: &DepthImage, near: f32, far: f32) -> RgbImage {
-    RgbImage::from_fn(depth.width(), depth.height(), |u, v| match depth.get(u, v) {
-        None => Rgb([0, 0, 0]),
-        Some(z) => {
-            let t = ((z - near) / (far - near)).clamp(0.0, 1.0);
-            // Piecewise-linear hue ramp red (0) -> blue (1).
-            let h = t * 4.0;
-            let (r, g, b) = match h as u32 {
-                0 => (1.0, h, 0.0),
-                1 => (2.0 - h, 1.0, 0.0),
-                2 => (0.0, 1.0, h - 2.0),
-                _ => (0.0, (4.0 - h).max(0.0), 1.0),
-            };
-            Rgb([(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8])
+    RgbImage::from_fn(depth.width(), depth.height(), |u, v| {
+        match depth.get(u, v) {
+            None => Rgb([0, 0, 0]),
+            Some(z) => {
+                let t = ((z - near) / (far - near)).clamp(0.0, 1.0);
+                // Piecewise-linear hue ramp red (0) -> blue (1).
+                let h = t * 4.0;
+                let (r, g, b) = match h as u32 {
+                    0 => (1.0, h, 0.0),
+                    1 => (2.0 - h, 1.0, 0.0),
+                    2 => (0.0, 1.0, h - 2.0),
+                    _ => (0.0, (4.0 - h).max(0.0), 1.0),
+                };
+                Rgb([(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8])
+            }
         }
     })
 }

@@ -5,7 +5,9 @@
 //! them mentions a simulator type: a ROS 2 driver or a vendor SDK implements
 //! them just as `amb-sim` does.
 
-use crate::{ColourFrame, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame, Wrench};
+use crate::{
+    ColourFrame, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame, Wrench,
+};
 
 /// Position-controlled joints with incremental encoders (thesis 3.2: the
 /// EPOS position-control interface of BERT).

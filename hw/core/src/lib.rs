@@ -38,9 +38,7 @@ mod device;
 mod error;
 mod joint;
 
-pub use camera::{
-    ColourFrame, DepthImage, INVALID_DEPTH, Intrinsics, RgbdFrame, is_valid_depth,
-};
+pub use camera::{ColourFrame, DepthImage, INVALID_DEPTH, Intrinsics, RgbdFrame, is_valid_depth};
 pub use device::{Actuators, DepthCamera, EffortSensor, ZoomCamera};
 pub use error::HwError;
 pub use joint::{JointInfo, JointKind, JointLimits, JointState, JointTarget, Wrench};

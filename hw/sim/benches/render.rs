@@ -35,7 +35,9 @@ fn moving_sim(noise: Noise) -> Sim {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("grab");
     let mut sim = moving_sim(Noise::default());
-    g.bench_function("default_rig", |b| b.iter(|| black_box(sim.grab().expect("grab"))));
+    g.bench_function("default_rig", |b| {
+        b.iter(|| black_box(sim.grab().expect("grab")))
+    });
     let mut sim = moving_sim(Noise::off());
     g.bench_function("default_rig_noise_off", |b| {
         b.iter(|| black_box(sim.grab().expect("grab")))
@@ -50,9 +52,8 @@ fn bench(c: &mut Criterion) {
     let gt = sim.ground_truth();
     let hand = gt.hand_mesh();
     let wall = TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.05));
-    let camera_from_hand = Affine3A::from_cols_array(
-        &gt.camera_from_hand().to_cols_array().map(|v| v as f32),
-    );
+    let camera_from_hand =
+        Affine3A::from_cols_array(&gt.camera_from_hand().to_cols_array().map(|v| v as f32));
     let items = [
         DrawItem {
             mesh: &hand,
@@ -86,7 +87,6 @@ criterion_group! {
     config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3));
     targets = bench
 }
-
 
 fn bench_rng(c: &mut Criterion) {
     use rand_distr::{Distribution, StandardNormal};

@@ -53,7 +53,11 @@ pub struct CollisionChecker {
 fn to_pose(a: &DAffine3) -> Pose {
     let q = DQuat::from_mat3(&a.matrix3.into()).normalize();
     Pose::from_parts(
-        Vec3::new(a.translation.x as f32, a.translation.y as f32, a.translation.z as f32),
+        Vec3::new(
+            a.translation.x as f32,
+            a.translation.y as f32,
+            a.translation.z as f32,
+        ),
         Quat::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32),
     )
 }
@@ -119,7 +123,9 @@ impl CollisionChecker {
                     continue;
                 }
                 let pb = to_pose(&(poses[b] * cb.link_from_hull));
-                if parry3d::query::intersection_test(&pa, &*ca.hull, &pb, &*cb.hull).is_ok_and(|i| i.intersecting) {
+                if parry3d::query::intersection_test(&pa, &*ca.hull, &pb, &*cb.hull)
+                    .is_ok_and(|i| i.intersecting)
+                {
                     return true;
                 }
             }
@@ -127,7 +133,13 @@ impl CollisionChecker {
         false
     }
 
-    fn link_touches_obstacle(&self, robot: &RobotModel, poses: &[DAffine3], a: usize, o: usize) -> bool {
+    fn link_touches_obstacle(
+        &self,
+        robot: &RobotModel,
+        poses: &[DAffine3],
+        a: usize,
+        o: usize,
+    ) -> bool {
         let ob = &self.obstacles[o];
         let po = to_pose(&ob.world_from_hull);
         robot.links[a].colliders.iter().any(|c| {
@@ -139,13 +151,18 @@ impl CollisionChecker {
                 return false;
             }
             let pa = to_pose(&wa);
-            parry3d::query::intersection_test(&pa, &*c.hull, &po, &*ob.hull).is_ok_and(|i| i.intersecting)
+            parry3d::query::intersection_test(&pa, &*c.hull, &po, &*ob.hull)
+                .is_ok_and(|i| i.intersecting)
         })
     }
 
     /// The first colliding pair at `poses` (world frame link poses), as the
     /// names of the two bodies.
-    pub fn first_collision(&self, robot: &RobotModel, poses: &[DAffine3]) -> Option<(String, String)> {
+    pub fn first_collision(
+        &self,
+        robot: &RobotModel,
+        poses: &[DAffine3],
+    ) -> Option<(String, String)> {
         for &(a, b) in &self.link_pairs {
             if self.links_touch(robot, poses, a, b) {
                 return Some((robot.links[a].name.clone(), robot.links[b].name.clone()));

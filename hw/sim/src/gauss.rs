@@ -74,7 +74,8 @@ impl Ziggurat {
 
     #[cold]
     fn slow(&self, hz: i32, iz: usize, rng: &mut impl Rng) -> Option<f32> {
-        let uniform = |rng: &mut dyn FnMut() -> u64| ((rng() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let uniform =
+            |rng: &mut dyn FnMut() -> u64| ((rng() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
         let mut next = || rng.next_u64();
         let x = hz as f64 * self.w[iz] as f64;
         if iz == 0 {
@@ -105,7 +106,10 @@ mod tests {
     fn phi(x: f64) -> f64 {
         let z = x.abs() / std::f64::consts::SQRT_2;
         let t = 1.0 / (1.0 + 0.327_591_1 * z);
-        let poly = t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+        let poly = t
+            * (0.254_829_592
+                + t * (-0.284_496_736
+                    + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
         let erf = 1.0 - poly * (-z * z).exp();
         0.5 * (1.0 + if x >= 0.0 { erf } else { -erf })
     }
@@ -133,7 +137,9 @@ mod tests {
             .enumerate()
             .map(|(i, &x)| {
                 let c = phi(x);
-                (c - i as f64 / n as f64).abs().max((c - (i + 1) as f64 / n as f64).abs())
+                (c - i as f64 / n as f64)
+                    .abs()
+                    .max((c - (i + 1) as f64 / n as f64).abs())
             })
             .fold(0.0, f64::max);
         assert!(ks < 0.0026, "KS distance {ks}");

@@ -39,7 +39,9 @@ pub fn repeatability(points: &[DVec3]) -> Result<Repeatability, SimError> {
         )));
     }
     if points.iter().any(|p| !p.is_finite()) {
-        return Err(SimError::InvalidArgument("repeatability: non-finite position".into()));
+        return Err(SimError::InvalidArgument(
+            "repeatability: non-finite position".into(),
+        ));
     }
     let n = points.len() as f64;
     let barycentre = points.iter().copied().sum::<DVec3>() / n; // eq. 3.4

@@ -122,12 +122,27 @@ impl DepthNoise {
 
     /// First pass over one row: true disparity `f·b/z` (0 where nothing was
     /// hit) and whether the pixel can return at all (range, incidence).
-    pub fn prepare_row(&self, inv_depth: &[f32], cos2: &[f32], disparity: &mut [f32], ok: &mut [u8]) {
+    pub fn prepare_row(
+        &self,
+        inv_depth: &[f32],
+        cos2: &[f32],
+        disparity: &mut [f32],
+        ok: &mut [u8],
+    ) {
         let fb = self.focal_baseline;
         let cos_min = self.max_incidence_deg.to_radians().cos();
-        let cos2_min = if self.max_incidence_deg >= 90.0 { f32::MIN } else { cos_min * cos_min };
+        let cos2_min = if self.max_incidence_deg >= 90.0 {
+            f32::MIN
+        } else {
+            cos_min * cos_min
+        };
         let (d_min, d_max) = (fb / self.max_range, fb / self.min_range);
-        for (((d, o), &iz), &c2) in disparity.iter_mut().zip(ok.iter_mut()).zip(inv_depth).zip(cos2) {
+        for (((d, o), &iz), &c2) in disparity
+            .iter_mut()
+            .zip(ok.iter_mut())
+            .zip(inv_depth)
+            .zip(cos2)
+        {
             *d = fb * iz;
             *o = (*d >= d_min && *d <= d_max && c2 >= cos2_min) as u8;
         }
@@ -158,7 +173,8 @@ impl DepthNoise {
             agree.extend(cur.windows(2).map(|p| ((p[0] - p[1]).abs() <= t) as u8));
             agree.push(1);
             ok[0] &= agree[0];
-            for ((o, &right), &left) in ok[1..].iter_mut().zip(&agree[1..]).zip(&agree[..width - 1]) {
+            for ((o, &right), &left) in ok[1..].iter_mut().zip(&agree[1..]).zip(&agree[..width - 1])
+            {
                 *o &= right & left;
             }
             for nb in [above, below].into_iter().flatten() {
@@ -188,7 +204,11 @@ impl DepthNoise {
                 *o = if valid == 0 {
                     INVALID_DEPTH
                 } else {
-                    let noisy = if sd > 0.0 { d + scratch.gauss.sample(rng) * sd } else { d };
+                    let noisy = if sd > 0.0 {
+                        d + scratch.gauss.sample(rng) * sd
+                    } else {
+                        d
+                    };
                     // Negative disparities clamp to count 0 (no return).
                     table[round_bits(noisy * inv_step).clamp(0, last) as usize]
                 };
@@ -232,7 +252,15 @@ impl DepthNoise {
                 prep(v + 1, &mut rows);
             }
             let (above, cur, below, ok) = rows.window(v, height);
-            self.finish_row(above, cur, below, ok, rng, scratch, &mut out[v * width..(v + 1) * width]);
+            self.finish_row(
+                above,
+                cur,
+                below,
+                ok,
+                rng,
+                scratch,
+                &mut out[v * width..(v + 1) * width],
+            );
         }
     }
 }
@@ -261,7 +289,11 @@ impl RowRing {
 
     /// Rows `v − 1`, `v`, `v + 1` (the outer two `None` at the borders) and
     /// row `v`'s validity.
-    pub fn window(&mut self, v: usize, height: usize) -> (Option<&[f32]>, &[f32], Option<&[f32]>, &mut [u8]) {
+    pub fn window(
+        &mut self,
+        v: usize,
+        height: usize,
+    ) -> (Option<&[f32]>, &[f32], Option<&[f32]>, &mut [u8]) {
         let [d0, d1, d2] = &self.d;
         let by_slot = [d0.as_slice(), d1.as_slice(), d2.as_slice()];
         let above = (v > 0).then(|| by_slot[(v + 2) % 3]);
@@ -348,11 +380,23 @@ impl KinectSensor {
                 shade(self, v + 1);
             }
             let (above, cur, below, ok) = self.rows.window(v, h);
-            self.depth
-                .finish_row(above, cur, below, ok, &mut self.rng_depth, &mut self.scratch, &mut self.row_depth);
+            self.depth.finish_row(
+                above,
+                cur,
+                below,
+                ok,
+                &mut self.rng_depth,
+                &mut self.scratch,
+                &mut self.row_depth,
+            );
             depth.extend_from_slice(&self.row_depth);
             let rgb = &mut self.row_rgb[v % 2];
-            add_colour_noise(self.colour_sigma, &mut self.rng_colour, &mut self.noise_bytes, rgb);
+            add_colour_noise(
+                self.colour_sigma,
+                &mut self.rng_colour,
+                &mut self.noise_bytes,
+                rgb,
+            );
             colour.extend_from_slice(rgb);
         }
         (depth, colour)

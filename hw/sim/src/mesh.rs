@@ -48,7 +48,8 @@ impl TriMesh {
             let base = m.positions.len() as u32;
             let c = n * h;
             let (ea, eb) = (a * h, b * h);
-            m.positions.extend([c - ea - eb, c + ea - eb, c + ea + eb, c - ea + eb]);
+            m.positions
+                .extend([c - ea - eb, c + ea - eb, c + ea + eb, c - ea + eb]);
             m.triangles.push([base, base + 1, base + 2]);
             m.triangles.push([base, base + 2, base + 3]);
         }
@@ -114,8 +115,11 @@ impl TriMesh {
             for i in 0..n {
                 let a = i as f32 / n as f32 * std::f32::consts::TAU;
                 let (s, c) = a.sin_cos();
-                m.positions
-                    .push(Vec3::new(radius * cp * c, radius * cp * s, radius * sp + zc));
+                m.positions.push(Vec3::new(
+                    radius * cp * c,
+                    radius * cp * s,
+                    radius * sp + zc,
+                ));
             }
             if k * 2 == rings && length > 0.0 {
                 // The equator is doubled so that the straight part has length.
@@ -167,7 +171,10 @@ impl TriMesh {
                 .extend(mesh.vertices.iter().map(|v| Vec3::from_array(*v) * scale));
             for f in &mesh.faces {
                 if f.iter().any(|&i| i >= count) {
-                    return Err(err(format!("face index {:?} out of range ({count} vertices)", f)));
+                    return Err(err(format!(
+                        "face index {:?} out of range ({count} vertices)",
+                        f
+                    )));
                 }
                 out.triangles.push([base + f[0], base + f[1], base + f[2]]);
             }
@@ -195,8 +202,12 @@ impl TriMesh {
     pub fn append_transformed(&mut self, other: &TriMesh, f: impl Fn(Vec3) -> Vec3) {
         let base = self.positions.len() as u32;
         self.positions.extend(other.positions.iter().map(|&p| f(p)));
-        self.triangles
-            .extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
         self.closed = self.closed && other.closed;
     }
 
@@ -239,7 +250,11 @@ mod tests {
         assert!((volume(&s) - exact).abs() / exact < 0.03, "{}", volume(&s));
         let cap = TriMesh::capsule(0.02, 0.1);
         let exact = std::f32::consts::PI * 4e-4 * 0.1 + 4.0 / 3.0 * std::f32::consts::PI * 8e-6;
-        assert!((volume(&cap) - exact).abs() / exact < 0.03, "{}", volume(&cap));
+        assert!(
+            (volume(&cap) - exact).abs() / exact < 0.03,
+            "{}",
+            volume(&cap)
+        );
         let zmax = cap.positions.iter().map(|p| p.z).fold(f32::MIN, f32::max);
         assert!((zmax - 0.07).abs() < 1e-6);
     }

@@ -286,7 +286,11 @@ impl Renderer {
         let gb = (dw2 * d1x - dw1 * d2x) * inv_area;
         let gc = w0 - ga * x0 - gb * y0;
         // Edge i: E(x, y) = ex * (y - py) - ey * (x - px) >= 0 inside.
-        let edges = [(x0, y0, x1 - x0, y1 - y0), (x1, y1, x2 - x1, y2 - y1), (x2, y2, x0 - x2, y0 - y2)];
+        let edges = [
+            (x0, y0, x1 - x0, y1 - y0),
+            (x1, y1, x2 - x1, y2 - y1),
+            (x2, y2, x0 - x2, y0 - y2),
+        ];
         let width = self.intrinsics.width as usize;
         let mut y = ymin;
         while y <= ymax {
@@ -502,7 +506,17 @@ mod tests {
 
     #[test]
     fn round_bits_rounds_to_nearest() {
-        for x in [-3.7f32, -2.5, -0.2, 0.0, 0.49, 0.51, 1.5, 255.4, 4_000_000.6] {
+        for x in [
+            -3.7f32,
+            -2.5,
+            -0.2,
+            0.0,
+            0.49,
+            0.51,
+            1.5,
+            255.4,
+            4_000_000.6,
+        ] {
             assert_eq!(round_bits(x), x.round_ties_even() as i32, "{x}");
             assert_eq!(floor_f(x), x.floor(), "{x}");
             assert_eq!(ceil_f(x), x.ceil(), "{x}");

@@ -111,7 +111,7 @@ impl Default for Noise {
             seed: 0,
             depth: DepthNoise::default(),
             colour_sigma: 2.0,
-            joint_play_deg: 0.006,
+            joint_play_deg: 0.009,
         }
     }
 }
@@ -239,7 +239,10 @@ impl Rig {
             reason,
         };
         if !(self.frame_rate_hz.is_finite() && self.frame_rate_hz > 0.0) {
-            return Err(bad("frame_rate_hz".into(), "must be finite and positive".into()));
+            return Err(bad(
+                "frame_rate_hz".into(),
+                "must be finite and positive".into(),
+            ));
         }
         if self.joints.is_empty() {
             return Err(bad("joints".into(), "no actuated joints".into()));
@@ -252,22 +255,40 @@ impl Rig {
                 ));
             }
             if !j.power_on_deg.is_finite() {
-                return Err(bad(format!("joints[{i}].power_on_deg"), "must be finite".into()));
+                return Err(bad(
+                    format!("joints[{i}].power_on_deg"),
+                    "must be finite".into(),
+                ));
             }
             if self.joints[..i].iter().any(|k| k.name == j.name) {
-                return Err(bad(format!("joints[{i}].name"), format!("{:?} listed twice", j.name)));
+                return Err(bad(
+                    format!("joints[{i}].name"),
+                    format!("{:?} listed twice", j.name),
+                ));
             }
         }
         self.camera
             .intrinsics
             .validate()
             .map_err(|e| bad("camera.intrinsics".into(), e.to_string()))?;
-        if !self.camera.xyz.iter().chain(&self.camera.rpy_deg).all(|v| v.is_finite()) {
-            return Err(bad("camera.xyz / camera.rpy_deg".into(), "must be finite".into()));
+        if !self
+            .camera
+            .xyz
+            .iter()
+            .chain(&self.camera.rpy_deg)
+            .all(|v| v.is_finite())
+        {
+            return Err(bad(
+                "camera.xyz / camera.rpy_deg".into(),
+                "must be finite".into(),
+            ));
         }
         let n = &self.noise;
         if !(n.joint_play_deg >= 0.0 && n.colour_sigma >= 0.0 && n.depth.sigma_at_1m >= 0.0) {
-            return Err(bad("noise".into(), "standard deviations must be non-negative".into()));
+            return Err(bad(
+                "noise".into(),
+                "standard deviations must be non-negative".into(),
+            ));
         }
         if !(n.depth.min_range > 0.0 && n.depth.min_range < n.depth.max_range) {
             return Err(bad(
@@ -276,11 +297,17 @@ impl Rig {
             ));
         }
         if self.scene.distractor && !(self.scene.distractor_period_s > 0.0) {
-            return Err(bad("scene.distractor_period_s".into(), "must be positive".into()));
+            return Err(bad(
+                "scene.distractor_period_s".into(),
+                "must be positive".into(),
+            ));
         }
         for (i, o) in self.scene.objects.iter().enumerate() {
             if !o.size.iter().all(|s| s.is_finite() && *s > 0.0) {
-                return Err(bad(format!("scene.objects[{i}].size"), "must be positive".into()));
+                return Err(bad(
+                    format!("scene.objects[{i}].size"),
+                    "must be positive".into(),
+                ));
             }
         }
         Ok(())

@@ -220,7 +220,11 @@ impl RobotModel {
         let materials: HashMap<&str, Vec3> = urdf
             .materials
             .iter()
-            .filter_map(|m| m.color.as_ref().map(|c| (m.name.as_str(), rgba_to_vec3(&c.rgba.0))))
+            .filter_map(|m| {
+                m.color
+                    .as_ref()
+                    .map(|c| (m.name.as_str(), rgba_to_vec3(&c.rgba.0)))
+            })
             .collect();
         let mut link_index = HashMap::new();
         for (i, l) in urdf.links.iter().enumerate() {
@@ -301,18 +305,23 @@ impl RobotModel {
                 s
             };
             for (pose, mesh) in sources {
-                let hull = ConvexPolyhedron::from_convex_hull(&mesh.positions).ok_or_else(|| {
-                    err(format!(
-                        "link {:?}: collision geometry is flat or degenerate, no convex hull",
-                        l.name
-                    ))
-                })?;
+                let hull =
+                    ConvexPolyhedron::from_convex_hull(&mesh.positions).ok_or_else(|| {
+                        err(format!(
+                            "link {:?}: collision geometry is flat or degenerate, no convex hull",
+                            l.name
+                        ))
+                    })?;
                 let (lo, hi) = mesh.positions.iter().fold(
                     (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
                     |(lo, hi), &p| (lo.min(p), hi.max(p)),
                 );
                 let centre = (lo + hi) * 0.5;
-                let radius = mesh.positions.iter().map(|p| p.distance(centre)).fold(0.0, f32::max);
+                let radius = mesh
+                    .positions
+                    .iter()
+                    .map(|p| p.distance(centre))
+                    .fold(0.0, f32::max);
                 colliders.push(Collider {
                     link_from_hull: pose,
                     hull: Arc::new(hull),
@@ -336,7 +345,10 @@ impl RobotModel {
             }
             let find = |name: &str, role: &str| {
                 link_index.get(name).copied().ok_or_else(|| {
-                    err(format!("joint {:?}: {role} link {name:?} does not exist", j.name))
+                    err(format!(
+                        "joint {:?}: {role} link {name:?} does not exist",
+                        j.name
+                    ))
                 })
             };
             let parent = find(&j.parent.link, "parent")?;
@@ -365,7 +377,10 @@ impl RobotModel {
                 axis.try_normalize().unwrap_or(DVec3::X)
             } else {
                 axis.try_normalize().ok_or_else(|| {
-                    err(format!("joint {:?}: <axis xyz> {:?} has zero length", j.name, j.axis.xyz.0))
+                    err(format!(
+                        "joint {:?}: <axis xyz> {:?} has zero length",
+                        j.name, j.axis.xyz.0
+                    ))
                 })?
             };
             let (lower, upper) = match kind {
@@ -406,7 +421,10 @@ impl RobotModel {
                 return Err(err(format!(
                     "the links do not form one tree: {} roots ({})",
                     many.len(),
-                    many.iter().map(|&i| links[i].name.as_str()).collect::<Vec<_>>().join(", ")
+                    many.iter()
+                        .map(|&i| links[i].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 )));
             }
         };
@@ -486,6 +504,8 @@ fn check_positive(
     if values.iter().all(|v| v.is_finite() && *v > 0.0) {
         Ok(())
     } else {
-        Err(err(format!("{what}: {field} {values:?} must be finite and positive")))
+        Err(err(format!(
+            "{what}: {field} {values:?} must be finite and positive"
+        )))
     }
 }

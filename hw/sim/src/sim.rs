@@ -16,8 +16,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::SimError;
 use crate::collision::{CollisionChecker, Obstacle};
-use crate::mesh::TriMesh;
 use crate::kinect::KinectSensor;
+use crate::mesh::TriMesh;
 use crate::render::{DrawItem, Renderer};
 use crate::rig::{DEFAULT_URDF, Rig};
 use crate::robot::{JointType, MeshPaths, RobotModel};
@@ -192,7 +192,11 @@ fn affine_f32(a: &DAffine3) -> Affine3A {
 /// Per-unit scale of rig degrees: radians for revolute joints, metres (from
 /// millimetres) for prismatic ones.
 fn rig_unit(kind: JointType) -> f64 {
-    if kind == JointType::Prismatic { 1e-3 } else { 1f64.to_radians() }
+    if kind == JointType::Prismatic {
+        1e-3
+    } else {
+        1f64.to_radians()
+    }
 }
 
 impl Sim {
@@ -217,7 +221,8 @@ impl Sim {
             field,
             reason,
         };
-        let package_dirs: Vec<PathBuf> = rig.package_paths.iter().map(|p| base_dir.join(p)).collect();
+        let package_dirs: Vec<PathBuf> =
+            rig.package_paths.iter().map(|p| base_dir.join(p)).collect();
         let robot = if rig.urdf == Path::new("<built-in>") {
             RobotModel::from_urdf_str(
                 DEFAULT_URDF,
@@ -231,17 +236,25 @@ impl Sim {
             RobotModel::from_urdf_file(&base_dir.join(&rig.urdf), &package_dirs)?
         };
         let hand_link = robot.link_index(&rig.hand_link).ok_or_else(|| {
-            rig_err("hand_link".into(), format!("no link {:?} in the URDF", rig.hand_link))
+            rig_err(
+                "hand_link".into(),
+                format!("no link {:?} in the URDF", rig.hand_link),
+            )
         })?;
         let camera_link = if rig.camera.link == "world" {
             None
         } else {
             Some(robot.link_index(&rig.camera.link).ok_or_else(|| {
-                rig_err("camera.link".into(), format!("no link {:?} in the URDF", rig.camera.link))
+                rig_err(
+                    "camera.link".into(),
+                    format!("no link {:?} in the URDF", rig.camera.link),
+                )
             })?)
         };
-        let link_from_camera =
-            DAffine3::from_rotation_translation(rpy_deg(rig.camera.rpy_deg), DVec3::from_array(rig.camera.xyz));
+        let link_from_camera = DAffine3::from_rotation_translation(
+            rpy_deg(rig.camera.rpy_deg),
+            DVec3::from_array(rig.camera.xyz),
+        );
 
         let mut q = vec![0.0; robot.joints.len()];
         // Passive movable joints rest at zero, or at the limit nearest zero.
@@ -255,11 +268,17 @@ impl Sim {
         let mut joint_info = Vec::new();
         for (i, rj) in rig.joints.iter().enumerate() {
             let ji = robot.joint_index(&rj.name).ok_or_else(|| {
-                rig_err(format!("joints[{i}].name"), format!("no joint {:?} in the URDF", rj.name))
+                rig_err(
+                    format!("joints[{i}].name"),
+                    format!("no joint {:?} in the URDF", rj.name),
+                )
             })?;
             let j = &robot.joints[ji];
             if !j.is_movable() {
-                return Err(rig_err(format!("joints[{i}].name"), format!("{:?} is a fixed joint", rj.name)));
+                return Err(rig_err(
+                    format!("joints[{i}].name"),
+                    format!("{:?} is a fixed joint", rj.name),
+                ));
             }
             let unit = rig_unit(j.kind);
             let power_on = rj.power_on_deg * unit;
@@ -304,7 +323,8 @@ impl Sim {
         let mut obstacles = Vec::new();
         let mut add_box = |name: String, size: DVec3, pose: DAffine3, colour: Vec3| {
             let mesh = Arc::new(TriMesh::cuboid(size.as_vec3()));
-            if let Some(hull) = parry3d::shape::ConvexPolyhedron::from_convex_hull(&mesh.positions) {
+            if let Some(hull) = parry3d::shape::ConvexPolyhedron::from_convex_hull(&mesh.positions)
+            {
                 obstacles.push(Obstacle::new(name, pose, Arc::new(hull)));
             }
             scene.push(SceneItem {
@@ -409,7 +429,9 @@ impl Sim {
                     .position(|j| j.name == joint)
                     .ok_or(HwError::UnknownJoint { name: joint })?;
                 if !jump.is_finite() {
-                    return Err(SimError::InvalidArgument(format!("encoder glitch {jump} is not finite")));
+                    return Err(SimError::InvalidArgument(format!(
+                        "encoder glitch {jump} is not finite"
+                    )));
                 }
                 w.servos[i].glitch += jump;
             }
@@ -463,7 +485,11 @@ impl World {
             }
             moved = true;
             let stepsize = s.speed * dt;
-            let mut next = if err.abs() <= stepsize { s.target } else { cur + stepsize * err.signum() };
+            let mut next = if err.abs() <= stepsize {
+                s.target
+            } else {
+                cur + stepsize * err.signum()
+            };
             let j = &self.robot.joints[ji];
             if next > j.upper || next < j.lower {
                 let limit = next.clamp(j.lower, j.upper);
@@ -491,7 +517,10 @@ impl World {
         self.q = proposed;
         self.poses = poses;
         if let Some(kind) = limit_fault {
-            self.faults.push(Fault { time: self.time, kind });
+            self.faults.push(Fault {
+                time: self.time,
+                kind,
+            });
             self.halt();
         }
     }
@@ -525,12 +554,18 @@ impl World {
             }
         }
         for (i, s) in self.scene.iter().enumerate() {
-            items.push((s.mesh.clone(), camera_from_world * s.world_from_mesh, s.colour, 1000 + i as u32));
+            items.push((
+                s.mesh.clone(),
+                camera_from_world * s.world_from_mesh,
+                s.colour,
+                1000 + i as u32,
+            ));
         }
         let sc = &self.rig.scene;
         if sc.distractor {
             let phase = std::f64::consts::TAU * self.time / sc.distractor_period_s;
-            let c = DVec3::from_array(sc.distractor_centre) + DVec3::Y * sc.distractor_amplitude * phase.sin();
+            let c = DVec3::from_array(sc.distractor_centre)
+                + DVec3::Y * sc.distractor_amplitude * phase.sin();
             let pose = DAffine3::from_rotation_translation(DQuat::from_rotation_z(0.5 * phase), c);
             items.push((
                 self.distractor_mesh.clone(),
@@ -632,7 +667,10 @@ impl Actuators for Sim {
 
     fn is_settled(&mut self) -> Result<bool, HwError> {
         let w = self.lock();
-        Ok(w.servos.iter().zip(&w.actuated).all(|(s, &ji)| w.q[ji] == s.target))
+        Ok(w.servos
+            .iter()
+            .zip(&w.actuated)
+            .all(|(s, &ji)| w.q[ji] == s.target))
     }
 }
 
@@ -654,7 +692,11 @@ impl DepthCamera for Sim {
         }
         // A frozen camera repeats the last frame it delivered; frames are
         // only kept while a freeze is pending (a copy costs ~0.3 ms).
-        let frozen = if w.freeze_frames > 0 { w.last_frame.clone() } else { None };
+        let frozen = if w.freeze_frames > 0 {
+            w.last_frame.clone()
+        } else {
+            None
+        };
         let (depth, colour) = match frozen {
             Some(last) => {
                 w.freeze_frames -= 1;
