@@ -6,7 +6,8 @@
 //!   noise on: one 30 Hz actuator step with collision checks, rasterisation,
 //!   shading, the Kinect depth model and colour noise.
 //! - `grab/default_rig_noise_off`: the same with every noise source off.
-//! - `step/default_rig`: one actuator step without rendering.
+//! - `step/default_rig_moving`: one actuator step (joint motion and
+//!   collision checks) without rendering.
 //! - `kinect/apply`: the depth sensor model alone on a rendered frame.
 
 use amb_hw::{Actuators, DepthCamera, JointTarget};
@@ -26,7 +27,7 @@ fn moving_sim(noise: Noise) -> Sim {
     // shoulder and elbow, so that every frame includes a collision check.
     let targets: Vec<JointTarget> = ["r_shoulder_yaw", "r_elbow"]
         .iter()
-        .map(|j| JointTarget::new(*j, 0.5, 0.01))
+        .map(|j| JointTarget::new(*j, 0.3, 0.001))
         .collect();
     sim.command(&targets).expect("command");
     sim
@@ -44,8 +45,21 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
 
+    // Actuator stepping alone: the arm sweeps back and forth so that every
+    // step moves joints and runs the collision checks.
     let mut sim = moving_sim(Noise::default());
-    c.bench_function("step/default_rig", |b| b.iter(|| sim.step()));
+    let mut out = true;
+    c.bench_function("step/default_rig_moving", |b| {
+        b.iter(|| {
+            if sim.is_settled().expect("settled") {
+                out = !out;
+                let q = if out { 0.3 } else { 0.0 };
+                sim.command(&[JointTarget::new("r_shoulder_yaw", q, 0.2)])
+                    .expect("command");
+            }
+            sim.step()
+        })
+    });
 
     // The sensor model alone, on an ideal frame of the hand in front of a wall.
     let sim = Sim::default_rig().expect("default rig");
@@ -88,19 +102,4 @@ criterion_group! {
     targets = bench
 }
 
-fn bench_rng(c: &mut Criterion) {
-    use rand_distr::{Distribution, StandardNormal};
-    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
-    c.bench_function("rng/standard_normal_f32_x1000", |b| {
-        b.iter(|| {
-            let mut s = 0.0f32;
-            for _ in 0..1000 {
-                let g: f32 = StandardNormal.sample(&mut rng);
-                s += g;
-            }
-            black_box(s)
-        })
-    });
-}
-criterion_group!(rng_benches, bench_rng);
-criterion_main!(benches, rng_benches);
+criterion_main!(benches);

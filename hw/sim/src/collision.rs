@@ -51,7 +51,7 @@ pub struct CollisionChecker {
 }
 
 fn to_pose(a: &DAffine3) -> Pose {
-    let q = DQuat::from_mat3(&a.matrix3.into()).normalize();
+    let q = DQuat::from_mat3(&a.matrix3).normalize();
     Pose::from_parts(
         Vec3::new(
             a.translation.x as f32,

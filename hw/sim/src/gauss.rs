@@ -1,21 +1,27 @@
 //! A fast `f32` standard normal sampler for per-pixel sensor noise.
 //!
 //! `rand_distr::StandardNormal` samples in `f64` and costs ~4.5 ns here; the
-//! depth model draws ~270k samples a frame, so this is the 128-layer ziggurat
+//! depth model draws ~270k samples a frame, so this is the 256-layer ziggurat
 //! of Marsaglia & Tsang ("The Ziggurat Method for Generating Random
 //! Variables", J. Stat. Software 5(8), 2000, doi:10.18637/jss.v005.i08) in
 //! `f32`, with Doornik's fix (2005) of drawing the layer index from bits not
 //! used for the value, so that value and layer are independent. It is exact
 //! (not an approximation): the wedge and tail are sampled by rejection.
+//!
+//! A draw takes 32 random bits: 8 for the layer (256 layers, so that 99.3%
+//! of draws take the fast path) and 24 (signed) for the value, which is all
+//! the resolution an `f32` sample can hold, so one 64-bit random word gives
+//! two samples ([`Ziggurat::fill`]).
 
 use rand::Rng;
 
-const LAYERS: usize = 128;
-/// Start of the tail, `r` in the paper.
-const R: f64 = 3.442_619_855_899;
-/// Area of each layer, `v`.
-const V: f64 = 9.912_563_035_262_17e-3;
-const M1: f64 = 2_147_483_648.0; // 2^31
+const LAYERS: usize = 256;
+/// Start of the tail, `r` in the paper (256 layers).
+const R: f64 = 3.654_152_885_361_009;
+/// Area of each layer, `v` (256 layers).
+const V: f64 = 4.928_673_233_99e-3;
+/// Scale of the 24-bit signed value: |hz| < 2^23.
+const M1: f64 = 8_388_608.0;
 
 /// Ziggurat tables; build once, sample many times.
 #[derive(Clone, Debug)]
@@ -59,16 +65,35 @@ impl Ziggurat {
     /// One standard normal sample.
     #[inline]
     pub fn sample(&self, rng: &mut impl Rng) -> f32 {
-        loop {
+        let bits = rng.next_u32();
+        self.from_bits(bits, rng)
+    }
+
+    /// Fills `out` with standard normal samples, two per 64-bit random word.
+    pub fn fill(&self, rng: &mut impl Rng, out: &mut [f32]) {
+        for pair in out.chunks_mut(2) {
             let bits = rng.next_u64();
-            let hz = bits as u32 as i32;
-            let iz = ((bits >> 32) as usize) & (LAYERS - 1);
+            pair[0] = self.from_bits(bits as u32, rng);
+            if let Some(second) = pair.get_mut(1) {
+                *second = self.from_bits((bits >> 32) as u32, rng);
+            }
+        }
+    }
+
+    /// A sample from 32 random bits: the low 8 choose the layer, the high
+    /// 24 are the signed value. Rejections draw fresh bits from `rng`.
+    #[inline]
+    fn from_bits(&self, mut bits: u32, rng: &mut impl Rng) -> f32 {
+        loop {
+            let iz = (bits & (LAYERS as u32 - 1)) as usize;
+            let hz = (bits as i32) >> 8;
             if hz.unsigned_abs() < self.k[iz] {
-                return hz as f32 * self.w[iz]; // ~98.8% of draws end here
+                return hz as f32 * self.w[iz]; // ~99.3% of draws end here
             }
             if let Some(x) = self.slow(hz, iz, rng) {
                 return x;
             }
+            bits = rng.next_u32();
         }
     }
 
@@ -119,16 +144,21 @@ mod tests {
         let z = Ziggurat::new();
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
         let n = 400_000;
-        let mut xs: Vec<f64> = (0..n).map(|_| z.sample(&mut rng) as f64).collect();
+        let mut xs = vec![0.0f32; n];
+        z.fill(&mut rng, &mut xs[..n / 2]);
+        for x in &mut xs[n / 2..] {
+            *x = z.sample(&mut rng);
+        }
+        let mut xs: Vec<f64> = xs.into_iter().map(f64::from).collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
         let kurt = xs.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n as f64 / (var * var);
         assert!(mean.abs() < 0.006, "mean {mean}");
         assert!((var - 1.0).abs() < 0.01, "variance {var}");
         assert!((kurt - 3.0).abs() < 0.05, "kurtosis {kurt}");
-        // Tail mass beyond the ziggurat base (3.44σ) must be there: 5.76e-4.
+        // Tail mass beyond the ziggurat base (3.65σ) must be there: 2.58e-4.
         let tail = xs.iter().filter(|x| x.abs() > R).count() as f64 / n as f64;
-        assert!((tail - 5.76e-4).abs() < 1.5e-4, "tail {tail}");
+        assert!((tail - 2.58e-4).abs() < 0.8e-4, "tail {tail}");
         // Kolmogorov–Smirnov distance against Φ; the 1% critical value for
         // n = 400k is 1.63/sqrt(n) = 0.0026.
         xs.sort_by(f64::total_cmp);

@@ -149,38 +149,43 @@ impl DepthNoise {
     }
 
     /// Second pass over one row: drops pixels whose disparity jumps by more
-    /// than `edge_disparity_px` to a 4-neighbour (`above` and `below` are
-    /// the neighbouring rows' disparities, `None` at the image border), then
-    /// adds Gaussian disparity noise, quantises and converts to depth.
-    #[allow(clippy::too_many_arguments)]
+    /// than `edge_disparity_px` to a 4-neighbour, then adds Gaussian
+    /// disparity noise, quantises and converts to depth (metres) in `out`.
     pub fn finish_row(
         &self,
-        above: Option<&[f32]>,
-        cur: &[f32],
-        below: Option<&[f32]>,
-        ok: &mut [u8],
+        row: RowWindow<'_>,
         rng: &mut impl Rng,
         scratch: &mut KinectScratch,
         out: &mut [f32],
     ) {
+        let RowWindow {
+            above,
+            cur,
+            below,
+            ok,
+        } = row;
         let width = cur.len();
         let t = self.edge_disparity_px;
-        if t.is_finite() && width > 0 {
-            // Branch-free passes that the compiler vectorises: first whether
-            // each pixel and its right neighbour agree, then both sides.
-            let agree = &mut scratch.agree;
-            agree.clear();
-            agree.extend(cur.windows(2).map(|p| ((p[0] - p[1]).abs() <= t) as u8));
-            agree.push(1);
-            ok[0] &= agree[0];
-            for ((o, &right), &left) in ok[1..].iter_mut().zip(&agree[1..]).zip(&agree[..width - 1])
-            {
-                *o &= right & left;
+        if t.is_finite() && width > 2 {
+            // One branch-free pass that the compiler vectorises: each pixel
+            // against its left, right, upper and lower neighbours (a missing
+            // row is replaced by the row itself, which always agrees).
+            let agrees = |a: f32, b: f32| ((a - b).abs() <= t) as u8;
+            let (up, down) = (above.unwrap_or(cur), below.unwrap_or(cur));
+            let inner = ok[1..width - 1]
+                .iter_mut()
+                .zip(
+                    cur[1..width - 1]
+                        .iter()
+                        .zip(&cur[..width - 2])
+                        .zip(&cur[2..]),
+                )
+                .zip(up[1..width - 1].iter().zip(&down[1..width - 1]));
+            for ((o, ((&c, &l), &r)), (&a, &b)) in inner {
+                *o &= agrees(c, l) & agrees(c, r) & agrees(c, a) & agrees(c, b);
             }
-            for nb in [above, below].into_iter().flatten() {
-                for ((o, &a), &b) in ok.iter_mut().zip(cur).zip(nb) {
-                    *o &= ((a - b).abs() <= t) as u8;
-                }
+            for (u, nb) in [(0, 1), (width - 1, width - 2)] {
+                ok[u] &= agrees(cur[u], cur[nb]) & agrees(cur[u], up[u]) & agrees(cur[u], down[u]);
             }
         }
         let sd = self.disparity_sigma_px();
@@ -199,16 +204,19 @@ impl DepthNoise {
                 table.extend((1..=max_count).map(|m| fb / (m as f32 * step)));
             }
             let last = table.len() as i32 - 1;
+            // Gaussians for the row's valid pixels in one tight loop.
+            let valid_count = ok.iter().map(|&v| v as usize).sum::<usize>();
+            let noise = &mut scratch.noise;
+            noise.clear();
+            noise.resize(if sd > 0.0 { valid_count } else { 0 }, 0.0);
+            scratch.gauss.fill(rng, noise);
+            let mut next = noise.iter();
             let table = &scratch.depth_table;
             for ((o, &d), &valid) in out.iter_mut().zip(cur).zip(ok.iter()) {
                 *o = if valid == 0 {
                     INVALID_DEPTH
                 } else {
-                    let noisy = if sd > 0.0 {
-                        d + scratch.gauss.sample(rng) * sd
-                    } else {
-                        d
-                    };
+                    let noisy = d + next.next().copied().unwrap_or(0.0) * sd;
                     // Negative disparities clamp to count 0 (no return).
                     table[round_bits(noisy * inv_step).clamp(0, last) as usize]
                 };
@@ -251,16 +259,8 @@ impl DepthNoise {
             if v + 1 < height {
                 prep(v + 1, &mut rows);
             }
-            let (above, cur, below, ok) = rows.window(v, height);
-            self.finish_row(
-                above,
-                cur,
-                below,
-                ok,
-                rng,
-                scratch,
-                &mut out[v * width..(v + 1) * width],
-            );
+            let row = rows.window(v, height);
+            self.finish_row(row, rng, scratch, &mut out[v * width..(v + 1) * width]);
         }
     }
 }
@@ -287,26 +287,38 @@ impl RowRing {
         (&mut self.d[v % 3], &mut self.ok[v % 3])
     }
 
-    /// Rows `v − 1`, `v`, `v + 1` (the outer two `None` at the borders) and
-    /// row `v`'s validity.
-    pub fn window(
-        &mut self,
-        v: usize,
-        height: usize,
-    ) -> (Option<&[f32]>, &[f32], Option<&[f32]>, &mut [u8]) {
+    /// Rows `v − 1`, `v`, `v + 1` of an image `height` rows high.
+    pub fn window(&mut self, v: usize, height: usize) -> RowWindow<'_> {
         let [d0, d1, d2] = &self.d;
         let by_slot = [d0.as_slice(), d1.as_slice(), d2.as_slice()];
-        let above = (v > 0).then(|| by_slot[(v + 2) % 3]);
-        let below = (v + 1 < height).then(|| by_slot[(v + 1) % 3]);
-        (above, by_slot[v % 3], below, &mut self.ok[v % 3])
+        RowWindow {
+            above: (v > 0).then(|| by_slot[(v + 2) % 3]),
+            cur: by_slot[v % 3],
+            below: (v + 1 < height).then(|| by_slot[(v + 1) % 3]),
+            ok: &mut self.ok[v % 3],
+        }
     }
+}
+
+/// One row's disparities with its neighbours', as [`DepthNoise::finish_row`]
+/// needs them.
+#[derive(Debug)]
+pub struct RowWindow<'a> {
+    /// Disparities of the row above (`None` on the first row), pixels.
+    pub above: Option<&'a [f32]>,
+    /// Disparities of this row, pixels.
+    pub cur: &'a [f32],
+    /// Disparities of the row below (`None` on the last row), pixels.
+    pub below: Option<&'a [f32]>,
+    /// Whether each pixel of this row can return (updated in place).
+    pub ok: &'a mut [u8],
 }
 
 /// Buffers reused by the depth model from frame to frame.
 #[derive(Clone, Debug, Default)]
 pub struct KinectScratch {
     gauss: Ziggurat,
-    agree: Vec<u8>,
+    noise: Vec<f32>,
     /// Depth (metres) of each integer disparity count.
     depth_table: Vec<f32>,
 }
@@ -379,12 +391,9 @@ impl KinectSensor {
             if v + 1 < h {
                 shade(self, v + 1);
             }
-            let (above, cur, below, ok) = self.rows.window(v, h);
+            let row = self.rows.window(v, h);
             self.depth.finish_row(
-                above,
-                cur,
-                below,
-                ok,
+                row,
                 &mut self.rng_depth,
                 &mut self.scratch,
                 &mut self.row_depth,

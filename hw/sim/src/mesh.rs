@@ -242,16 +242,23 @@ mod tests {
     fn primitives_are_closed_outward_and_of_the_right_volume() {
         let b = TriMesh::cuboid(Vec3::new(0.1, 0.2, 0.3));
         assert!((volume(&b) - 0.006).abs() < 1e-7);
+        // A cylinder tessellated with n segments is an n-gon prism.
         let c = TriMesh::cylinder(0.05, 0.2);
-        let exact = std::f32::consts::PI * 0.05 * 0.05 * 0.2;
-        assert!((volume(&c) - exact).abs() / exact < 0.02, "{}", volume(&c));
+        let n = ROUND_SEGMENTS as f32;
+        let prism = 0.5 * n * 0.05 * 0.05 * (std::f32::consts::TAU / n).sin() * 0.2;
+        assert!((volume(&c) - prism).abs() / prism < 1e-5, "{}", volume(&c));
+        // Inscribed polyhedra: a little less than the round solid.
         let s = TriMesh::sphere(0.1);
         let exact = 4.0 / 3.0 * std::f32::consts::PI * 1e-3;
-        assert!((volume(&s) - exact).abs() / exact < 0.03, "{}", volume(&s));
+        assert!(
+            volume(&s) < exact && volume(&s) > 0.93 * exact,
+            "{}",
+            volume(&s)
+        );
         let cap = TriMesh::capsule(0.02, 0.1);
         let exact = std::f32::consts::PI * 4e-4 * 0.1 + 4.0 / 3.0 * std::f32::consts::PI * 8e-6;
         assert!(
-            (volume(&cap) - exact).abs() / exact < 0.03,
+            volume(&cap) < exact && volume(&cap) > 0.95 * exact,
             "{}",
             volume(&cap)
         );
