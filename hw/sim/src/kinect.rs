@@ -207,7 +207,7 @@ impl DepthNoise {
             // Gaussians for the row's valid pixels in one tight loop.
             let valid_count = ok.iter().map(|&v| v as usize).sum::<usize>();
             let noise = &mut scratch.noise;
-            noise.clear();
+            // No clear: `fill` overwrites every element.
             noise.resize(if sd > 0.0 { valid_count } else { 0 }, 0.0);
             scratch.gauss.fill(rng, noise);
             let mut next = noise.iter();

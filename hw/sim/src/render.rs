@@ -142,8 +142,7 @@ impl Renderer {
         self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
         self.inv_z.clear();
         self.inv_z.resize(n, 0.0);
-        // Ids are only read where the z-buffer was written (1/z > 0), so the
-        // id buffer needs no clearing.
+        self.tri_id.clear();
         self.tri_id.resize(n, u32::MAX);
         self.tris.clear();
         for item in items {
@@ -345,12 +344,8 @@ impl Renderer {
         while u < width {
             // A run of pixels showing the same triangle: its data are loaded
             // once and the inner loop has no branches on the id.
-            let key = |x: usize| if inv_depth[x] > 0.0 { ids[x] } else { u32::MAX };
-            let id = key(u);
-            let mut end = u + 1;
-            while end < width && key(end) == id {
-                end += 1;
-            }
+            let id = ids[u];
+            let end = u + 1 + ids[u + 1..].iter().take_while(|&&i| i == id).count();
             if id == u32::MAX {
                 cos2[u..end].fill(0.0);
                 for px in rgb[3 * u..3 * end].chunks_exact_mut(3) {
