@@ -66,16 +66,16 @@ impl Ziggurat {
     #[inline]
     pub fn sample(&self, rng: &mut impl Rng) -> f32 {
         let bits = rng.next_u32();
-        self.from_bits(bits, rng)
+        self.sample_bits(bits, rng)
     }
 
     /// Fills `out` with standard normal samples, two per 64-bit random word.
     pub fn fill(&self, rng: &mut impl Rng, out: &mut [f32]) {
         for pair in out.chunks_mut(2) {
             let bits = rng.next_u64();
-            pair[0] = self.from_bits(bits as u32, rng);
+            pair[0] = self.sample_bits(bits as u32, rng);
             if let Some(second) = pair.get_mut(1) {
-                *second = self.from_bits((bits >> 32) as u32, rng);
+                *second = self.sample_bits((bits >> 32) as u32, rng);
             }
         }
     }
@@ -83,7 +83,7 @@ impl Ziggurat {
     /// A sample from 32 random bits: the low 8 choose the layer, the high
     /// 24 are the signed value. Rejections draw fresh bits from `rng`.
     #[inline]
-    fn from_bits(&self, mut bits: u32, rng: &mut impl Rng) -> f32 {
+    fn sample_bits(&self, mut bits: u32, rng: &mut impl Rng) -> f32 {
         loop {
             let iz = (bits & (LAYERS as u32 - 1)) as usize;
             let hz = (bits as i32) >> 8;

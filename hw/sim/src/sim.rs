@@ -208,16 +208,21 @@ impl Sim {
     /// Reads a rig file and builds its simulator.
     pub fn from_rig_file(path: &Path) -> Result<Self, SimError> {
         let (rig, dir) = Rig::from_file(path)?;
-        Self::new(rig, &dir)
+        Self::build(rig, &dir, path)
     }
 
     /// Builds a simulator for `rig`, resolving relative paths against
     /// `base_dir` (the rig file's folder). Fails with a typed error naming
     /// the file and field when the rig and its URDF disagree.
     pub fn new(rig: Rig, base_dir: &Path) -> Result<Self, SimError> {
-        let rig_file = base_dir.join("rig.toml");
+        let source = PathBuf::from(format!("<rig {:?}>", rig.name));
+        Self::build(rig, base_dir, &source)
+    }
+
+    /// [`Sim::new`], naming `rig_file` in errors.
+    fn build(rig: Rig, base_dir: &Path, rig_file: &Path) -> Result<Self, SimError> {
         let rig_err = |field: String, reason: String| SimError::Rig {
-            file: rig_file.clone(),
+            file: rig_file.to_owned(),
             field,
             reason,
         };
@@ -334,19 +339,28 @@ impl Sim {
             });
         };
         let s = &rig.scene;
+        // Wall and floor meet without hidden overlap (hidden geometry still
+        // costs rasterisation): the wall stands on the floor, the floor ends
+        // at the wall.
+        let (wall_bottom, wall_top) = (s.floor_height.unwrap_or(-1.5), 2.5);
         if let Some(d) = s.wall_distance {
             add_box(
                 "wall".into(),
-                DVec3::new(0.05, 6.0, 4.0),
-                DAffine3::from_translation(DVec3::new(d + 0.025, 0.0, 0.5)),
+                DVec3::new(0.05, 6.0, wall_top - wall_bottom),
+                DAffine3::from_translation(DVec3::new(
+                    d + 0.025,
+                    0.0,
+                    0.5 * (wall_top + wall_bottom),
+                )),
                 Vec3::new(0.78, 0.76, 0.70),
             );
         }
         if let Some(h) = s.floor_height {
+            let (near, far) = (-2.0, s.wall_distance.unwrap_or(4.0));
             add_box(
                 "floor".into(),
-                DVec3::new(6.0, 6.0, 0.05),
-                DAffine3::from_translation(DVec3::new(1.0, 0.0, h - 0.025)),
+                DVec3::new(far - near, 6.0, 0.05),
+                DAffine3::from_translation(DVec3::new(0.5 * (near + far), 0.0, h - 0.025)),
                 Vec3::new(0.42, 0.40, 0.38),
             );
         }

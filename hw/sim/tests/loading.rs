@@ -189,3 +189,62 @@ fn malformed_rig_names_the_file_and_field() {
     let err = Sim::new(rig, Path::new(".")).unwrap_err().to_string();
     assert!(err.contains("hand_link") && err.contains("claw"), "{err}");
 }
+
+#[test]
+fn rig_file_errors_name_that_file() {
+    let dir = common::temp_dir("bad-rig-file");
+    std::fs::write(dir.join("one.urdf"), common::ONE_JOINT_URDF).unwrap();
+    let text = common::plane_rig_toml("one.urdf", 1.0).replace("name = \"j1\"", "name = \"j9\"");
+    std::fs::write(dir.join("bad_rig.toml"), text).unwrap();
+    let err = Sim::from_rig_file(&dir.join("bad_rig.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad_rig.toml") && err.contains("joints[0].name") && err.contains("j9"),
+        "{err}"
+    );
+    let err = Sim::from_rig_file(&dir.join("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing.toml"), "{err}");
+}
+
+/// A unit cube as a minimal Collada 1.4 document.
+const CUBE_DAE: &str = r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries>
+    <geometry id="cube" name="cube">
+      <mesh>
+        <source id="cube-pos">
+          <float_array id="cube-pos-array" count="24">0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1</float_array>
+          <technique_common>
+            <accessor source="#cube-pos-array" count="8" stride="3">
+              <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+            </accessor>
+          </technique_common>
+        </source>
+        <vertices id="cube-vtx"><input semantic="POSITION" source="#cube-pos"/></vertices>
+        <triangles count="12">
+          <input semantic="VERTEX" source="#cube-vtx" offset="0"/>
+          <p>0 3 2 0 2 1 4 5 6 4 6 7 0 1 5 0 5 4 3 7 6 3 6 2 0 4 7 0 7 3 1 2 6 1 6 5</p>
+        </triangles>
+      </mesh>
+    </geometry>
+  </library_geometries>
+  <library_visual_scenes>
+    <visual_scene id="scene">
+      <node id="node"><instance_geometry url="#cube"/></node>
+    </visual_scene>
+  </library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"##;
+
+#[test]
+fn urdf_with_collada_mesh_loads() {
+    let dir = common::temp_dir("dae");
+    std::fs::write(dir.join("cube.dae"), CUBE_DAE).unwrap();
+    std::fs::write(dir.join("r.urdf"), mesh_urdf("cube.dae")).unwrap();
+    check_cube(&RobotModel::from_urdf_file(&dir.join("r.urdf"), &[]).unwrap());
+}
