@@ -189,14 +189,18 @@ impl DepthNoise {
             }
         }
         let sd = self.disparity_sigma_px();
-        if self.disparity_step_px > 0.0 {
+        let step = self.disparity_step_px;
+        let fb = self.focal_baseline;
+        // Disparity counts up to the nearest range plus 8 σ of noise.
+        let max_count = if step > 0.0 {
+            (((fb / self.min_range + 8.0 * sd) / step) as usize).saturating_add(2)
+        } else {
+            usize::MAX
+        };
+        if step > 0.0 && max_count <= MAX_TABLE {
             // Depth from a table indexed by the integer disparity count, as in
             // the sensor itself: no division per pixel.
-            let step = self.disparity_step_px;
             let inv_step = 1.0 / step;
-            let fb = self.focal_baseline;
-            let d_max = fb / self.min_range;
-            let max_count = ((d_max + 8.0 * sd) * inv_step) as usize + 2;
             let table = &mut scratch.depth_table;
             if table.len() != max_count + 1 || table.get(1) != Some(&(fb / step)) {
                 table.clear();
@@ -313,6 +317,10 @@ pub struct RowWindow<'a> {
     /// Whether each pixel of this row can return (updated in place).
     pub ok: &'a mut [u8],
 }
+
+/// Longest depth-per-count table (a Kinect needs about 700 entries); finer
+/// quantisation falls back to a division per pixel.
+const MAX_TABLE: usize = 1 << 16;
 
 /// Buffers reused by the depth model from frame to frame.
 #[derive(Clone, Debug, Default)]
@@ -470,5 +478,23 @@ mod tests {
             assert_eq!(out[i], INVALID_DEPTH, "pixel {i}");
         }
         assert!(out[3 * w] > 0.99 && out[3 * w] < 1.01);
+    }
+
+    #[test]
+    fn very_fine_quantisation_divides_instead_of_building_a_huge_table() {
+        let k = DepthNoise {
+            disparity_step_px: 1e-5,
+            sigma_at_1m: 0.0,
+            ..DepthNoise::default()
+        };
+        let ideal = flat(1.0, 64);
+        let mut out = vec![0.0; 64];
+        let mut scratch = KinectScratch::default();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        k.apply(&ideal, 8, &mut rng, &mut scratch, &mut out);
+        assert!(scratch.depth_table.len() <= MAX_TABLE + 1);
+        for z in out {
+            assert!((z - 1.0).abs() < 1e-4, "{z}");
+        }
     }
 }

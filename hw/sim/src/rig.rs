@@ -290,6 +290,18 @@ impl Rig {
                 "standard deviations must be non-negative".into(),
             ));
         }
+        if !(n.depth.disparity_step_px >= 0.0 && n.depth.disparity_step_px.is_finite()) {
+            return Err(bad(
+                "noise.depth.disparity_step_px".into(),
+                "must be 0 (off) or a positive number of pixels".into(),
+            ));
+        }
+        if !(n.depth.focal_baseline > 0.0 && n.depth.focal_baseline.is_finite()) {
+            return Err(bad(
+                "noise.depth.focal_baseline".into(),
+                "must be positive".into(),
+            ));
+        }
         if !(n.depth.min_range > 0.0 && n.depth.min_range < n.depth.max_range) {
             return Err(bad(
                 "noise.depth.min_range / max_range".into(),
