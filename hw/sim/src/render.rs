@@ -85,6 +85,8 @@ pub struct Renderer {
     tris: Vec<TriInfo>,
     cam_verts: Vec<Vec3A>,
     texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
+    /// `(u − cx) / fx` for every column `u`.
+    ray_x: Vec<f32>,
     /// Direction towards the light, camera frame (set per frame).
     light_in_camera: Vec3A,
     /// Ambient light fraction.
@@ -104,6 +106,9 @@ impl Renderer {
             tris: Vec::new(),
             cam_verts: Vec::new(),
             texture: value_noise_texture(0x5eed_7e47),
+            ray_x: (0..intrinsics.width)
+                .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
+                .collect(),
             light_in_camera: Vec3A::Z,
             ambient: 0.35,
             background: [24, 24, 28],
@@ -338,7 +343,7 @@ impl Renderer {
         let ids = &self.tri_id[row..row + width];
         inv_depth.copy_from_slice(&self.inv_z[row..row + width]);
         let mask = (TEX_SIZE - 1) as i32;
-        let (drx, rx0) = (1.0 / k.fx, -k.cx / k.fx);
+        let ray_x = &self.ray_x[..width];
         let ry = (v as f32 - k.cy) / k.fy;
         let mut u = 0;
         while u < width {
@@ -360,7 +365,8 @@ impl Renderer {
             let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
             let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
             let rr0 = ry * ry + 1.0;
-            let base = t.base_rgb;
+            let base =
+                t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
             let (u0, v0) = (t.tex_u0, t.tex_v0);
             // Chunks of up to 64 pixels: first the arithmetic, with no
             // gathers so that it vectorises, then the texture lookups.
@@ -374,7 +380,7 @@ impl Renderer {
                     .zip(texel[..n].iter_mut())
                     .enumerate();
                 for (j, ((c2, &iz), tex_index)) in lanes {
-                    let rx = rx0 + (x + j) as i32 as f32 * drx;
+                    let rx = ray_x[x + j];
                     // Ray r = (rx, ry, 1); point p = r / iz. One division
                     // gives both cos² = (n·r)²/|r|² and z = 1/iz.
                     let nr = na * rx + nb;
@@ -387,10 +393,12 @@ impl Renderer {
                     *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
                 }
                 for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
-                    let tex = self.texture[ti as usize] as u16;
-                    px[0] = ((base[0] * tex) >> 8) as u8;
-                    px[1] = ((base[1] * tex) >> 8) as u8;
-                    px[2] = ((base[2] * tex) >> 8) as u8;
+                    // All three channels in one multiply: 16-bit lanes of a
+                    // u64 cannot carry into each other (255 · 255 < 2^16).
+                    let p = base * self.texture[ti as usize] as u64;
+                    px[0] = (p >> 8) as u8;
+                    px[1] = (p >> 24) as u8;
+                    px[2] = (p >> 40) as u8;
                 }
                 x += n;
             }
