@@ -19,14 +19,20 @@ fn central_depths(frame: &amb_hw::RgbdFrame) -> Vec<f64> {
     out
 }
 
+/// Sample mean and standard deviation.
+fn mean_sd(z: &[f64]) -> (f64, f64) {
+    let mean = z.iter().sum::<f64>() / z.len() as f64;
+    let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (z.len() - 1) as f64;
+    (mean, var.sqrt())
+}
+
 #[test]
 fn noisy_plane_at_one_metre_has_kinect_statistics() {
     let mut sim = common::plane_sim("noisy-plane", 1.0, Noise::default());
     let frame = sim.grab().unwrap();
     let z = central_depths(&frame);
     assert!(z.len() > 110_000, "only {} valid pixels", z.len());
-    let mean = z.iter().sum::<f64>() / z.len() as f64;
-    let sd = (z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt();
+    let (mean, sd) = mean_sd(&z);
     assert!((mean - 1.0).abs() < 0.0005, "mean depth {mean} m");
     assert!(
         (sd - 0.0015).abs() < 0.0003,
@@ -54,8 +60,7 @@ fn noisy_plane_at_one_metre_has_kinect_statistics() {
 fn noise_grows_with_the_square_of_depth() {
     let mut sim = common::plane_sim("noisy-plane-2m", 2.0, Noise::default());
     let z = central_depths(&sim.grab().unwrap());
-    let mean = z.iter().sum::<f64>() / z.len() as f64;
-    let sd = (z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt();
+    let (mean, sd) = mean_sd(&z);
     assert!((mean - 2.0).abs() < 0.002, "mean depth {mean} m");
     assert!(
         (sd - 0.006).abs() < 0.0012,
