@@ -137,8 +137,10 @@ pub struct RobotModel {
 pub struct MeshPaths {
     /// Directory that relative `filename`s are relative to (the URDF's).
     pub base_dir: PathBuf,
-    /// Directories searched for `package://NAME/...`: a directory `D` matches
-    /// when `D/NAME` exists, or when `D` itself is named `NAME`.
+    /// Directories searched for `package://NAME/...`, used as given (a rig's
+    /// relative `package_paths` are made relative to the rig file first): a
+    /// directory `D` matches when `D/NAME` exists, or when `D` itself is
+    /// named `NAME`.
     pub package_dirs: Vec<PathBuf>,
 }
 
@@ -148,11 +150,6 @@ impl MeshPaths {
         if let Some(rest) = filename.strip_prefix("package://") {
             let (package, rel) = rest.split_once('/').unwrap_or((rest, ""));
             for dir in &self.package_dirs {
-                let dir = if dir.is_relative() {
-                    self.base_dir.join(dir)
-                } else {
-                    dir.clone()
-                };
                 let candidate = dir.join(package).join(rel);
                 if candidate.exists() {
                     return Ok(candidate);

@@ -248,3 +248,39 @@ fn urdf_with_collada_mesh_loads() {
     std::fs::write(dir.join("r.urdf"), mesh_urdf("cube.dae")).unwrap();
     check_cube(&RobotModel::from_urdf_file(&dir.join("r.urdf"), &[]).unwrap());
 }
+
+#[test]
+fn the_arm7_rig_loads_its_package_meshes_and_sees_its_tool() {
+    // hw/sim/assets/arm7: a 7-DOF arm from STL meshes behind package://
+    // paths, with a camera fixed in the world (written by make_arm7.py).
+    let rig = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/arm7/rig.toml");
+    let mut sim = Sim::from_rig_file(&rig).unwrap();
+    let frame = sim.grab().unwrap();
+    let gt = sim.ground_truth();
+    let robot = gt.robot();
+    assert_eq!(robot.joints.iter().filter(|j| j.is_movable()).count(), 7);
+    assert!(
+        robot
+            .links
+            .iter()
+            .all(|l| l.visuals.len() == 1 && l.colliders.len() == 1)
+    );
+    let tool = gt
+        .camera_from_hand()
+        .transform_point3(glam::DVec3::new(0.0, 0.0, 0.08));
+    let px = frame
+        .intrinsics
+        .project(tool.as_vec3())
+        .expect("tool in front of the camera");
+    assert!(frame.intrinsics.contains(px), "tool at {px}");
+    let z = frame
+        .depth
+        .get(px.x as u32, px.y as u32)
+        .expect("valid depth on the tool");
+    assert!(
+        (z as f64 - tool.z).abs() < 0.06,
+        "depth {z} vs tool {}",
+        tool.z
+    );
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+}
