@@ -1,0 +1,582 @@
+//! ICP of a surfel model against an organised cloud with projective
+//! association (thesis 4.2.3.1): point-to-plane, eq. 4.9, linearised as in
+//! Low (2004, "Linear Least-Squares Optimization for Point-to-Plane ICP
+//! Surface Registration", Tech. Rep. TR04-004, UNC Chapel Hill), and
+//! point-to-point, eq. 5.2, on the same association.
+//!
+//! One iteration of [`align`], as in the thesis:
+//! 1. place the model in the camera with the current `camera_from_model`
+//!    and match surfels to points with [`amb_surfel::associate`];
+//! 2. reject pairs farther apart than [`IcpConfig::max_distance`] or whose
+//!    normals differ by more than [`IcpConfig::max_normal_angle`];
+//! 3. weight each pair with the robust [`Kernel`] (one step of iteratively
+//!    reweighted least squares);
+//! 4. with the rotation linearised (`R ≈ I + [ω]×`), accumulate the 6x6
+//!    normal equations `JᵀWJ x = −JᵀWr` in `f64` and solve them once
+//!    (Cholesky);
+//! 5. apply the step on the left of `camera_from_model` and stop when it is
+//!    below the thresholds, or after [`IcpConfig::max_iterations`].
+//!
+//! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
+//! centroid and with its rotation block scaled by the points' RMS spread
+//! (so that both blocks are in metres² per pair), is checked for
+//! degeneracy: a smallest-to-largest eigenvalue ratio below
+//! [`IcpConfig::degeneracy_ratio`] means some motion is not observable
+//! (a plane slides in 3 directions, a cylinder along and about its axis) and
+//! the run stops with [`Status::Degenerate`] instead of returning an
+//! arbitrary pose.
+
+use amb_surfel::{OrganisedCloud, SurfelModel, associate};
+use glam::{Affine3A, Quat, Vec3};
+use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
+
+use crate::IcpError;
+
+/// The error metric minimised on each iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Metric {
+    /// Point-to-plane, eq. 4.9: `Σ η(i) ((𝐯(𝔰ᵢ) − 𝐯(𝔭ₘ₍ᵢ₎)) · n̂(𝔭ₘ₍ᵢ₎))²`,
+    /// one residual (metres) per pair, along the point's normal.
+    #[default]
+    PointToPlane,
+    /// Point-to-point, eq. 5.2: `Σ ‖T 𝐯(𝔭ᵢ) − 𝐯(𝔮ₘₐₜ꜀ₕ₍ᵢ₎)‖²`, three
+    /// residuals (metres) per pair, with the matches of the projective
+    /// association.
+    PointToPoint,
+}
+
+/// Robust kernel applied by iteratively reweighted least squares: each
+/// iteration weights a pair by `w(|r|)`, computed from its residual `r`
+/// (metres; the length of the residual vector for
+/// [`Metric::PointToPoint`]) at the current pose, and solves the weighted
+/// normal equations.
+///
+/// A kernel assumes the initial guess is close: a pair whose residual is
+/// large only because the guess is far off is down-weighted (Huber) or
+/// ignored (Tukey) like an outlier. Use [`Kernel::None`] from far away.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Kernel {
+    /// Plain least squares, `w = 1`.
+    #[default]
+    None,
+    /// Huber: `w = 1` for `|r| ≤ delta`, `delta / |r|` beyond
+    /// (quadratic near zero, linear in the tails).
+    Huber {
+        /// Threshold δ between the quadratic and linear parts, metres.
+        delta: f32,
+    },
+    /// Tukey's biweight: `w = (1 − (r/c)²)²` for `|r| < c`, 0 beyond
+    /// (pairs beyond `c` are ignored).
+    Tukey {
+        /// Cut-off c, metres.
+        c: f32,
+    },
+}
+
+impl Kernel {
+    /// IRLS weight of a residual of magnitude `r` (metres), in `[0, 1]`.
+    ///
+    /// ```
+    /// use amb_icp::Kernel;
+    /// assert_eq!(Kernel::None.weight(1.0), 1.0);
+    /// assert_eq!(Kernel::Huber { delta: 0.01 }.weight(0.02), 0.5);
+    /// assert_eq!(Kernel::Tukey { c: 0.01 }.weight(0.02), 0.0);
+    /// ```
+    #[inline]
+    pub fn weight(&self, r: f32) -> f32 {
+        let r = r.abs();
+        match *self {
+            Kernel::None => 1.0,
+            Kernel::Huber { delta } => {
+                if r <= delta {
+                    1.0
+                } else {
+                    delta / r
+                }
+            }
+            Kernel::Tukey { c } => {
+                if r < c {
+                    let u = r / c;
+                    (1.0 - u * u) * (1.0 - u * u)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// Parameters of [`align`].
+///
+/// The thesis (4.2.3.1) gives the method but not its parameters; the
+/// defaults are this crate's choice for a hand-sized object 0.5–2 m from a
+/// Kinect-like camera, moving little between frames.
+///
+/// ```
+/// use amb_icp::{IcpConfig, Kernel, Metric};
+/// let c = IcpConfig::default();
+/// assert_eq!(c.metric, Metric::PointToPlane);
+/// assert_eq!(c.max_iterations, 30);
+/// assert_eq!(c.max_distance, 0.05);
+/// assert_eq!(c.max_normal_angle, 45.0);
+/// assert_eq!(c.kernel, Kernel::None);
+/// assert_eq!(c.min_correspondences, 30);
+/// assert_eq!(c.rotation_tolerance, 1e-4);
+/// assert_eq!(c.translation_tolerance, 1e-6);
+/// assert_eq!(c.degeneracy_ratio, 1e-4);
+/// assert_eq!(c.point_search_radius, 3);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IcpConfig {
+    /// Error metric: point-to-plane (eq. 4.9) or point-to-point (eq. 5.2).
+    pub metric: Metric,
+    /// Most iterations (associate + solve) per call, the runtime bound.
+    /// Default 30.
+    pub max_iterations: u32,
+    /// Pair rejection distance `d_reject`, metres: pairs whose surfel and
+    /// point are farther apart are dropped. Default 0.05 m.
+    pub max_distance: f32,
+    /// Pair rejection angle `θ_reject`, degrees: pairs whose surfel normal
+    /// (placed in the camera) and point normal differ by more are dropped.
+    /// Default 45°.
+    pub max_normal_angle: f32,
+    /// Robust kernel (IRLS). Default [`Kernel::None`].
+    pub kernel: Kernel,
+    /// Fewest pairs (with non-zero weight) needed to solve, `N_min`; fewer
+    /// gives [`Status::TooFewCorrespondences`]. At least 6. Default 30.
+    pub min_correspondences: usize,
+    /// Convergence threshold on the rotation of one step, `ε_ω`, degrees.
+    /// Default 1e-4°.
+    pub rotation_tolerance: f32,
+    /// Convergence threshold on the translation of one step (of the
+    /// matched points' centroid), `ε_t`, metres. Default 1e-6 m (1 µm).
+    pub translation_tolerance: f32,
+    /// Degeneracy threshold `ρ_min` on `λ_min / λ_max` of the normalised
+    /// 6x6 `JᵀWJ` (see the module docs), dimensionless. Default 1e-4:
+    /// noise-free planes and cylinders give < 1e-7, an object with a few
+    /// spheres in front of a large plane about 2e-3. Sensor noise on the
+    /// normals raises `λ_min` of a degenerate scene roughly by the normals'
+    /// angular variance (rad²), so raise it for noisy data.
+    pub degeneracy_ratio: f64,
+    /// For [`Metric::PointToPoint`] only: half size `r_nn` of the pixel
+    /// window, around the projective match, searched for the point nearest
+    /// to the surfel in 3D (the closest point of eq. 5.2), pixels; 0 keeps
+    /// the projective match. Default 3 px. Point-to-plane ignores it.
+    pub point_search_radius: u32,
+}
+
+impl Default for IcpConfig {
+    fn default() -> Self {
+        Self {
+            metric: Metric::PointToPlane,
+            max_iterations: 30,
+            max_distance: 0.05,
+            max_normal_angle: 45.0,
+            kernel: Kernel::None,
+            min_correspondences: 30,
+            rotation_tolerance: 1e-4,
+            translation_tolerance: 1e-6,
+            degeneracy_ratio: 1e-4,
+            point_search_radius: 3,
+        }
+    }
+}
+
+fn invalid(parameter: &'static str, value: f64, reason: &'static str) -> IcpError {
+    IcpError::InvalidConfig {
+        parameter,
+        value,
+        reason,
+    }
+}
+
+impl IcpConfig {
+    /// Checks that every field is in its allowed range.
+    ///
+    /// # Errors
+    /// [`IcpError::InvalidConfig`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), IcpError> {
+        if self.max_iterations == 0 {
+            return Err(invalid("max_iterations", 0.0, "must be at least 1"));
+        }
+        if !(self.max_distance > 0.0) {
+            let v = f64::from(self.max_distance);
+            return Err(invalid("max_distance", v, "must be positive (metres)"));
+        }
+        if !(self.max_normal_angle > 0.0 && self.max_normal_angle <= 180.0) {
+            let v = f64::from(self.max_normal_angle);
+            return Err(invalid(
+                "max_normal_angle",
+                v,
+                "must be in (0, 180] degrees",
+            ));
+        }
+        if self.min_correspondences < 6 {
+            let v = self.min_correspondences as f64;
+            return Err(invalid("min_correspondences", v, "must be at least 6"));
+        }
+        if !(self.rotation_tolerance >= 0.0) || !self.rotation_tolerance.is_finite() {
+            let v = f64::from(self.rotation_tolerance);
+            return Err(invalid(
+                "rotation_tolerance",
+                v,
+                "must be finite, >= 0 (degrees)",
+            ));
+        }
+        if !(self.translation_tolerance >= 0.0) || !self.translation_tolerance.is_finite() {
+            let v = f64::from(self.translation_tolerance);
+            return Err(invalid(
+                "translation_tolerance",
+                v,
+                "must be finite, >= 0 (metres)",
+            ));
+        }
+        if !(self.degeneracy_ratio >= 0.0 && self.degeneracy_ratio < 1.0) {
+            return Err(invalid(
+                "degeneracy_ratio",
+                self.degeneracy_ratio,
+                "must be in [0, 1)",
+            ));
+        }
+        match self.kernel {
+            Kernel::None => {}
+            Kernel::Huber { delta } if !(delta > 0.0) || !delta.is_finite() => {
+                let v = f64::from(delta);
+                return Err(invalid(
+                    "kernel.delta",
+                    v,
+                    "must be finite and positive (metres)",
+                ));
+            }
+            Kernel::Tukey { c } if !(c > 0.0) || !c.is_finite() => {
+                let v = f64::from(c);
+                return Err(invalid(
+                    "kernel.c",
+                    v,
+                    "must be finite and positive (metres)",
+                ));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// How a run of [`align`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// A step fell below both convergence thresholds.
+    Converged,
+    /// [`IcpConfig::max_iterations`] ran out first; the pose is the last
+    /// iterate.
+    MaxIterations,
+    /// The geometry does not constrain all six degrees of freedom
+    /// (eigenvalue ratio below [`IcpConfig::degeneracy_ratio`]); the pose
+    /// is the initial guess.
+    Degenerate,
+    /// Fewer than [`IcpConfig::min_correspondences`] pairs survived
+    /// association and rejection; the pose is the initial guess.
+    TooFewCorrespondences,
+}
+
+/// Result of [`align`], with the diagnostics a caller needs to decide
+/// whether to trust it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IcpResult {
+    /// The estimated pose of the model in the camera (maps model-frame
+    /// points to the camera frame). The initial guess unless the status is
+    /// [`Status::Converged`] or [`Status::MaxIterations`].
+    pub camera_from_model: Affine3A,
+    /// How the run ended.
+    pub status: Status,
+    /// Iterations (association + solve attempts) used, at most
+    /// [`IcpConfig::max_iterations`].
+    pub iterations: u32,
+    /// Pairs with non-zero weight at the returned pose.
+    pub inliers: usize,
+    /// Root-mean-square unweighted residual of those pairs at the returned
+    /// pose, metres (point-to-plane distance, or point-to-point distance).
+    pub rms_residual: f32,
+    /// Information matrix `JᵀWJ` of the estimate at the returned pose
+    /// (m²-based units, `f64`), for a left perturbation
+    /// `camera_from_model ← exp([ω, v]) · camera_from_model` about the
+    /// camera origin, **rotation first**: rows/columns 0–2 are `ω`
+    /// (radians), 3–5 are `v` (metres). Not divided by a noise variance:
+    /// multiply its inverse by σ² (m²) for a covariance.
+    pub information: Matrix6<f64>,
+    /// `λ_min / λ_max` of the normalised `JᵀWJ` (see the module docs) at
+    /// the last evaluation, dimensionless: near 0 for degenerate geometry.
+    pub conditioning: f64,
+}
+
+/// The normal equations of one iteration, about the pairs' centroid.
+struct System {
+    /// `JᵀWJ` for the centred step `[ω, t]`.
+    h: Matrix6<f64>,
+    /// `JᵀWr`.
+    g: Vector6<f64>,
+    /// Centroid of the matched, placed surfels, camera frame, metres.
+    centroid: Vec3,
+    /// RMS distance of the matched surfels from the centroid, metres.
+    spread: f64,
+    /// Pairs with non-zero weight.
+    inliers: usize,
+    /// Unweighted RMS residual of the inliers, metres.
+    rms: f32,
+}
+
+impl System {
+    /// `λ_min / λ_max` of `S H S` with `S = diag(1/L, 1/L, 1/L, 1, 1, 1)`.
+    fn conditioning(&self) -> f64 {
+        if !(self.spread > 0.0) {
+            return 0.0;
+        }
+        let s = Vector6::new(
+            1.0 / self.spread,
+            1.0 / self.spread,
+            1.0 / self.spread,
+            1.0,
+            1.0,
+            1.0,
+        );
+        let hn = Matrix6::from_fn(|i, j| self.h[(i, j)] * s[i] * s[j]);
+        let eig = SymmetricEigen::new(hn).eigenvalues;
+        let max = eig.max();
+        let min = eig.min();
+        if max > 0.0 { (min / max).max(0.0) } else { 0.0 }
+    }
+
+    /// The information for a left perturbation about the camera origin:
+    /// `Aᵀ H A` with `[ω; t] = A [ω; v]`, `A = [[I, 0], [−[c]×, I]]`.
+    fn information(&self) -> Matrix6<f64> {
+        let c = self.centroid.as_dvec3();
+        let cx = Matrix3::new(0.0, -c.z, c.y, c.z, 0.0, -c.x, -c.y, c.x, 0.0);
+        let mut a = Matrix6::<f64>::identity();
+        a.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-cx));
+        a.transpose() * self.h * a
+    }
+}
+
+/// Per-row accumulation of `JᵀWJ` (upper triangle) and `JᵀWr`.
+#[inline]
+fn accumulate(h: &mut [[f64; 6]; 6], g: &mut [f64; 6], j: [f32; 6], r: f32, w: f32) {
+    let w = f64::from(w);
+    let jd = j.map(f64::from);
+    let wr = w * f64::from(r);
+    for a in 0..6 {
+        let wja = w * jd[a];
+        for b in a..6 {
+            h[a][b] += wja * jd[b];
+        }
+        g[a] += jd[a] * wr;
+    }
+}
+
+/// The valid cloud slot nearest to `p` (camera frame) in the
+/// `(2r + 1)²` pixel window around slot `centre` (which is valid).
+fn nearest_in_window(cloud: &OrganisedCloud, centre: usize, p: Vec3, r: u32) -> usize {
+    if r == 0 {
+        return centre;
+    }
+    let (u0, v0) = cloud.pixel(centre);
+    let (points, valid) = (cloud.points(), cloud.valid());
+    let mut best = (centre, points[centre].distance_squared(p));
+    for v in v0.saturating_sub(r)..=(v0 + r).min(cloud.height() - 1) {
+        for u in u0.saturating_sub(r)..=(u0 + r).min(cloud.width() - 1) {
+            if let Some(i) = cloud.index(u, v)
+                && valid[i]
+            {
+                let d2 = points[i].distance_squared(p);
+                if d2 < best.1 {
+                    best = (i, d2);
+                }
+            }
+        }
+    }
+    best.0
+}
+
+fn build_system(
+    model: &SurfelModel,
+    cloud: &OrganisedCloud,
+    camera_from_model: Affine3A,
+    config: &IcpConfig,
+) -> Result<System, IcpError> {
+    let assoc = associate(model, cloud, camera_from_model).map_err(|source| IcpError::Surfel {
+        stage: "association",
+        source,
+    })?;
+    let cos_reject = config.max_normal_angle.to_radians().cos();
+    let max_d2 = config.max_distance * config.max_distance;
+    let (points, normals) = (cloud.points(), cloud.normals());
+    // Pass 1: place, reject, weight.
+    let mut pairs: Vec<(Vec3, Vec3, Vec3, f32)> = Vec::with_capacity(assoc.matches.len());
+    for m in &assoc.matches {
+        let p = camera_from_model.transform_point3(model.positions()[m.surfel]);
+        let n_s = camera_from_model.transform_vector3(model.normals()[m.surfel]);
+        let point = match config.metric {
+            Metric::PointToPlane => m.point,
+            Metric::PointToPoint => {
+                nearest_in_window(cloud, m.point, p, config.point_search_radius)
+            }
+        };
+        let (q, n_q) = (points[point], normals[point]);
+        let d = p - q;
+        if d.length_squared() > max_d2 || n_s.dot(n_q) < cos_reject {
+            continue;
+        }
+        let r = match config.metric {
+            Metric::PointToPlane => d.dot(n_q),
+            Metric::PointToPoint => d.length(),
+        };
+        let w = config.kernel.weight(r);
+        if w > 0.0 {
+            pairs.push((p, q, n_q, w));
+        }
+    }
+    let n = pairs.len();
+    let centroid = if n > 0 {
+        let sum: glam::DVec3 = pairs.iter().map(|(p, ..)| p.as_dvec3()).sum();
+        (sum / n as f64).as_vec3()
+    } else {
+        Vec3::ZERO
+    };
+    // Pass 2: accumulate about the centroid (step p' = p + ω×(p − c) + t).
+    let mut h = [[0.0f64; 6]; 6];
+    let mut g = [0.0f64; 6];
+    let (mut sum_r2, mut sum_a2) = (0.0f64, 0.0f64);
+    for &(p, q, n_q, w) in &pairs {
+        let a = p - centroid;
+        let d = p - q;
+        sum_a2 += f64::from(a.length_squared());
+        match config.metric {
+            Metric::PointToPlane => {
+                let r = d.dot(n_q);
+                let axn = a.cross(n_q);
+                accumulate(
+                    &mut h,
+                    &mut g,
+                    [axn.x, axn.y, axn.z, n_q.x, n_q.y, n_q.z],
+                    r,
+                    w,
+                );
+                sum_r2 += f64::from(r * r);
+            }
+            Metric::PointToPoint => {
+                // Rows of J = [−[a]×, I]: ∂(ω × a)/∂ω = −[a]×.
+                accumulate(&mut h, &mut g, [0.0, a.z, -a.y, 1.0, 0.0, 0.0], d.x, w);
+                accumulate(&mut h, &mut g, [-a.z, 0.0, a.x, 0.0, 1.0, 0.0], d.y, w);
+                accumulate(&mut h, &mut g, [a.y, -a.x, 0.0, 0.0, 0.0, 1.0], d.z, w);
+                sum_r2 += f64::from(d.length_squared());
+            }
+        }
+    }
+    let h = Matrix6::from_fn(|i, j| if i <= j { h[i][j] } else { h[j][i] });
+    let (spread, rms) = if n > 0 {
+        (
+            (sum_a2 / n as f64).sqrt(),
+            (sum_r2 / n as f64).sqrt() as f32,
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    Ok(System {
+        h,
+        g: Vector6::from_row_slice(&g),
+        centroid,
+        spread,
+        inliers: n,
+        rms,
+    })
+}
+
+/// Aligns `model` with `cloud` by ICP with projective association
+/// (thesis 4.2.3.1), starting from `camera_from_model`.
+///
+/// Point-to-plane (eq. 4.9) or point-to-point (eq. 5.2) according to
+/// [`IcpConfig::metric`]; the steps are listed in the [module
+/// docs](self). The step of each iteration is solved about the centroid
+/// `c` of the matched surfels: `p' = c + R(ω)(p − c) + t`, where `R(ω)`
+/// is the exact rotation of the solved, linearised angles `ω` (Low 2004).
+///
+/// # Arguments
+/// - `model`: surfels in the model frame (positions in metres);
+/// - `cloud`: the observed organised cloud, camera frame;
+/// - `camera_from_model`: initial guess (e.g. the last frame's pose);
+/// - `config`: parameters, see [`IcpConfig`].
+///
+/// # Returns
+/// An [`IcpResult`]; degenerate geometry and too few correspondences are
+/// ordinary outcomes reported in [`IcpResult::status`], with the initial
+/// guess as the pose.
+///
+/// # Errors
+/// [`IcpError::EmptyModel`], [`IcpError::InvalidConfig`], and
+/// [`IcpError::Surfel`] if the pose is not finite.
+///
+/// # Performance
+/// O(M + width·height) per iteration (association and accumulation), at
+/// most `max_iterations + 1` iterations (the last evaluates the result).
+pub fn align(
+    model: &SurfelModel,
+    cloud: &OrganisedCloud,
+    camera_from_model: Affine3A,
+    config: &IcpConfig,
+) -> Result<IcpResult, IcpError> {
+    config.validate()?;
+    if model.is_empty() {
+        return Err(IcpError::EmptyModel);
+    }
+    let initial = camera_from_model;
+    let mut pose = initial;
+    let mut status = Status::MaxIterations;
+    let mut iterations = 0;
+    let rot_tol = config.rotation_tolerance.to_radians();
+    while iterations < config.max_iterations {
+        iterations += 1;
+        let sys = build_system(model, cloud, pose, config)?;
+        let failed = if sys.inliers < config.min_correspondences {
+            Some(Status::TooFewCorrespondences)
+        } else if sys.conditioning() < config.degeneracy_ratio {
+            Some(Status::Degenerate)
+        } else {
+            None
+        };
+        let step = match failed {
+            None => sys.h.cholesky().map(|ch| -ch.solve(&sys.g)),
+            Some(_) => None,
+        };
+        let Some(x) = step else {
+            return Ok(IcpResult {
+                camera_from_model: initial,
+                status: failed.unwrap_or(Status::Degenerate),
+                iterations,
+                inliers: sys.inliers,
+                rms_residual: sys.rms,
+                information: sys.information(),
+                conditioning: sys.conditioning(),
+            });
+        };
+        let omega = Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
+        let t = Vec3::new(x[3] as f32, x[4] as f32, x[5] as f32);
+        let c = sys.centroid;
+        let delta = Affine3A::from_translation(c + t)
+            * Affine3A::from_quat(Quat::from_scaled_axis(omega))
+            * Affine3A::from_translation(-c);
+        pose = delta * pose;
+        if omega.length() <= rot_tol && t.length() <= config.translation_tolerance {
+            status = Status::Converged;
+            break;
+        }
+    }
+    let fin = build_system(model, cloud, pose, config)?;
+    Ok(IcpResult {
+        camera_from_model: pose,
+        status,
+        iterations,
+        inliers: fin.inliers,
+        rms_residual: fin.rms,
+        information: fin.information(),
+        conditioning: fin.conditioning(),
+    })
+}

@@ -1,0 +1,238 @@
+//! Integration tests of `amb_icp::align` on ray-cast synthetic frames.
+
+mod common;
+
+use amb_icp::{IcpConfig, IcpError, Kernel, Status, align};
+use amb_surfel::{CloudConfig, OrganisedCloud, SurfelError, SurfelModel};
+use common::*;
+use glam::{Affine3A, Vec3};
+
+fn cloud(frame: &amb_hw::RgbdFrame) -> OrganisedCloud {
+    OrganisedCloud::from_frame(frame, &CloudConfig::default(), None).expect("cloud")
+}
+
+/// Model of the scene seen at the identity (model frame = first camera).
+fn model_of(shapes: &[Shape]) -> SurfelModel {
+    let f0 = render(camera(), shapes, Affine3A::IDENTITY);
+    SurfelModel::from_cloud(&cloud(&f0), Affine3A::IDENTITY).expect("model")
+}
+
+#[test]
+fn point_to_plane_recovers_small_motion_exactly() {
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let truth = motion(
+        Vec3::new(1.0, 2.0, -1.5),
+        3.0,
+        Vec3::new(0.005, -0.004, 0.005),
+        CENTRE,
+    );
+    let target = cloud(&render(camera(), &shapes, truth));
+    let r = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
+    let (rot, t) = report("exact", &r, truth);
+    assert_eq!(r.status, Status::Converged);
+    assert!(r.iterations <= IcpConfig::default().max_iterations);
+    assert!(rot < 0.01, "rotation error {rot} deg");
+    assert!(t < 1e-4, "translation error {t} m");
+    assert!(r.inliers > 10_000);
+    // Information: symmetric, positive definite, rotation first.
+    let info = r.information;
+    assert!((info - info.transpose()).norm() <= 1e-9 * info.norm());
+    assert!(info.cholesky().is_some());
+    // The v-block is Σ n nᵀ: its trace is the inlier count (unit normals).
+    let trace_v = info[(3, 3)] + info[(4, 4)] + info[(5, 5)];
+    assert!(
+        (trace_v - r.inliers as f64).abs() < 1e-3 * r.inliers as f64,
+        "{trace_v}"
+    );
+}
+
+#[test]
+fn point_to_plane_converges_from_ten_degrees_and_three_centimetres() {
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let truth = motion(
+        Vec3::new(-0.6, 1.0, 0.4),
+        10.0,
+        Vec3::new(0.02, -0.02, 0.015),
+        CENTRE,
+    );
+    assert!(truth.transform_point3(CENTRE).distance(CENTRE) >= 0.03);
+    let target = cloud(&render(camera(), &shapes, truth));
+    let config = IcpConfig {
+        max_iterations: 60,
+        ..IcpConfig::default()
+    };
+    let r = align(&model, &target, Affine3A::IDENTITY, &config).expect("align");
+    let (rot, t) = report("basin", &r, truth);
+    assert_eq!(r.status, Status::Converged);
+    assert!(rot < 0.05, "rotation error {rot} deg");
+    assert!(t < 5e-4, "translation error {t} m");
+}
+
+#[test]
+fn single_plane_is_degenerate() {
+    let n = Vec3::new(0.2, -0.1, -1.0).normalize();
+    let shapes = [Shape::Plane {
+        n,
+        d: n.dot(Vec3::new(0.0, 0.0, 1.0)),
+    }];
+    let model = model_of(&shapes);
+    let truth = motion(Vec3::X, 0.0, Vec3::new(0.01, 0.0, 0.0), CENTRE);
+    let target = cloud(&render(camera(), &shapes, truth));
+    let guess = Affine3A::from_translation(Vec3::new(0.0, 0.003, 0.0));
+    let r = align(&model, &target, guess, &IcpConfig::default()).expect("align");
+    println!("plane: {:?}, conditioning {:.3e}", r.status, r.conditioning);
+    assert_eq!(r.status, Status::Degenerate);
+    assert_eq!(
+        r.camera_from_model, guess,
+        "degenerate run must return the guess"
+    );
+    assert!(r.conditioning < 1e-3);
+}
+
+#[test]
+fn cylinder_sliding_along_its_axis_is_degenerate() {
+    let axis = Vec3::new(1.0, 0.3, 0.0).normalize();
+    let shapes = [Shape::Cylinder {
+        p: Vec3::new(0.0, 0.0, 0.9),
+        axis,
+        r: 0.12,
+    }];
+    let model = model_of(&shapes);
+    let truth = Affine3A::from_translation(axis * 0.02);
+    let target = cloud(&render(camera(), &shapes, truth));
+    let r = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
+    println!(
+        "cylinder: {:?}, conditioning {:.3e}",
+        r.status, r.conditioning
+    );
+    assert_eq!(r.status, Status::Degenerate);
+    assert_eq!(r.camera_from_model, Affine3A::IDENTITY);
+}
+
+#[test]
+fn non_degenerate_scene_is_well_conditioned() {
+    // Guards the threshold from the other side: the scene of the recovery
+    // tests must be far above it.
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let target = cloud(&render(camera(), &shapes, Affine3A::IDENTITY));
+    let r = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
+    println!("scene conditioning {:.3e}", r.conditioning);
+    assert!(r.conditioning > 10.0 * IcpConfig::default().degeneracy_ratio);
+}
+
+#[test]
+fn too_few_correspondences_is_a_typed_outcome() {
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let target = cloud(&render(camera(), &shapes, Affine3A::IDENTITY));
+    let config = IcpConfig {
+        min_correspondences: 10_000_000,
+        ..IcpConfig::default()
+    };
+    let r = align(&model, &target, Affine3A::IDENTITY, &config).expect("align");
+    assert_eq!(r.status, Status::TooFewCorrespondences);
+    assert_eq!(r.iterations, 1);
+
+    // A small sphere seen in one corner; the model placed in the other.
+    let ball = [Shape::Sphere {
+        c: Vec3::new(-0.25, -0.18, 0.9),
+        r: 0.03,
+    }];
+    let model = model_of(&ball);
+    let target = cloud(&render(camera(), &ball, Affine3A::IDENTITY));
+    let away = Affine3A::from_translation(Vec3::new(0.45, 0.3, 0.0));
+    let r = align(&model, &target, away, &IcpConfig::default()).expect("align");
+    assert_eq!(r.status, Status::TooFewCorrespondences);
+    assert_eq!(r.inliers, 0);
+    assert_eq!(r.camera_from_model, away);
+}
+
+#[test]
+fn empty_inputs_and_bad_config_are_typed_errors() {
+    let empty = frame(camera(), vec![0.0; camera().pixel_count()]);
+    let err = OrganisedCloud::from_frame(&empty, &CloudConfig::default(), None).unwrap_err();
+    assert!(matches!(err, SurfelError::NoValidDepth { .. }), "{err:?}");
+
+    let target = cloud(&render(camera(), &spheres_and_plane(), Affine3A::IDENTITY));
+    let r = align(
+        &SurfelModel::new(),
+        &target,
+        Affine3A::IDENTITY,
+        &IcpConfig::default(),
+    );
+    assert_eq!(r, Err(IcpError::EmptyModel));
+
+    let model = model_of(&spheres_and_plane());
+    let bad = IcpConfig {
+        max_distance: -1.0,
+        ..IcpConfig::default()
+    };
+    let r = align(&model, &target, Affine3A::IDENTITY, &bad);
+    assert!(
+        matches!(
+            r,
+            Err(IcpError::InvalidConfig {
+                parameter: "max_distance",
+                ..
+            })
+        ),
+        "{r:?}"
+    );
+    let bad = IcpConfig {
+        kernel: Kernel::Tukey { c: 0.0 },
+        ..IcpConfig::default()
+    };
+    assert!(matches!(
+        align(&model, &target, Affine3A::IDENTITY, &bad),
+        Err(IcpError::InvalidConfig {
+            parameter: "kernel.c",
+            ..
+        })
+    ));
+    let nan = Affine3A::from_translation(Vec3::splat(f32::NAN));
+    assert!(matches!(
+        align(&model, &target, nan, &IcpConfig::default()),
+        Err(IcpError::Surfel {
+            stage: "association",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn robust_kernels_beat_least_squares_with_twenty_percent_outliers() {
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let truth = motion(
+        Vec3::new(1.0, -1.0, 0.5),
+        2.0,
+        Vec3::new(0.004, 0.003, -0.003),
+        CENTRE,
+    );
+    let mut f1 = render(camera(), &shapes, truth);
+    let valid = f1.depth.valid_count();
+    let changed = inject_outliers(&mut f1, 0.2, 7);
+    assert!(changed as f32 >= 0.2 * valid as f32);
+    let target = cloud(&f1);
+    let run = |kernel: Kernel, name: &str| {
+        let config = IcpConfig {
+            kernel,
+            max_iterations: 60,
+            ..IcpConfig::default()
+        };
+        let r = align(&model, &target, Affine3A::IDENTITY, &config).expect("align");
+        report(name, &r, truth)
+    };
+    let plain = run(Kernel::None, "outliers/none");
+    let huber = run(Kernel::Huber { delta: 0.002 }, "outliers/huber");
+    let tukey = run(Kernel::Tukey { c: 0.008 }, "outliers/tukey");
+    // Bounds between the measured plain error and the robust ones.
+    let t_bound = 1.5e-3;
+    assert!(plain.1 > t_bound, "plain translation error {} m", plain.1);
+    assert!(huber.1 < t_bound, "huber {huber:?}");
+    assert!(tukey.1 < t_bound, "tukey {tukey:?}");
+    assert!(tukey.1 < plain.1 && huber.1 < plain.1);
+}
