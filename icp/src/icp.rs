@@ -41,7 +41,15 @@ pub enum Metric {
     PointToPlane,
     /// Point-to-point, eq. 5.2: `Σ ‖T 𝐯(𝔭ᵢ) − 𝐯(𝔮ₘₐₜ꜀ₕ₍ᵢ₎)‖²`, three
     /// residuals (metres) per pair, with the matches of the projective
-    /// association.
+    /// association refined to the nearest point in a small pixel window
+    /// ([`IcpConfig::point_search_radius`]).
+    ///
+    /// Its accuracy is limited by the sample spacing: matching samples to
+    /// samples, it prefers poses where the two pixel lattices line up, and
+    /// a large plane can lock it in place. In the crate's tests (spheres,
+    /// ~3 mm pixel spacing, noise-free) it ends within about 0.3° and 1 mm,
+    /// where point-to-plane ends within 0.01° and 0.02 mm. Prefer
+    /// point-to-plane unless the thesis's 5.1.5 behaviour is wanted.
     PointToPoint,
 }
 
@@ -161,7 +169,9 @@ pub struct IcpConfig {
     /// For [`Metric::PointToPoint`] only: half size `r_nn` of the pixel
     /// window, around the projective match, searched for the point nearest
     /// to the surfel in 3D (the closest point of eq. 5.2), pixels; 0 keeps
-    /// the projective match. Default 3 px. Point-to-plane ignores it.
+    /// the projective match. Pairs whose nearest point is on the window's
+    /// outer ring or on the boundary of the cloud are rejected. Default
+    /// 3 px. Point-to-plane ignores it.
     pub point_search_radius: u32,
 }
 
@@ -373,27 +383,38 @@ fn accumulate(h: &mut [[f64; 6]; 6], g: &mut [f64; 6], j: [f32; 6], r: f32, w: f
 }
 
 /// The valid cloud slot nearest to `p` (camera frame) in the
-/// `(2r + 1)²` pixel window around slot `centre` (which is valid).
-fn nearest_in_window(cloud: &OrganisedCloud, centre: usize, p: Vec3, r: u32) -> usize {
-    if r == 0 {
-        return centre;
-    }
+/// `(2r + 1)²` pixel window around slot `centre`, or `None` if it lies on
+/// the window's outer ring (the closest point may be outside the window)
+/// or on the boundary of the cloud (image border or an invalid
+/// 4-neighbour): such pairs pull the model towards the edge of what was
+/// seen (boundary rejection, Turk & Levoy 1994, "Zippered polygon meshes
+/// from range images", doi:10.1145/192161.192241).
+fn nearest_in_window(cloud: &OrganisedCloud, centre: usize, p: Vec3, r: u32) -> Option<usize> {
     let (u0, v0) = cloud.pixel(centre);
+    let (w, h) = (cloud.width(), cloud.height());
     let (points, valid) = (cloud.points(), cloud.valid());
-    let mut best = (centre, points[centre].distance_squared(p));
-    for v in v0.saturating_sub(r)..=(v0 + r).min(cloud.height() - 1) {
-        for u in u0.saturating_sub(r)..=(u0 + r).min(cloud.width() - 1) {
+    let mut best = (u0, v0, points[centre].distance_squared(p));
+    for v in v0.saturating_sub(r)..=(v0 + r).min(h - 1) {
+        for u in u0.saturating_sub(r)..=(u0 + r).min(w - 1) {
             if let Some(i) = cloud.index(u, v)
                 && valid[i]
             {
                 let d2 = points[i].distance_squared(p);
-                if d2 < best.1 {
-                    best = (i, d2);
+                if d2 < best.2 {
+                    best = (u, v, d2);
                 }
             }
         }
     }
-    best.0
+    let (u, v, _) = best;
+    let on_ring = r > 0 && (u.abs_diff(u0) == r || v.abs_diff(v0) == r);
+    let on_border = u == 0 || v == 0 || u + 1 == w || v + 1 == h;
+    if on_ring || on_border {
+        return None;
+    }
+    let ok = |u: u32, v: u32| cloud.index(u, v).is_some_and(|i| valid[i]);
+    let interior = ok(u - 1, v) && ok(u + 1, v) && ok(u, v - 1) && ok(u, v + 1);
+    if interior { cloud.index(u, v) } else { None }
 }
 
 fn build_system(
@@ -417,7 +438,10 @@ fn build_system(
         let point = match config.metric {
             Metric::PointToPlane => m.point,
             Metric::PointToPoint => {
-                nearest_in_window(cloud, m.point, p, config.point_search_radius)
+                match nearest_in_window(cloud, m.point, p, config.point_search_radius) {
+                    Some(i) => i,
+                    None => continue,
+                }
             }
         };
         let (q, n_q) = (points[point], normals[point]);

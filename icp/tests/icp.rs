@@ -2,7 +2,7 @@
 
 mod common;
 
-use amb_icp::{IcpConfig, IcpError, Kernel, Status, align};
+use amb_icp::{IcpConfig, IcpError, Kernel, Metric, Status, align};
 use amb_surfel::{CloudConfig, OrganisedCloud, SurfelError, SurfelModel};
 use common::*;
 use glam::{Affine3A, Vec3};
@@ -235,4 +235,39 @@ fn robust_kernels_beat_least_squares_with_twenty_percent_outliers() {
     assert!(huber.1 < t_bound, "huber {huber:?}");
     assert!(tukey.1 < t_bound, "tukey {tukey:?}");
     assert!(tukey.1 < plain.1 && huber.1 < plain.1);
+}
+
+#[test]
+fn point_to_point_recovers_a_known_motion() {
+    // Spheres only: a large sampled plane locks point-to-point ICP onto its
+    // pixel lattice (see `Metric::PointToPoint`).
+    let shapes: Vec<Shape> = spheres_and_plane().into_iter().skip(1).collect();
+    let model = model_of(&shapes);
+    let truth = motion(
+        Vec3::new(0.3, 1.0, 0.2),
+        2.0,
+        Vec3::new(0.004, 0.0, 0.003),
+        CENTRE,
+    );
+    let target = cloud(&render(camera(), &shapes, truth));
+    let config = IcpConfig {
+        metric: Metric::PointToPoint,
+        max_iterations: 100,
+        ..IcpConfig::default()
+    };
+    let r = align(&model, &target, Affine3A::IDENTITY, &config).expect("align");
+    let (rot, t) = report("point-to-point", &r, truth);
+    assert_eq!(r.status, Status::Converged);
+    assert!(rot < 0.5, "rotation error {rot} deg");
+    assert!(t < 1.5e-3, "translation error {t} m");
+    // It must actually have moved: the start is 2° and 5 mm off.
+    let (rot0, t0) = pose_error(Affine3A::IDENTITY, truth);
+    assert!(
+        rot < 0.25 * rot0 && t < 0.25 * t0,
+        "start {rot0} deg, {t0} m"
+    );
+    // Point-to-plane on the same data is far more accurate.
+    let r2 = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
+    let (rot2, t2) = report("point-to-plane, same data", &r2, truth);
+    assert!(rot2 < rot && t2 < t);
 }
