@@ -604,3 +604,78 @@ pub fn align(
         conditioning: fin.conditioning(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_weights_are_continuous_and_bounded() {
+        let huber = Kernel::Huber { delta: 0.01 };
+        let tukey = Kernel::Tukey { c: 0.01 };
+        for i in 0..200 {
+            let r = i as f32 * 1e-4;
+            for k in [Kernel::None, huber, tukey] {
+                let w = k.weight(r);
+                assert!((0.0..=1.0).contains(&w), "{k:?} {r} {w}");
+                assert_eq!(w, k.weight(-r), "weights are even");
+                // Continuity: no jump between neighbouring residuals.
+                assert!((w - k.weight(r + 1e-6)).abs() < 1e-3, "{k:?} jumps at {r}");
+            }
+        }
+        assert_eq!(huber.weight(0.01), 1.0);
+        assert!((huber.weight(0.04) - 0.25).abs() < 1e-6);
+        assert_eq!(tukey.weight(0.0), 1.0);
+        assert!((tukey.weight(0.005) - 0.5625).abs() < 1e-6);
+        assert_eq!(tukey.weight(0.0101), 0.0);
+    }
+
+    #[test]
+    fn validate_names_the_bad_field() {
+        let ok = IcpConfig::default();
+        assert_eq!(ok.validate(), Ok(()));
+        let cases: [(IcpConfig, &str); 5] = [
+            (
+                IcpConfig {
+                    max_iterations: 0,
+                    ..ok
+                },
+                "max_iterations",
+            ),
+            (
+                IcpConfig {
+                    max_normal_angle: f32::NAN,
+                    ..ok
+                },
+                "max_normal_angle",
+            ),
+            (
+                IcpConfig {
+                    min_correspondences: 5,
+                    ..ok
+                },
+                "min_correspondences",
+            ),
+            (
+                IcpConfig {
+                    degeneracy_ratio: 1.0,
+                    ..ok
+                },
+                "degeneracy_ratio",
+            ),
+            (
+                IcpConfig {
+                    kernel: Kernel::Huber { delta: -1.0 },
+                    ..ok
+                },
+                "kernel.delta",
+            ),
+        ];
+        for (c, name) in cases {
+            match c.validate() {
+                Err(IcpError::InvalidConfig { parameter, .. }) => assert_eq!(parameter, name),
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+    }
+}
