@@ -12,6 +12,7 @@
 //! ```text
 //! cargo run --release --example icp_bench -- --out out/icp_bench --seed 0 --runs 30
 //! ```
+//! Options: `--max-iterations N` for another ICP iteration cap.
 //!
 //! Writes `model.ply` (frame-A camera coordinates), `frame.ply` (every valid
 //! point of frame B, uncropped), `gt.txt` (the 4x4 mapping the model onto
@@ -50,6 +51,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("out", "output folder (default out/icp_bench)"),
         ("seed", "noise seed (default 0)"),
         ("runs", "number of timed ICP runs (default 30)"),
+        (
+            "max-iterations",
+            "ICP iteration cap (default: IcpConfig's, 30)",
+        ),
     ]);
     let seed: u64 = args.get("seed", 0);
     let runs: usize = args.get::<usize>("runs", 30).max(1);
@@ -136,7 +141,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Timed runs: cloud construction of frame B (uncropped) and alignment
     // from the identity, timed separately.
-    let icp_config = IcpConfig::default();
+    let mut icp_config = IcpConfig::default();
+    icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
     let bar = progress(runs as u64, "icp runs");
     let mut cloud_ms = Vec::with_capacity(runs);
     let mut icp_ms = Vec::with_capacity(runs);
@@ -183,6 +189,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "cloud_ms_median": median(&cloud_ms),
         "rot_err_deg": rot_err_deg,
         "trans_err_mm": trans_err_mm,
+        "max_iterations": icp_config.max_iterations,
         "iterations": result.iterations,
         "status": format!("{:?}", result.status),
         "inliers": result.inliers,
