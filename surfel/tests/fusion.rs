@@ -22,18 +22,18 @@ fn model_of_wall(z: f32) -> SurfelModel {
     SurfelModel::from_cloud(&wall(z), Affine3A::IDENTITY).unwrap()
 }
 
+/// Fuses `cloud` into `model` with the camera at the model origin and the
+/// thesis defaults (d_max = 10 mm).
+fn fuse_here(model: &mut SurfelModel, cloud: &OrganisedCloud) -> FusionReport {
+    fuse(model, cloud, Affine3A::IDENTITY, &FusionConfig::default()).unwrap()
+}
+
 #[test]
 fn a_point_more_than_d_max_behind_replaces_its_surfel() {
     let mut model = model_of_wall(1.0);
     let m = model.len();
     let cloud = wall(1.015);
-    let report = fuse(
-        &mut model,
-        &cloud,
-        Affine3A::IDENTITY,
-        &FusionConfig::default(),
-    )
-    .unwrap();
+    let report = fuse_here(&mut model, &cloud);
     assert_eq!(
         report,
         FusionReport {
@@ -54,13 +54,7 @@ fn a_point_more_than_d_max_behind_replaces_its_surfel() {
 fn a_point_more_than_d_max_in_front_is_ignored() {
     let mut model = model_of_wall(1.0);
     let before = model.clone();
-    let report = fuse(
-        &mut model,
-        &wall(0.985),
-        Affine3A::IDENTITY,
-        &FusionConfig::default(),
-    )
-    .unwrap();
+    let report = fuse_here(&mut model, &wall(0.985));
     assert_eq!(
         report,
         FusionReport {
@@ -75,13 +69,7 @@ fn a_point_more_than_d_max_in_front_is_ignored() {
 fn a_point_within_d_max_is_averaged_in() {
     let mut model = model_of_wall(1.0);
     let first = model.clone();
-    let report = fuse(
-        &mut model,
-        &wall(1.006),
-        Affine3A::IDENTITY,
-        &FusionConfig::default(),
-    )
-    .unwrap();
+    let report = fuse_here(&mut model, &wall(1.006));
     assert_eq!(report.averaged, model.len());
     assert_eq!(report.added + report.replaced + report.ignored_in_front, 0);
     // Second observation at 1.006 m: running mean z = 1.003 m; the radius of
@@ -95,13 +83,7 @@ fn a_point_within_d_max_is_averaged_in() {
     // A third, nearer observation at 0.997 m: mean (1 + 1.006 + 0.997) / 3,
     // and its smaller radius wins.
     let near = wall(0.997);
-    fuse(
-        &mut model,
-        &near,
-        Affine3A::IDENTITY,
-        &FusionConfig::default(),
-    )
-    .unwrap();
+    fuse_here(&mut model, &near);
     for i in 0..model.len() {
         let s = model.get(i).unwrap();
         assert!((s.position.z - 1.001).abs() < 1e-6);
@@ -136,13 +118,7 @@ fn colour_follows_the_most_head_on_view() {
                 view_cos: stored_cos,
             })
             .unwrap();
-        let report = fuse(
-            &mut model,
-            &cloud,
-            Affine3A::IDENTITY,
-            &FusionConfig::default(),
-        )
-        .unwrap();
+        let report = fuse_here(&mut model, &cloud);
         assert_eq!(report.averaged, 1);
         let s = model.get(0).unwrap();
         let colour = if expect_update {
@@ -175,13 +151,7 @@ fn unmatched_points_become_new_surfels() {
     let full = OrganisedCloud::from_frame(&frame, &config, None).unwrap();
     let mut model = SurfelModel::from_cloud(&half, Affine3A::IDENTITY).unwrap();
     assert_eq!(model.len(), 20 * 30);
-    let report = fuse(
-        &mut model,
-        &full,
-        Affine3A::IDENTITY,
-        &FusionConfig::default(),
-    )
-    .unwrap();
+    let report = fuse_here(&mut model, &full);
     assert_eq!(report.averaged, 20 * 30);
     assert_eq!(report.added, 20 * 30);
     assert_eq!(model.len(), 40 * 30);

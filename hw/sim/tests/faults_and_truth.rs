@@ -100,15 +100,9 @@ fn default_rig_sees_its_hand_and_has_no_faults_at_power_on() {
     let hand = gt.camera_from_hand();
     // The hand's centre projects into the image, with valid depth on the
     // hand's surface: in front of its centre by less than the hand's size.
-    let centre = hand
-        .transform_point3(glam::DVec3::new(0.0, 0.0, -0.1))
-        .as_vec3();
-    let px = frame.intrinsics.project(centre).expect("in front");
-    assert!(frame.intrinsics.contains(px), "hand at {px}");
-    let z = frame
-        .depth
-        .get(px.x as u32, px.y as u32)
-        .expect("valid depth on the hand");
+    let centre = hand.transform_point3(glam::DVec3::new(0.0, 0.0, -0.1));
+    let z = common::depth_where_projected(&frame, centre).expect("valid depth on the hand");
+    let centre = centre.as_vec3();
     assert!(
         z < centre.z && centre.z - z < 0.1,
         "depth {z} vs hand centre {}",

@@ -268,15 +268,7 @@ fn the_arm7_rig_loads_its_package_meshes_and_sees_its_tool() {
     let tool = gt
         .camera_from_hand()
         .transform_point3(glam::DVec3::new(0.0, 0.0, 0.08));
-    let px = frame
-        .intrinsics
-        .project(tool.as_vec3())
-        .expect("tool in front of the camera");
-    assert!(frame.intrinsics.contains(px), "tool at {px}");
-    let z = frame
-        .depth
-        .get(px.x as u32, px.y as u32)
-        .expect("valid depth on the tool");
+    let z = common::depth_where_projected(&frame, tool).expect("valid depth on the tool");
     assert!(
         (z as f64 - tool.z).abs() < 0.06,
         "depth {z} vs tool {}",

@@ -86,3 +86,18 @@ pub fn settle(sim: &mut Sim, max: usize) -> usize {
     }
     max
 }
+
+/// Projects `point` (camera frame, metres) into `frame`, checks that it lands
+/// inside the image, and returns the measured depth at that pixel (`None`
+/// where the pixel has no return).
+pub fn depth_where_projected(frame: &amb_hw::RgbdFrame, point: glam::DVec3) -> Option<f32> {
+    let px = frame
+        .intrinsics
+        .project(point.as_vec3())
+        .expect("point in front of the camera");
+    assert!(
+        frame.intrinsics.contains(px),
+        "{point} projects to {px}, outside the image"
+    );
+    frame.depth.get(px.x as u32, px.y as u32)
+}
