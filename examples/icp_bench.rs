@@ -26,7 +26,7 @@ use std::time::Instant;
 use amb_examples::{Args, median, progress, write_metrics};
 use amb_hw::image::RgbImage;
 use amb_hw::{DepthImage, RgbdFrame};
-use amb_icp::{IcpConfig, align};
+use amb_icp::{Aligner, IcpConfig};
 use amb_sim::kinect::KinectSensor;
 use amb_sim::render::{DrawItem, Renderer};
 use amb_sim::{DepthNoise, Sim, TriMesh};
@@ -139,37 +139,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cloud_a = OrganisedCloud::from_frame(&frame_a, &cloud_config, Some(&crop))?;
     let model = SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?;
 
-    // Timed runs: cloud construction of frame B (uncropped) and alignment
-    // from the identity, timed separately.
+    // Timed runs, each from the identity: the full-frame cloud of frame B
+    // (what the exported frame.ply holds), ICP against it, and the
+    // tracker's per-frame work (the cloud inside the crop box placed at the
+    // last pose, then ICP). Buffers persist across runs as in a tracker:
+    // every run does all of the per-frame work, none of the allocation.
     let mut icp_config = IcpConfig::default();
     icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
     let bar = progress(runs as u64, "icp runs");
     let mut cloud_ms = Vec::with_capacity(runs);
     let mut icp_ms = Vec::with_capacity(runs);
-    let mut cloud_b = None;
+    let mut track_ms = Vec::with_capacity(runs);
+    let mut cloud_b = OrganisedCloud::from_frame(&frame_b, &cloud_config, None)?;
+    let mut cropped_b = cloud_b.clone();
+    let mut aligner = Aligner::new();
     let mut result = None;
+    let mut tracked = None;
     for _ in 0..runs {
         let t0 = Instant::now();
-        let cloud = OrganisedCloud::from_frame(&frame_b, &cloud_config, None)?;
+        cloud_b.update(&frame_b, &cloud_config, None)?;
         cloud_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         let t0 = Instant::now();
-        let r = align(&model, &cloud, Affine3A::IDENTITY, &icp_config)?;
+        let r = aligner.align(&model, &cloud_b, Affine3A::IDENTITY, &icp_config)?;
         icp_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         result = Some(r);
-        cloud_b = Some(cloud);
+        let t0 = Instant::now();
+        cropped_b.update(&frame_b, &cloud_config, Some(&crop))?;
+        let r = aligner.align(&model, &cropped_b, Affine3A::IDENTITY, &icp_config)?;
+        track_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        tracked = Some(r);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let (Some(cloud_b), Some(result)) = (cloud_b, result) else {
+    let (Some(result), Some(tracked)) = (result, tracked) else {
         return Err("no ICP run".into());
     };
 
     // Error transform truth⁻¹ · estimate, in f64; translation error at the
     // hand's centre.
-    let err = affine_f64(&gt).inverse() * affine_f64(&result.camera_from_model);
-    let c = centre.as_dvec3();
-    let trans_err_mm = (err.transform_point3(c) - c).length() * 1e3;
-    let rot_err_deg = rotation_angle_deg(&err);
+    let rot_err_deg = rotation_error_deg(&gt, &result.camera_from_model);
+    let trans_err_mm = translation_error_mm(&gt, &result.camera_from_model, centre);
 
     amb_surfel::save_model(
         &out.join("model.ply"),
@@ -187,6 +196,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "runs": runs,
         "icp_ms_median": median(&icp_ms),
         "cloud_ms_median": median(&cloud_ms),
+        "track_ms_median": median(&track_ms),
+        "track_rot_err_deg": rotation_error_deg(&gt, &tracked.camera_from_model),
+        "track_trans_err_mm": translation_error_mm(&gt, &tracked.camera_from_model, centre),
+        "track_iterations": tracked.iterations,
+        "track_points": cropped_b.valid_count(),
+        "score_point": centre.to_array(),
         "rot_err_deg": rot_err_deg,
         "trans_err_mm": trans_err_mm,
         "max_iterations": icp_config.max_iterations,
@@ -211,6 +226,18 @@ fn a_mat4(a: &DAffine3) -> Mat4 {
 
 fn affine_f64(a: &Affine3A) -> DAffine3 {
     DAffine3::from_mat4(Mat4::from(*a).as_dmat4())
+}
+
+/// Angle of `truth⁻¹ · estimate`, degrees.
+fn rotation_error_deg(truth: &Affine3A, estimate: &Affine3A) -> f64 {
+    rotation_angle_deg(&(affine_f64(truth).inverse() * affine_f64(estimate)))
+}
+
+/// How far `truth⁻¹ · estimate` moves the point `at` (metres), millimetres.
+fn translation_error_mm(truth: &Affine3A, estimate: &Affine3A, at: Vec3) -> f64 {
+    let err = affine_f64(truth).inverse() * affine_f64(estimate);
+    let c = at.as_dvec3();
+    (err.transform_point3(c) - c).length() * 1e3
 }
 
 /// Rotation angle of a (rigid) transform, degrees.

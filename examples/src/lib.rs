@@ -3,6 +3,8 @@
 //! `--seed N`, writes its results under DIR, writes `DIR/metrics.json` and
 //! prints the same JSON object as its last line of stdout (DESIGN.md).
 
+pub mod hand;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

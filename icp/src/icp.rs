@@ -26,7 +26,7 @@
 //! the run stops with [`Status::Degenerate`] instead of returning an
 //! arbitrary pose.
 
-use amb_surfel::{OrganisedCloud, SurfelModel, associate};
+use amb_surfel::{Associator, Match, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 
@@ -129,8 +129,8 @@ impl Kernel {
 /// assert_eq!(c.max_normal_angle, 45.0);
 /// assert_eq!(c.kernel, Kernel::None);
 /// assert_eq!(c.min_correspondences, 30);
-/// assert_eq!(c.rotation_tolerance, 1e-4);
-/// assert_eq!(c.translation_tolerance, 1e-6);
+/// assert_eq!(c.rotation_tolerance, 0.01);
+/// assert_eq!(c.translation_tolerance, 1e-5);
 /// assert_eq!(c.degeneracy_ratio, 1e-4);
 /// assert_eq!(c.point_search_radius, 3);
 /// ```
@@ -154,10 +154,19 @@ pub struct IcpConfig {
     /// gives [`Status::TooFewCorrespondences`]. At least 6. Default 30.
     pub min_correspondences: usize,
     /// Convergence threshold on the rotation of one step, `ε_ω`, degrees.
-    /// Default 1e-4°.
+    /// Default 0.01°.
+    ///
+    /// With projective association, the matches change with the pose, so
+    /// near the optimum the iterates do not settle on a point but cycle
+    /// among a few poses whose spread is set by the sample spacing and the
+    /// sensor noise: on a hand at 0.7 m with Kinect noise, steps of about
+    /// 0.002–0.007° and 1–3 µm forever (`icp_bench`). Tolerances below that
+    /// floor never trigger and every run ends at the iteration cap; the
+    /// defaults sit just above it, where further iterations no longer
+    /// improve the estimate.
     pub rotation_tolerance: f32,
     /// Convergence threshold on the translation of one step (of the
-    /// matched points' centroid), `ε_t`, metres. Default 1e-6 m (1 µm).
+    /// matched points' centroid), `ε_t`, metres. Default 1e-5 m (10 µm).
     pub translation_tolerance: f32,
     /// Degeneracy threshold `ρ_min` on `λ_min / λ_max` of the normalised
     /// 6x6 `JᵀWJ` (see the module docs), dimensionless. Default 1e-4:
@@ -184,8 +193,8 @@ impl Default for IcpConfig {
             max_normal_angle: 45.0,
             kernel: Kernel::None,
             min_correspondences: 30,
-            rotation_tolerance: 1e-4,
-            translation_tolerance: 1e-6,
+            rotation_tolerance: 0.01,
+            translation_tolerance: 1e-5,
             degeneracy_ratio: 1e-4,
             point_search_radius: 3,
         }
@@ -417,24 +426,94 @@ fn nearest_in_window(cloud: &OrganisedCloud, centre: usize, p: Vec3, r: u32) -> 
     if interior { cloud.index(u, v) } else { None }
 }
 
+/// One surviving pair: placed surfel `p`, point `q`, point normal `n_q`
+/// (camera frame) and IRLS weight.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    p: Vec3,
+    q: Vec3,
+    n_q: Vec3,
+    w: f32,
+}
+
+/// Reusable buffers for [`align`]: the association's z-buffer, the
+/// matches and the pairs of an iteration. Keep one per tracked stream (as
+/// [`crate::Tracker`] does) so that repeated alignments allocate nothing
+/// and clear only the pixels they wrote; [`align`] makes a fresh one per
+/// call.
+///
+/// ```
+/// # use amb_hw::{DepthImage, Intrinsics, RgbdFrame, image::RgbImage};
+/// use amb_icp::{Aligner, IcpConfig, Status};
+/// use amb_surfel::{CloudConfig, OrganisedCloud, SurfelModel};
+/// use glam::Affine3A;
+/// # let k = Intrinsics { width: 64, height: 48, fx: 50.0, fy: 50.0, cx: 31.5, cy: 23.5 };
+/// # let depth: Vec<f32> = (0..48 * 64).map(|i| {
+/// #     let (x, y) = (((i % 64) as f32 - 31.5) / 50.0, ((i / 64) as f32 - 23.5) / 50.0);
+/// #     1.0 - 0.8 * x * x - 1.6 * y * y + 0.3 * x * y + 0.1 * x }).collect();
+/// # let frame = RgbdFrame { depth: DepthImage::from_vec(64, 48, depth)?,
+/// #     colour: RgbImage::new(64, 48), intrinsics: k, timestamp: 0.0, sequence: 0 };
+/// let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), None)?;
+/// let model = SurfelModel::from_cloud(&cloud, Affine3A::IDENTITY)?;
+/// let mut aligner = Aligner::new();
+/// for _ in 0..3 {
+///     let guess = Affine3A::from_rotation_y(1f32.to_radians());
+///     let r = aligner.align(&model, &cloud, guess, &IcpConfig::default())?;
+///     assert_eq!(r.status, Status::Converged);
+/// }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct Aligner {
+    associator: Associator,
+    matches: Vec<Match>,
+    pairs: Vec<Pair>,
+}
+
+impl Aligner {
+    /// Empty buffers; they grow on first use.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// [`align`] with these buffers.
+    ///
+    /// # Errors
+    /// As [`align`].
+    pub fn align(
+        &mut self,
+        model: &SurfelModel,
+        cloud: &OrganisedCloud,
+        camera_from_model: Affine3A,
+        config: &IcpConfig,
+    ) -> Result<IcpResult, IcpError> {
+        align_with(self, model, cloud, camera_from_model, config)
+    }
+}
+
 fn build_system(
+    work: &mut Aligner,
     model: &SurfelModel,
     cloud: &OrganisedCloud,
     camera_from_model: Affine3A,
     config: &IcpConfig,
 ) -> Result<System, IcpError> {
-    let assoc = associate(model, cloud, camera_from_model).map_err(|source| IcpError::Surfel {
-        stage: "association",
-        source,
-    })?;
+    work.associator
+        .associate(model, cloud, camera_from_model, &mut work.matches)
+        .map_err(|source| IcpError::Surfel {
+            stage: "association",
+            source,
+        })?;
     let cos_reject = config.max_normal_angle.to_radians().cos();
     let max_d2 = config.max_distance * config.max_distance;
     let (points, normals) = (cloud.points(), cloud.normals());
+    let (positions, surfel_normals) = (model.positions(), model.normals());
     // Pass 1: place, reject, weight.
-    let mut pairs: Vec<(Vec3, Vec3, Vec3, f32)> = Vec::with_capacity(assoc.matches.len());
-    for m in &assoc.matches {
-        let p = camera_from_model.transform_point3(model.positions()[m.surfel]);
-        let n_s = camera_from_model.transform_vector3(model.normals()[m.surfel]);
+    let pairs = &mut work.pairs;
+    pairs.clear();
+    for m in &work.matches {
+        let p = camera_from_model.transform_point3(positions[m.surfel]);
+        let n_s = camera_from_model.transform_vector3(surfel_normals[m.surfel]);
         let point = match config.metric {
             Metric::PointToPlane => m.point,
             Metric::PointToPoint => {
@@ -455,12 +534,12 @@ fn build_system(
         };
         let w = config.kernel.weight(r);
         if w > 0.0 {
-            pairs.push((p, q, n_q, w));
+            pairs.push(Pair { p, q, n_q, w });
         }
     }
     let n = pairs.len();
     let centroid = if n > 0 {
-        let sum: glam::DVec3 = pairs.iter().map(|(p, ..)| p.as_dvec3()).sum();
+        let sum: glam::DVec3 = pairs.iter().map(|pair| pair.p.as_dvec3()).sum();
         (sum / n as f64).as_vec3()
     } else {
         Vec3::ZERO
@@ -469,7 +548,7 @@ fn build_system(
     let mut h = [[0.0f64; 6]; 6];
     let mut g = [0.0f64; 6];
     let (mut sum_r2, mut sum_a2) = (0.0f64, 0.0f64);
-    for &(p, q, n_q, w) in &pairs {
+    for &Pair { p, q, n_q, w } in pairs.iter() {
         let a = p - centroid;
         let d = p - q;
         sum_a2 += f64::from(a.length_squared());
@@ -547,6 +626,16 @@ pub fn align(
     camera_from_model: Affine3A,
     config: &IcpConfig,
 ) -> Result<IcpResult, IcpError> {
+    align_with(&mut Aligner::new(), model, cloud, camera_from_model, config)
+}
+
+fn align_with(
+    work: &mut Aligner,
+    model: &SurfelModel,
+    cloud: &OrganisedCloud,
+    camera_from_model: Affine3A,
+    config: &IcpConfig,
+) -> Result<IcpResult, IcpError> {
     config.validate()?;
     if model.is_empty() {
         return Err(IcpError::EmptyModel);
@@ -558,7 +647,7 @@ pub fn align(
     let rot_tol = config.rotation_tolerance.to_radians();
     while iterations < config.max_iterations {
         iterations += 1;
-        let sys = build_system(model, cloud, pose, config)?;
+        let sys = build_system(work, model, cloud, pose, config)?;
         let failed = if sys.inliers < config.min_correspondences {
             Some(Status::TooFewCorrespondences)
         } else if sys.conditioning() < config.degeneracy_ratio {
@@ -593,7 +682,7 @@ pub fn align(
             break;
         }
     }
-    let fin = build_system(model, cloud, pose, config)?;
+    let fin = build_system(work, model, cloud, pose, config)?;
     Ok(IcpResult {
         camera_from_model: pose,
         status,

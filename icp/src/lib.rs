@@ -59,5 +59,5 @@ pub mod icp;
 pub mod tracker;
 
 pub use error::IcpError;
-pub use icp::{IcpConfig, IcpResult, Kernel, Metric, Status, align};
+pub use icp::{Aligner, IcpConfig, IcpResult, Kernel, Metric, Status, align};
 pub use tracker::{LostReason, TrackOutcome, Tracker, TrackerConfig};

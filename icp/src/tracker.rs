@@ -6,7 +6,7 @@ use amb_hw::RgbdFrame;
 use amb_surfel::{CloudConfig, OrganisedCloud, OrientedBox, SurfelError, SurfelModel};
 use glam::Affine3A;
 
-use crate::{IcpConfig, IcpError, IcpResult, Status, align};
+use crate::{Aligner, IcpConfig, IcpError, IcpResult, Status};
 
 /// Parameters of a [`Tracker`].
 ///
@@ -80,6 +80,7 @@ pub struct Tracker {
     camera_from_model: Affine3A,
     crop_in_model: Option<OrientedBox>,
     config: TrackerConfig,
+    aligner: Aligner,
 }
 
 impl Tracker {
@@ -119,6 +120,7 @@ impl Tracker {
             camera_from_model,
             crop_in_model,
             config,
+            aligner: Aligner::new(),
         })
     }
 
@@ -179,7 +181,7 @@ impl Tracker {
                 });
             }
         };
-        let result = align(
+        let result = self.aligner.align(
             &self.model,
             &cloud,
             self.camera_from_model,

@@ -37,7 +37,10 @@ impl Association {
 }
 
 /// Projective association, O(M) in the number of surfels (plus clearing a
-/// width·height z-buffer).
+/// width·height z-buffer): a convenience wrapper that allocates an
+/// [`Associator`] and returns the per-pixel owners too. Repeated callers
+/// (ICP iterations, a tracker) should keep an [`Associator`] instead, which
+/// reuses its buffers and clears only the pixels it wrote.
 ///
 /// Each surfel is placed in the camera frame with `camera_from_model`;
 /// it is visible if its normal faces the camera along its view ray
@@ -55,54 +58,160 @@ pub fn associate(
     cloud: &OrganisedCloud,
     camera_from_model: Affine3A,
 ) -> Result<Association, SurfelError> {
-    check_pose(camera_from_model, "camera_from_model")?;
-    let k = cloud.intrinsics();
-    let (w, h) = (k.width as usize, k.height as usize);
-    let mut depth = vec![f32::INFINITY; w * h];
-    let mut owner: Vec<Option<u32>> = vec![None; w * h];
-    // Pixel of each visible surfel, for the second pass.
-    let mut pixel_of = vec![u32::MAX; model.len()];
-    let mut visible = 0;
-    for (i, (&p, &n)) in model.positions().iter().zip(model.normals()).enumerate() {
-        let p_c = camera_from_model.transform_point3(p);
-        let n_c = camera_from_model.transform_vector3(n);
-        if !(n_c.dot(p_c) < 0.0) {
-            continue;
-        }
-        let Some(px) = k.project(p_c) else { continue };
-        if !k.contains(px) {
-            continue;
-        }
-        let (u, v) = (px.x.round() as usize, px.y.round() as usize);
-        if u >= w || v >= h {
-            continue;
-        }
-        visible += 1;
-        let pix = v * w + u;
-        pixel_of[i] = pix as u32;
-        if p_c.z < depth[pix] {
-            depth[pix] = p_c.z;
-            owner[pix] = Some(i as u32);
-        }
-    }
-    let valid = cloud.valid();
-    let matches = pixel_of
-        .iter()
-        .enumerate()
-        .filter(|&(_, &pix)| pix != u32::MAX)
-        .filter_map(|(i, &pix)| {
-            let pix = pix as usize;
-            (owner[pix] == Some(i as u32) && valid[pix]).then_some(Match {
-                surfel: i,
-                point: pix,
-            })
-        })
+    let mut associator = Associator::new();
+    let mut matches = Vec::new();
+    let visible = associator.associate(model, cloud, camera_from_model, &mut matches)?;
+    let owner = (0..associator.zbuf.len())
+        .map(|pix| associator.owner(pix))
         .collect();
     Ok(Association {
         matches,
         visible,
         owner,
     })
+}
+
+/// Reusable buffers for projective association (see [`associate`] for the
+/// method): a z-buffer that keeps, per pixel, the nearest surfel's depth
+/// and index packed in one `u64`, and the list of pixels written, so that
+/// the next call clears only those. After [`Associator::associate`], the
+/// z-buffer stays readable through [`Associator::owner`] until the next
+/// call.
+///
+/// Cost per call: O(M) for M surfels, with no allocation once the buffers
+/// have grown to the image and model sizes.
+///
+/// ```
+/// # use amb_hw::{DepthImage, Intrinsics, RgbdFrame, image::RgbImage};
+/// use amb_surfel::{Associator, CloudConfig, OrganisedCloud, SurfelModel};
+/// use glam::Affine3A;
+/// # let k = Intrinsics { width: 64, height: 48, fx: 50.0, fy: 50.0, cx: 31.5, cy: 23.5 };
+/// # let frame = RgbdFrame { depth: DepthImage::from_vec(64, 48, vec![1.0; 64 * 48])?,
+/// #     colour: RgbImage::new(64, 48), intrinsics: k, timestamp: 0.0, sequence: 0 };
+/// let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), None)?;
+/// let model = SurfelModel::from_cloud(&cloud, Affine3A::IDENTITY)?;
+/// let mut associator = Associator::new();
+/// let mut matches = Vec::new();
+/// let visible = associator.associate(&model, &cloud, Affine3A::IDENTITY, &mut matches)?;
+/// assert_eq!((visible, matches.len()), (model.len(), model.len()));
+/// // Each surfel owns the pixel it came from.
+/// assert_eq!(associator.owner(matches[0].point), Some(matches[0].surfel as u32));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct Associator {
+    /// Per pixel: `(depth.to_bits() << 32) | surfel`, `u64::MAX` if empty.
+    /// Depths are positive, so their bit patterns order like the values and
+    /// the minimum key is the nearest surfel (ties to the lower index).
+    zbuf: Vec<u64>,
+    /// Pixels written by the last call (to clear them on the next).
+    touched: Vec<u32>,
+    /// Per surfel, its pixel or `u32::MAX` if not visible.
+    pixel_of: Vec<u32>,
+}
+
+/// Empty z-buffer entry.
+const EMPTY: u64 = u64::MAX;
+
+impl Associator {
+    /// Empty buffers; they grow on first use.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Projective association of `model`, placed with `camera_from_model`,
+    /// with `cloud` (the method of [`associate`]). Clears `matches` and
+    /// fills it with the matches in increasing surfel order; returns the
+    /// number of visible surfels.
+    ///
+    /// # Errors
+    /// [`SurfelError::InvalidPose`] if `camera_from_model` is not finite.
+    pub fn associate(
+        &mut self,
+        model: &SurfelModel,
+        cloud: &OrganisedCloud,
+        camera_from_model: Affine3A,
+        matches: &mut Vec<Match>,
+    ) -> Result<usize, SurfelError> {
+        check_pose(camera_from_model, "camera_from_model")?;
+        matches.clear();
+        let k = cloud.intrinsics();
+        let (w, h) = (k.width as usize, k.height as usize);
+        if self.zbuf.len() != w * h {
+            self.zbuf.clear();
+            self.zbuf.resize(w * h, EMPTY);
+        } else {
+            for &pix in &self.touched {
+                self.zbuf[pix as usize] = EMPTY;
+            }
+        }
+        self.touched.clear();
+        self.pixel_of.clear();
+        self.pixel_of.resize(model.len(), u32::MAX);
+        let (fx, fy, cx, cy) = (k.fx, k.fy, k.cx, k.cy);
+        // Pixel centres are at integers: u = round(x) is inside the image
+        // when -0.5 <= x < w - 0.5.
+        let (u_max, v_max) = (w as f32 - 0.5, h as f32 - 0.5);
+        let mut visible = 0;
+        let surfels = model.positions().iter().zip(model.normals());
+        for (i, ((&p, &n), pixel)) in surfels.zip(self.pixel_of.iter_mut()).enumerate() {
+            let p_c = camera_from_model.transform_point3(p);
+            let n_c = camera_from_model.transform_vector3(n);
+            if !(n_c.dot(p_c) < 0.0 && p_c.z > 0.0) {
+                continue;
+            }
+            let inv_z = 1.0 / p_c.z;
+            let x = fx * p_c.x * inv_z + cx;
+            let y = fy * p_c.y * inv_z + cy;
+            if !(x >= -0.5 && y >= -0.5 && x < u_max && y < v_max) {
+                continue;
+            }
+            // x + 0.5 >= 0, so truncation is floor: round half up.
+            let (u, v) = ((x + 0.5) as usize, (y + 0.5) as usize);
+            if u >= w || v >= h {
+                continue;
+            }
+            visible += 1;
+            let pix = v * w + u;
+            *pixel = pix as u32;
+            let key = (u64::from(p_c.z.to_bits()) << 32) | i as u64;
+            let slot = &mut self.zbuf[pix];
+            if *slot == EMPTY {
+                self.touched.push(pix as u32);
+            }
+            if key < *slot {
+                *slot = key;
+            }
+        }
+        let valid = cloud.valid();
+        for (i, &pix) in self.pixel_of.iter().enumerate() {
+            if pix != u32::MAX && self.zbuf[pix as usize] as u32 == i as u32 && valid[pix as usize]
+            {
+                matches.push(Match {
+                    surfel: i,
+                    point: pix as usize,
+                });
+            }
+        }
+        Ok(visible)
+    }
+
+    /// The surfel that won pixel `pixel` (row-major slot index) in the last
+    /// call, or `None` if no visible surfel projects there (or `pixel` is
+    /// outside the image).
+    #[inline]
+    pub fn owner(&self, pixel: usize) -> Option<u32> {
+        match self.zbuf.get(pixel) {
+            Some(&key) if key != EMPTY => Some(key as u32),
+            _ => None,
+        }
+    }
+
+    /// Whether a visible surfel covered pixel `pixel` in the last call.
+    #[inline]
+    pub fn is_covered(&self, pixel: usize) -> bool {
+        self.owner(pixel).is_some()
+    }
 }
 
 /// Brute-force reference: for each surfel facing the camera (same test as

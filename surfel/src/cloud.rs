@@ -159,7 +159,7 @@ pub fn surfel_radius(
 /// unit vector facing the camera (`normals[i] · points[i] < 0`) and
 /// `radii[i]` is the finite, positive radius of eq. 4.8 (metres). Where
 /// `valid[i]` is false the slot holds zeros.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct OrganisedCloud {
     intrinsics: Intrinsics,
     points: Vec<Vec3>,
@@ -168,6 +168,216 @@ pub struct OrganisedCloud {
     radii: Vec<f32>,
     valid: Vec<bool>,
     valid_count: usize,
+    /// The pixels written by the last build; every slot outside is invalid
+    /// and zero.
+    roi: Roi,
+    scratch: Scratch,
+}
+
+/// Two clouds are equal when their camera and every slot are (work buffers
+/// are ignored).
+impl PartialEq for OrganisedCloud {
+    fn eq(&self, other: &Self) -> bool {
+        self.intrinsics == other.intrinsics
+            && self.valid == other.valid
+            && self.points == other.points
+            && self.normals == other.normals
+            && self.colours == other.colours
+            && self.radii == other.radii
+    }
+}
+
+/// Work buffers of [`OrganisedCloud::update`], kept between frames.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    valid: Vec<bool>,
+    keep: Vec<bool>,
+    counts: Vec<u32>,
+    rows: Vec<bool>,
+    /// Pixels for the general normal rule.
+    general: Vec<usize>,
+}
+
+/// A pixel rectangle `[u0, u1) x [v0, v1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Roi {
+    u0: usize,
+    u1: usize,
+    v0: usize,
+    v1: usize,
+}
+
+impl Roi {
+    const EMPTY: Roi = Roi {
+        u0: 0,
+        u1: 0,
+        v0: 0,
+        v1: 0,
+    };
+
+    /// Whether `other` lies inside (an empty rectangle lies in any).
+    fn contains(&self, other: &Roi) -> bool {
+        other.u0 >= other.u1
+            || other.v0 >= other.v1
+            || (other.u0 >= self.u0
+                && other.u1 <= self.u1
+                && other.v0 >= self.v0
+                && other.v1 <= self.v1)
+    }
+
+    fn full(w: usize, h: usize) -> Roi {
+        Roi {
+            u0: 0,
+            u1: w,
+            v0: 0,
+            v1: h,
+        }
+    }
+
+    /// The pixels that can see a point of `b`: the bounding rectangle of
+    /// its 8 corners' projections (a box is convex, so its projection lies
+    /// in their hull), widened by `margin` pixels and clipped to the image;
+    /// the whole image if a corner is not in front of the camera.
+    fn of_box(b: &OrientedBox, k: &Intrinsics, margin: usize) -> Roi {
+        let (w, h) = (k.width as usize, k.height as usize);
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for c in 0..8 {
+            let s = Vec3::new(
+                if c & 1 == 0 { -1.0 } else { 1.0 },
+                if c & 2 == 0 { -1.0 } else { 1.0 },
+                if c & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            let corner = b.camera_from_box.transform_point3(s * b.half_extents);
+            let Some(px) = k.project(corner) else {
+                return Roi::full(w, h);
+            };
+            lo = lo.min(px);
+            hi = hi.max(px);
+        }
+        let m = margin as f32;
+        let clip = |x: f32, n: usize| x.clamp(0.0, n as f32) as usize;
+        let roi = Roi {
+            u0: clip((lo.x - m).floor(), w),
+            u1: clip((hi.x + m).ceil() + 1.0, w),
+            v0: clip((lo.y - m).floor(), h),
+            v1: clip((hi.y + m).ceil() + 1.0, h),
+        };
+        if roi.u0 >= roi.u1 || roi.v0 >= roi.v1 {
+            Roi::EMPTY
+        } else {
+            roi
+        }
+    }
+}
+
+/// Normal of pixel `(u, v)` (slot `i`) from the up to four triangles it
+/// forms with its usable right, down, left and up neighbours (4.2.3), or
+/// `None` at a discontinuity (a valid neighbour more than `jump` away in
+/// depth) or with no usable triangle. `h` may be `usize::MAX` when the
+/// pixel is known not to be on the bottom row.
+#[allow(clippy::too_many_arguments)]
+fn height_map_normal(
+    points: &[Vec3],
+    valid: &[bool],
+    i: usize,
+    u: usize,
+    v: usize,
+    w: usize,
+    h: usize,
+    jump: f32,
+) -> Option<Vec3> {
+    let p = points[i];
+    let nb = [
+        (u + 1 < w).then(|| i + 1),
+        (v + 1 < h).then(|| i + w),
+        (u > 0).then(|| i - 1),
+        (v > 0).then(|| i - w),
+    ];
+    let mut edges = [None; 4];
+    for (e, j) in edges.iter_mut().zip(nb) {
+        if let Some(j) = j
+            && valid[j]
+        {
+            if (points[j].z - p.z).abs() > jump {
+                return None;
+            }
+            *e = Some(points[j] - p);
+        }
+    }
+    // Triangles (right, down), (down, left), (left, up), (up, right): each
+    // cross product points away from the camera for a surface facing it,
+    // with length twice the triangle's area.
+    let mut sum = Vec3::ZERO;
+    for t in 0..4 {
+        if let (Some(a), Some(b)) = (edges[t], edges[(t + 1) % 4]) {
+            sum += a.cross(b);
+        }
+    }
+    let n = (-sum).try_normalize()?;
+    Some(if n.dot(p) > 0.0 { -n } else { n })
+}
+
+/// Erodes `mask` inside `roi` with a `(2r + 1)²` square (see
+/// [`erode_mask`]), treating pixels outside `roi` as outside the image.
+/// Row-major throughout: a horizontal pass with a running count per row,
+/// then a vertical pass that slides a window of rows over per-column
+/// counts, so both passes stream memory in order.
+fn erode_region(
+    mask: &mut [bool],
+    counts: &mut Vec<u32>,
+    rows: &mut Vec<bool>,
+    w: usize,
+    roi: Roi,
+    r: usize,
+) {
+    if r == 0 || roi.u0 >= roi.u1 {
+        return;
+    }
+    let Roi { u0, u1, v0, v1 } = roi;
+    let rw = u1 - u0;
+    // Horizontal pass into `rows` (region-sized, row-major).
+    rows.clear();
+    rows.resize(rw * (v1 - v0), false);
+    let mut prefix = vec![0u32; rw + 1];
+    for v in v0..v1 {
+        let src = &mask[v * w + u0..v * w + u1];
+        for (x, &m) in src.iter().enumerate() {
+            prefix[x + 1] = prefix[x] + u32::from(!m);
+        }
+        let dst = &mut rows[(v - v0) * rw..(v - v0 + 1) * rw];
+        for (x, d) in dst.iter_mut().enumerate() {
+            let lo = x.saturating_sub(r);
+            let hi = (x + r + 1).min(rw);
+            *d = prefix[hi] == prefix[lo];
+        }
+    }
+    // Vertical pass: counts[x] = unset pixels of column x in rows
+    // [y − r, y + r] of the region.
+    let rh = v1 - v0;
+    counts.clear();
+    counts.resize(rw, 0);
+    let add = |counts: &mut [u32], row: &[bool]| {
+        for (c, &m) in counts.iter_mut().zip(row) {
+            *c += u32::from(!m);
+        }
+    };
+    for y in 0..r.min(rh) {
+        add(counts, &rows[y * rw..(y + 1) * rw]);
+    }
+    for y in 0..rh {
+        if y + r < rh {
+            add(counts, &rows[(y + r) * rw..(y + r + 1) * rw]);
+        }
+        let dst = &mut mask[(v0 + y) * w + u0..(v0 + y) * w + u1];
+        for (d, &c) in dst.iter_mut().zip(counts.iter()) {
+            *d = c == 0;
+        }
+        if y >= r {
+            for (c, &m) in counts.iter_mut().zip(&rows[(y - r) * rw..(y - r + 1) * rw]) {
+                *c -= u32::from(!m);
+            }
+        }
+    }
 }
 
 impl OrganisedCloud {
@@ -203,6 +413,68 @@ impl OrganisedCloud {
         config: &CloudConfig,
         crop: Option<&OrientedBox>,
     ) -> Result<Self, SurfelError> {
+        let mut cloud = Self {
+            intrinsics: frame.intrinsics,
+            points: Vec::new(),
+            normals: Vec::new(),
+            colours: Vec::new(),
+            radii: Vec::new(),
+            valid: Vec::new(),
+            valid_count: 0,
+            roi: Roi::EMPTY,
+            scratch: Scratch::default(),
+        };
+        cloud.update(frame, config, crop)?;
+        Ok(cloud)
+    }
+
+    /// Rebuilds the cloud from a new frame in place, reusing its buffers:
+    /// the same steps and errors as [`OrganisedCloud::from_frame`], without
+    /// allocating when the image size is unchanged. With a `crop`, only
+    /// the pixels inside the box's projection (plus a margin for the
+    /// erosion) are processed, so a tracker's per-frame cost follows the
+    /// size of the tracked object in the image, not the image.
+    ///
+    /// On error the cloud is left with no valid point (never half-built).
+    ///
+    /// # Errors
+    /// As [`OrganisedCloud::from_frame`].
+    pub fn update(
+        &mut self,
+        frame: &RgbdFrame,
+        config: &CloudConfig,
+        crop: Option<&OrientedBox>,
+    ) -> Result<(), SurfelError> {
+        let result = self.build(frame, config, crop);
+        if result.is_err() {
+            self.clear_roi();
+        }
+        result
+    }
+
+    /// Zeroes the slots of the last region of interest and marks them
+    /// invalid, leaving every slot invalid.
+    fn clear_roi(&mut self) {
+        let w = self.intrinsics.width as usize;
+        let Roi { u0, u1, v0, v1 } = self.roi;
+        for v in v0..v1 {
+            let row = v * w + u0..v * w + u1;
+            self.points[row.clone()].fill(Vec3::ZERO);
+            self.normals[row.clone()].fill(Vec3::ZERO);
+            self.colours[row.clone()].fill([0; 3]);
+            self.radii[row.clone()].fill(0.0);
+            self.valid[row].fill(false);
+        }
+        self.roi = Roi::EMPTY;
+        self.valid_count = 0;
+    }
+
+    fn build(
+        &mut self,
+        frame: &RgbdFrame,
+        config: &CloudConfig,
+        crop: Option<&OrientedBox>,
+    ) -> Result<(), SurfelError> {
         config.validate()?;
         let depth = &frame.depth;
         let (w, h) = (depth.width(), depth.height());
@@ -236,149 +508,172 @@ impl OrganisedCloud {
             reason: e.to_string(),
         })?;
         let z = depth.as_slice();
-        if let Some(i) = z.iter().position(|d| d.is_nan()) {
+        if z.iter().any(|d| d.is_nan()) {
+            let i = z.iter().position(|d| d.is_nan()).unwrap_or(0);
             return Err(SurfelError::NanDepth {
                 u: (i % w as usize) as u32,
                 v: (i / w as usize) as u32,
             });
         }
-        let (wu, hu) = (w as usize, h as usize);
-        let n = wu * hu;
-
-        // 1. Back-projection.
-        let mut points = vec![Vec3::ZERO; n];
-        let mut valid = vec![false; n];
-        let mut any_depth = false;
-        for v in 0..hu {
-            for u in 0..wu {
-                let i = v * wu + u;
-                let d = z[i];
-                if !is_valid_depth(d) {
-                    continue;
-                }
-                any_depth = true;
-                let p = k.unproject(Vec2::new(u as f32, v as f32), d);
-                if p.is_finite() {
-                    points[i] = p;
-                    valid[i] = true;
-                }
-            }
-        }
-        if !any_depth {
+        if !z.iter().any(|&d| is_valid_depth(d)) {
             return Err(SurfelError::NoValidDepth {
                 width: w,
                 height: h,
             });
         }
-        if !valid.iter().any(|&b| b) {
+        let (wu, hu) = (w as usize, h as usize);
+        let n = wu * hu;
+        if self.intrinsics != k || self.points.len() != n {
+            self.intrinsics = k;
+            self.points = vec![Vec3::ZERO; n];
+            self.normals = vec![Vec3::ZERO; n];
+            self.colours = vec![[0; 3]; n];
+            self.radii = vec![0.0; n];
+            self.valid = vec![false; n];
+        }
+        // Every valid pixel of a crop lies at least `margin - 1` pixels
+        // inside the region, so its neighbours and its erosion window are
+        // inside too, and nothing outside the region is ever read.
+        let margin = config.erosion_radius as usize + 2;
+        let roi = crop.map_or(Roi::full(wu, hu), |b| Roi::of_box(b, &k, margin));
+        if !roi.contains(&self.roi) {
+            self.clear_roi();
+        }
+        self.roi = roi;
+        let scratch = &mut self.scratch;
+        if scratch.valid.len() != n {
+            scratch.valid = vec![false; n];
+            scratch.keep = vec![false; n];
+        }
+
+        // 1 + 2. Back-projection and box filter; every slot of the region
+        // is written.
+        let (inv_fx, inv_fy) = (1.0 / k.fx, 1.0 / k.fy);
+        let mut any_point = false;
+        for v in roi.v0..roi.v1 {
+            let yf = (v as f32 - k.cy) * inv_fy;
+            let row = v * wu + roi.u0..v * wu + roi.u1;
+            let (z_row, p_row) = (&z[row.clone()], &mut self.points[row.clone()]);
+            for (x, ((&d, p), ok)) in z_row
+                .iter()
+                .zip(p_row)
+                .zip(&mut scratch.valid[row])
+                .enumerate()
+            {
+                let u = roi.u0 + x;
+                let q = Vec3::new((u as f32 - k.cx) * inv_fx * d, yf * d, d);
+                let keep = is_valid_depth(d) && q.is_finite() && crop.is_none_or(|b| b.contains(q));
+                *p = if keep { q } else { Vec3::ZERO };
+                *ok = keep;
+                any_point |= keep;
+            }
+        }
+        if !any_point {
             return Err(SurfelError::NoPointsLeft {
-                stage: "back-projection",
+                stage: if crop.is_some() {
+                    "box filter"
+                } else {
+                    "back-projection"
+                },
             });
         }
 
-        // 2. Box filter.
-        if let Some(b) = crop {
-            for (ok, p) in valid.iter_mut().zip(&points) {
-                *ok = *ok && b.contains(*p);
-            }
-            if !valid.iter().any(|&b| b) {
-                return Err(SurfelError::NoPointsLeft {
-                    stage: "box filter",
-                });
-            }
-        }
-
-        // 3 + 4. Discontinuities and height-map normals.
+        // 3 + 4. Discontinuities and height-map normals: a branch-free pass
+        // for pixels with four valid neighbours, the general 4-triangle
+        // rule for the rest (next to holes and on the image border).
         let jump = config.depth_jump;
-        let usable = |i: usize, j: usize| valid[j] && (points[j].z - points[i].z).abs() <= jump;
-        let mut normals = vec![Vec3::ZERO; n];
-        let mut keep = vec![false; n];
-        for v in 0..hu {
-            for u in 0..wu {
+        let points = &self.points;
+        let valid = &scratch.valid;
+        let keep = &mut scratch.keep;
+        let normals = &mut self.normals;
+        let general = &mut scratch.general;
+        general.clear();
+        for v in roi.v0..roi.v1 {
+            let interior_row = v > 0 && v + 1 < hu;
+            for u in roi.u0..roi.u1 {
                 let i = v * wu + u;
-                if !valid[i] {
+                if !(interior_row && u > 0 && u + 1 < wu) {
+                    keep[i] = false;
+                    normals[i] = Vec3::ZERO;
+                    if valid[i] {
+                        general.push(i);
+                    }
                     continue;
                 }
                 let p = points[i];
-                // Neighbours right, down, left, up (None when unusable).
-                let nb = [
-                    (u + 1 < wu).then(|| i + 1),
-                    (v + 1 < hu).then(|| i + wu),
-                    (u > 0).then(|| i - 1),
-                    (v > 0).then(|| i - wu),
-                ];
-                let mut edges = [None; 4];
-                let mut discontinuity = false;
-                for (e, j) in edges.iter_mut().zip(nb) {
-                    if let Some(j) = j {
-                        if usable(i, j) {
-                            *e = Some(points[j] - p);
-                        } else if valid[j] {
-                            discontinuity = true;
-                        }
-                    }
+                let (pr, pd, pl, pu) =
+                    (points[i + 1], points[i + wu], points[i - 1], points[i - wu]);
+                let (vr, vd, vl, vu) = (valid[i + 1], valid[i + wu], valid[i - 1], valid[i - wu]);
+                let far = |q: Vec3| (q.z - p.z).abs() > jump;
+                let disc = (vr & far(pr)) | (vd & far(pd)) | (vl & far(pl)) | (vu & far(pu));
+                let all4 = vr & vd & vl & vu;
+                // −(Σₜ eₜ × eₜ₊₁), normalised and turned towards the camera.
+                let sum = (pr - pl).cross(pd - pu);
+                let len2 = sum.length_squared();
+                let sign = if sum.dot(p) >= 0.0 { -1.0 } else { 1.0 };
+                let nrm = sum * (sign / len2.sqrt());
+                let fast = valid[i] & all4 & !disc & (len2 > 0.0) & nrm.is_finite();
+                keep[i] = fast;
+                normals[i] = if fast { nrm } else { Vec3::ZERO };
+                if valid[i] & !all4 & !disc {
+                    general.push(i);
                 }
-                if discontinuity {
-                    continue;
-                }
-                // Triangles (right, down), (down, left), (left, up), (up, right):
-                // each cross product points away from the camera for a surface
-                // facing it, with length twice the triangle's area.
-                let mut sum = Vec3::ZERO;
-                for t in 0..4 {
-                    if let (Some(a), Some(b)) = (edges[t], edges[(t + 1) % 4]) {
-                        sum += a.cross(b);
-                    }
-                }
-                let Some(mut normal) = (-sum).try_normalize() else {
-                    continue;
-                };
-                if normal.dot(p) > 0.0 {
-                    normal = -normal;
-                }
-                normals[i] = normal;
+            }
+        }
+        for &i in general.iter() {
+            let (u, v) = (i % wu, i / wu);
+            if let Some(nrm) = height_map_normal(points, valid, i, u, v, wu, hu, jump) {
+                normals[i] = nrm;
                 keep[i] = true;
             }
         }
-        if !keep.iter().any(|&b| b) {
+        if !keep[..].iter().any(|&b| b) {
             return Err(SurfelError::NoPointsLeft {
                 stage: "normal estimation",
             });
         }
 
-        // 5. Erosion of the validity mask.
-        let keep = erode_mask(&keep, wu, hu, config.erosion_radius as usize);
+        // 5. Erosion of the validity mask, inside the region (its margin
+        // holds no kept pixel, so the region's edges act like the image's).
+        erode_region(
+            &mut scratch.keep,
+            &mut scratch.counts,
+            &mut scratch.rows,
+            wu,
+            roi,
+            config.erosion_radius as usize,
+        );
 
-        let mut colours = vec![[0u8; 3]; n];
-        let mut radii = vec![0.0f32; n];
+        // Radii (eq. 4.8, as `surfel_radius`), colours and the final mask;
+        // every slot of the region is written.
+        let colour = frame.colour.as_raw();
+        let scale = std::f32::consts::SQRT_2 * (k.fx * k.fy).sqrt();
+        let floor = config.radius_cos_floor;
         let mut valid_count = 0;
-        for i in 0..n {
-            if keep[i] {
-                let r = surfel_radius(points[i].z, normals[i], &k, config.radius_cos_floor);
-                if r.is_finite() && r > 0.0 {
-                    let px = frame.colour.get_pixel((i % wu) as u32, (i / wu) as u32);
-                    colours[i] = px.0;
-                    radii[i] = r;
+        for v in roi.v0..roi.v1 {
+            for u in roi.u0..roi.u1 {
+                let i = v * wu + u;
+                let n_i = self.normals[i];
+                let r = self.points[i].z / (scale * n_i.z.abs().max(floor));
+                let ok = scratch.keep[i] && r.is_finite() && r > 0.0;
+                self.valid[i] = ok;
+                if ok {
+                    self.colours[i] = [colour[3 * i], colour[3 * i + 1], colour[3 * i + 2]];
+                    self.radii[i] = r;
                     valid_count += 1;
-                    continue;
+                } else {
+                    self.colours[i] = [0; 3];
+                    self.radii[i] = 0.0;
+                    self.points[i] = Vec3::ZERO;
+                    self.normals[i] = Vec3::ZERO;
                 }
             }
-            points[i] = Vec3::ZERO;
-            normals[i] = Vec3::ZERO;
-            valid[i] = false;
         }
         if valid_count == 0 {
             return Err(SurfelError::NoPointsLeft { stage: "erosion" });
         }
-        Ok(Self {
-            intrinsics: k,
-            points,
-            normals,
-            colours,
-            radii,
-            valid,
-            valid_count,
-        })
+        self.valid_count = valid_count;
+        Ok(())
     }
 
     /// Intrinsics of the camera whose pixel grid the cloud keeps.

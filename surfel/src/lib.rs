@@ -62,7 +62,7 @@ pub mod fusion;
 pub mod ply;
 pub mod surfel;
 
-pub use association::{Association, Match, associate, nearest_neighbours};
+pub use association::{Association, Associator, Match, associate, nearest_neighbours};
 pub use cloud::{CloudConfig, OrganisedCloud, OrientedBox, erode_mask, surfel_radius};
 pub use error::SurfelError;
 pub use fusion::{FusionConfig, FusionReport, MergeConfig, MergeTrigger, fuse};

@@ -286,3 +286,171 @@ fn bad_frames_are_typed_errors() {
         })
     ));
 }
+
+/// The straightforward whole-image implementation of 4.2.3 that
+/// `from_frame` replaced (kept here as the reference it must agree with):
+/// back-project, crop, 4-triangle normals, erode with `erode_mask`.
+/// Returns the validity mask and normals.
+fn reference_cloud(
+    frame: &amb_hw::RgbdFrame,
+    config: &CloudConfig,
+    crop: Option<&OrientedBox>,
+) -> (Vec<bool>, Vec<Vec3>) {
+    let k = frame.intrinsics;
+    let (w, h) = (k.width as usize, k.height as usize);
+    let z = frame.depth.as_slice();
+    let mut points = vec![Vec3::ZERO; w * h];
+    let mut valid = vec![false; w * h];
+    for i in 0..w * h {
+        let d = z[i];
+        if d > 0.0 && d.is_finite() {
+            let p = k.unproject(glam::Vec2::new((i % w) as f32, (i / w) as f32), d);
+            points[i] = p;
+            valid[i] = crop.is_none_or(|b| b.contains(p));
+        }
+    }
+    let mut normals = vec![Vec3::ZERO; w * h];
+    let mut keep = vec![false; w * h];
+    for i in 0..w * h {
+        if !valid[i] {
+            continue;
+        }
+        let (u, v) = (i % w, i / w);
+        let nb = [
+            (u + 1 < w).then(|| i + 1),
+            (v + 1 < h).then(|| i + w),
+            (u > 0).then(|| i - 1),
+            (v > 0).then(|| i - w),
+        ];
+        let mut edges = [None; 4];
+        let mut jump = false;
+        for (e, j) in edges.iter_mut().zip(nb) {
+            if let Some(j) = j.filter(|&j| valid[j]) {
+                if (points[j].z - points[i].z).abs() > config.depth_jump {
+                    jump = true;
+                } else {
+                    *e = Some(points[j] - points[i]);
+                }
+            }
+        }
+        if jump {
+            continue;
+        }
+        let mut sum = Vec3::ZERO;
+        for t in 0..4 {
+            if let (Some(a), Some(b)) = (edges[t], edges[(t + 1) % 4]) {
+                sum += a.cross(b);
+            }
+        }
+        if let Some(mut n) = (-sum).try_normalize() {
+            if n.dot(points[i]) > 0.0 {
+                n = -n;
+            }
+            normals[i] = n;
+            keep[i] = true;
+        }
+    }
+    let keep = erode_mask(&keep, w, h, config.erosion_radius as usize);
+    for i in 0..w * h {
+        if !keep[i] {
+            normals[i] = Vec3::ZERO;
+        }
+    }
+    (keep, normals)
+}
+
+#[test]
+fn from_frame_and_update_agree_with_the_reference_on_noisy_scenes() {
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+    let k = amb_hw::Intrinsics {
+        width: 96,
+        height: 72,
+        fx: 90.0,
+        fy: 90.0,
+        cx: 47.5,
+        cy: 35.5,
+    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+    // One cloud reused by `update` across every scene, crops and radii.
+    let mut reused: Option<OrganisedCloud> = None;
+    let mut compared = 0;
+    for scene in 0..12 {
+        let c = Vec3::new(
+            rng.random_range(-0.2..0.2),
+            rng.random_range(-0.2..0.2),
+            1.0,
+        );
+        let sphere = sphere_depth(k, c, 0.25);
+        let wall = plane_depth(k, Vec3::new(0.1, 0.05, -1.0).normalize(), -1.6);
+        let noise: Vec<f32> = (0..k.pixel_count())
+            .map(|_| rng.random_range(-0.002..0.002))
+            .collect();
+        let holes: Vec<bool> = (0..k.pixel_count())
+            .map(|_| rng.random_bool(0.02))
+            .collect();
+        let frame = frame_from(k, |u, v| {
+            let i = (v * k.width + u) as usize;
+            let s = sphere(u, v);
+            let d = if s > 0.0 { s } else { wall(u, v) };
+            if holes[i] { 0.0 } else { d + noise[i] }
+        });
+        let config = CloudConfig {
+            erosion_radius: scene % 4,
+            ..CloudConfig::default()
+        };
+        let crop = (scene % 2 == 1).then(|| {
+            OrientedBox::new(
+                Affine3A::from_translation(c) * Affine3A::from_rotation_z(0.3 * scene as f32),
+                Vec3::new(0.2, 0.15, 0.3),
+            )
+            .unwrap()
+        });
+        let (keep, normals) = reference_cloud(&frame, &config, crop.as_ref());
+        let fresh = OrganisedCloud::from_frame(&frame, &config, crop.as_ref()).unwrap();
+        assert_eq!(fresh.valid(), &keep[..], "scene {scene}: masks differ");
+        for i in fresh.valid_indices() {
+            let d = (fresh.normals()[i] - normals[i]).length();
+            assert!(d < 1e-5, "scene {scene} pixel {:?}: {d}", fresh.pixel(i));
+            compared += 1;
+        }
+        match reused.as_mut() {
+            None => reused = Some(fresh),
+            Some(cloud) => {
+                cloud.update(&frame, &config, crop.as_ref()).unwrap();
+                assert!(
+                    *cloud == fresh,
+                    "scene {scene}: update differs from from_frame"
+                );
+                assert_eq!(cloud.valid_count(), fresh.valid_count());
+            }
+        }
+    }
+    assert!(compared > 20_000, "only {compared} points compared");
+}
+
+#[test]
+fn a_failed_update_leaves_no_valid_point() {
+    let k = small_camera();
+    let mut cloud =
+        OrganisedCloud::from_frame(&frame_from(k, |_, _| 1.0), &CloudConfig::default(), None)
+            .unwrap();
+    assert!(cloud.valid_count() > 0);
+    let far = OrientedBox::new(
+        Affine3A::from_translation(Vec3::new(0.0, 0.0, 5.0)),
+        Vec3::splat(0.1),
+    )
+    .unwrap();
+    let err = cloud.update(
+        &frame_from(k, |_, _| 1.0),
+        &CloudConfig::default(),
+        Some(&far),
+    );
+    assert!(
+        matches!(err, Err(SurfelError::NoPointsLeft { .. })),
+        "{err:?}"
+    );
+    assert_eq!(cloud.valid_count(), 0);
+    assert!(cloud.valid().iter().all(|&b| !b));
+    assert!(cloud.points().iter().all(|&p| p == Vec3::ZERO));
+}

@@ -40,6 +40,7 @@ pub mod render;
 mod rig;
 pub mod robot;
 mod sim;
+pub mod stage;
 
 pub use error::SimError;
 pub use iso9283::{Repeatability, measure_repeatability, repeatability};

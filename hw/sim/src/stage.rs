@@ -1,0 +1,173 @@
+//! A hand on a stage: the rig's hand mesh alone in front of a wall, rendered
+//! at any pose through the same Kinect model as [`crate::Sim`]. For tests,
+//! benchmarks and examples that need a known rigid motion of the hand
+//! (ICP accuracy and timing) without moving the arm.
+//!
+//! ```
+//! use amb_sim::stage::HandStage;
+//! use glam::Vec3;
+//! let mut stage = HandStage::default_rig(0)?;
+//! // The hand's centre on the optical axis, 0.7 m away, as the rig holds it.
+//! let pose = stage.pose_with_centre_at(Vec3::new(0.0, 0.0, 0.7));
+//! let frame = stage.render(pose, 0)?;
+//! assert!(frame.depth.valid_count() > 200_000); // hand + wall
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use amb_hw::image::RgbImage;
+use amb_hw::{DepthImage, Intrinsics, RgbdFrame};
+use glam::{Affine3A, DMat4, Mat4, Vec3};
+
+use crate::kinect::KinectSensor;
+use crate::render::{DrawItem, Renderer};
+use crate::{DepthNoise, Sim, SimError, TriMesh};
+
+/// The rig's hand mesh and a wall, rendered at chosen hand poses.
+#[derive(Clone, Debug)]
+pub struct HandStage {
+    hand: TriMesh,
+    wall: TriMesh,
+    intrinsics: Intrinsics,
+    renderer: Renderer,
+    sensor: KinectSensor,
+    /// Distance of the wall from the camera, metres.
+    wall_distance: f32,
+    /// Centre of the hand mesh's bounding box, hand frame, metres.
+    centre_in_hand: Vec3,
+    /// Rotation of the hand in the camera in the rig's power-on pose.
+    rig_rotation: glam::Mat3A,
+    /// Unit vector towards the light, camera frame.
+    light: Vec3,
+}
+
+impl HandStage {
+    /// The default rig's hand with the default Kinect noise (noise seed
+    /// `seed`) and a wall 1.2 m from the camera.
+    ///
+    /// # Errors
+    /// [`SimError`] if the default rig does not load or has an empty hand.
+    pub fn default_rig(seed: u64) -> Result<Self, SimError> {
+        Self::from_sim(&Sim::default_rig()?, DepthNoise::default(), seed)
+    }
+
+    /// The hand of `sim`'s rig, its camera's intrinsics and colour noise,
+    /// with depth noise `noise` (use [`DepthNoise::off`] for exact depth).
+    ///
+    /// # Errors
+    /// [`SimError::InvalidArgument`] if the rig's hand link has no visual
+    /// geometry.
+    pub fn from_sim(sim: &Sim, noise: DepthNoise, seed: u64) -> Result<Self, SimError> {
+        let rig = sim.rig();
+        let truth = sim.ground_truth();
+        let hand = truth.hand_mesh();
+        if hand.positions.is_empty() {
+            return Err(SimError::InvalidArgument(
+                "the rig's hand link has no visual geometry to render".into(),
+            ));
+        }
+        let (lo, hi) = hand.positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        );
+        let k = rig.camera.intrinsics;
+        let camera_from_hand = Affine3A::from_mat4(DMat4::from(truth.camera_from_hand()).as_mat4());
+        Ok(Self {
+            hand,
+            wall: TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.02)),
+            intrinsics: k,
+            renderer: Renderer::new(k),
+            sensor: KinectSensor::new(noise, rig.noise.colour_sigma, seed),
+            wall_distance: 1.2,
+            centre_in_hand: 0.5 * (lo + hi),
+            rig_rotation: camera_from_hand.matrix3,
+            light: Vec3::new(-0.3, -0.5, -1.0).normalize(),
+        })
+    }
+
+    /// Moves the wall to `distance` metres from the camera (default 1.2 m).
+    pub fn set_wall_distance(&mut self, distance: f32) {
+        self.wall_distance = distance;
+    }
+
+    /// The camera's intrinsics.
+    pub fn intrinsics(&self) -> Intrinsics {
+        self.intrinsics
+    }
+
+    /// The hand mesh, hand frame (metres).
+    pub fn hand_mesh(&self) -> &TriMesh {
+        &self.hand
+    }
+
+    /// Centre of the hand mesh's bounding box, hand frame, metres.
+    pub fn centre_in_hand(&self) -> Vec3 {
+        self.centre_in_hand
+    }
+
+    /// The hand pose (`camera_from_hand`) with the rig's power-on
+    /// orientation and the hand's centre at `centre` (camera frame,
+    /// metres).
+    pub fn pose_with_centre_at(&self, centre: Vec3) -> Affine3A {
+        Affine3A {
+            matrix3: self.rig_rotation,
+            translation: (centre - self.rig_rotation * self.centre_in_hand).into(),
+        }
+    }
+
+    /// Renders the hand at `camera_from_hand` in front of the wall, with
+    /// fresh sensor noise.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidArgument`] if the rendered buffers do not match
+    /// the camera size (cannot happen with a valid rig).
+    pub fn render(
+        &mut self,
+        camera_from_hand: Affine3A,
+        sequence: u64,
+    ) -> Result<RgbdFrame, SimError> {
+        let k = self.intrinsics;
+        let items = [
+            DrawItem {
+                mesh: &self.hand,
+                camera_from_mesh: camera_from_hand,
+                albedo: Vec3::new(0.7, 0.7, 0.72),
+                texture_seed: 1,
+            },
+            DrawItem {
+                mesh: &self.wall,
+                camera_from_mesh: Affine3A::from_translation(Vec3::new(
+                    0.0,
+                    0.0,
+                    self.wall_distance,
+                )),
+                albedo: Vec3::new(0.6, 0.55, 0.5),
+                texture_seed: 2,
+            },
+        ];
+        self.renderer.rasterise(&items, self.light);
+        let (depth, colour) = self.sensor.capture(&self.renderer);
+        let size_error = |what: &str| {
+            SimError::InvalidArgument(format!("rendered {what} does not match the camera size"))
+        };
+        Ok(RgbdFrame {
+            depth: DepthImage::from_vec(k.width, k.height, depth)
+                .map_err(|_| size_error("depth"))?,
+            colour: RgbImage::from_raw(k.width, k.height, colour)
+                .ok_or_else(|| size_error("colour"))?,
+            intrinsics: k,
+            timestamp: sequence as f64 / 30.0,
+            sequence,
+        })
+    }
+}
+
+/// `Affine3A` of a `DAffine3` (for callers mixing the ground truth's `f64`
+/// poses with `f32` ones).
+pub fn affine_f32(a: &glam::DAffine3) -> Affine3A {
+    Affine3A::from_mat4(DMat4::from(*a).as_mat4())
+}
+
+/// `DAffine3` of an `Affine3A`.
+pub fn affine_f64(a: &Affine3A) -> glam::DAffine3 {
+    glam::DAffine3::from_mat4(Mat4::from(*a).as_dmat4())
+}
