@@ -22,10 +22,14 @@
 //! samples, since every surfel has a true surface point but many samples
 //! lie where the camera never looked), and `model_rms_mm` is the RMS
 //! of the distances from each sample to the nearest surfel (MeshLab's
-//! Hausdorff sampling, 4.3.3). Samples on parts the camera never saw
-//! count too; `seen_rms_mm` is the same RMS over the samples within
-//! 10 mm of the model, and `surfel_rms_mm` the RMS distance from each
-//! surfel to the mesh (how accurate the surfels themselves are).
+//! Hausdorff sampling, 4.3.3) over the samples the sensor could see in at
+//! least one processed frame (in view, in range, less than 75° from
+//! head-on, not occluded: like the thesis's 3dMD scan, the reference is
+//! the surface a camera could see, not the surface between the fingers).
+//! `visible_fraction` says how much of the outer surface that is,
+//! `model_rms_all_mm` is the RMS over every sample, and `surfel_rms_mm` the
+//! RMS distance from each surfel to the mesh (how accurate the surfels
+//! themselves are).
 //!
 //! Writes `hand.ply` (the model, binary PLY) and `metrics.json`.
 
@@ -33,6 +37,7 @@ use std::time::Instant;
 
 use amb_examples::hand::{ScanConfig, scan_hand};
 use amb_examples::{Args, median, write_metrics};
+use amb_sim::render::{DrawItem, IdealFrame, Renderer};
 use amb_sim::{Rig, Sim, TriMesh};
 use amb_surfel::{FusionConfig, PlyEncoding};
 use glam::{DMat3, DVec3, Vec3};
@@ -48,6 +53,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "fusion",
             "fusion rules: thesis or confidence (default: FusionConfig's)",
         ),
+        (
+            "erosion",
+            "erosion radius of the validity mask, pixels (default 2)",
+        ),
+        ("phi", "model rotation between merges, degrees (default 5)"),
     ]);
     let seed: u64 = args.get("seed", 0);
     let out = args.path("out").unwrap_or_else(|| "out/hand_model".into());
@@ -62,6 +72,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         joint: args.get("joint", "r_wrist_roll".to_string()),
         ..ScanConfig::default()
     };
+    config.cloud.erosion_radius = args.get("erosion", config.cloud.erosion_radius);
+    config.merge.phi_model = args
+        .get("phi", config.merge.phi_model.to_degrees())
+        .to_radians();
     config.fusion = match args.get("fusion", String::new()).as_str() {
         "" | "thesis" => FusionConfig::default(),
         other => return Err(format!("--fusion {other}: expected thesis").into()),
@@ -77,50 +91,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
 
     // Scoring against the true hand mesh (ground truth from here on).
-    let mesh = sim.ground_truth().hand_mesh();
+    let truth = TrueHand::new(&sim, 0.25e-6, seed);
+    let visible = truth.visible_in_any(&scan.true_camera_from_hand, sim.rig().camera.intrinsics);
     let model_from_hand = scan.true_camera_from_hand[0];
-    let samples: Vec<DVec3> = sample_surface(&mesh, 0.25e-6, seed)
-        .into_iter()
-        .map(|p| model_from_hand.transform_point3(p).as_dvec3())
+    let samples: Vec<[f64; 3]> = truth
+        .samples
+        .iter()
+        .map(|(p, _)| model_from_hand.transform_point3(*p).as_dvec3().to_array())
         .collect();
     // Align the model to the mesh samples by ICP (each surfel has a true
-    // surface point; many samples lie on parts never seen, so they are the
-    // target, not the source), then measure both ways.
-    let sample_pts: Vec<[f64; 3]> = samples.iter().map(|p| p.to_array()).collect();
-    let sample_tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&sample_pts);
+    // surface point; many samples lie where the camera never looked, so
+    // they are the target, not the source), then measure both ways.
+    let sample_tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&samples);
     let surfels: Vec<DVec3> = scan
         .model
         .positions()
         .iter()
         .map(|p| p.as_dvec3())
         .collect();
-    let aligned = align_points(&surfels, &sample_pts, &sample_tree, 50);
+    let aligned = align_points(&surfels, &samples, &sample_tree, 50);
     let model_pts: Vec<[f64; 3]> = aligned.iter().map(|p| p.to_array()).collect();
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&model_pts);
-    let d: Vec<f64> = sample_pts
+    let nearest = |t: &ImmutableKdTree<f64, 3>, p: &[f64; 3]| {
+        t.nearest_one::<SquaredEuclidean>(p).distance.sqrt()
+    };
+    let d: Vec<f64> = samples.iter().map(|p| nearest(&tree, p)).collect();
+    let d_visible: Vec<f64> = d
         .iter()
-        .map(|p| tree.nearest_one::<SquaredEuclidean>(p).distance.sqrt())
+        .zip(&visible)
+        .filter(|(_, v)| **v)
+        .map(|(d, _)| *d)
         .collect();
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
-    let seen: Vec<f64> = d.iter().copied().filter(|&x| x < 0.010).collect();
-    let surfel_d: Vec<f64> = model_pts
-        .iter()
-        .map(|p| {
-            sample_tree
-                .nearest_one::<SquaredEuclidean>(p)
-                .distance
-                .sqrt()
-        })
-        .collect();
-    let raw_d: Vec<f64> = surfels
-        .iter()
-        .map(|p| {
-            sample_tree
-                .nearest_one::<SquaredEuclidean>(&p.to_array())
-                .distance
-                .sqrt()
-        })
-        .collect();
+    let surfel_d: Vec<f64> = model_pts.iter().map(|p| nearest(&sample_tree, p)).collect();
 
     let (build_ms, track_ms) = (scan.frame_ms.iter().sum::<f64>(), median(&scan.frame_ms));
     let errors = tracking_errors(&scan);
@@ -144,11 +147,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "frame_ms_median": track_ms,
         "fusion_ms_median": median(&scan.fusion_ms),
         "fusion_ms_max": scan.fusion_ms.iter().copied().fold(0.0, f64::max),
-        "model_rms_mm": rms(&d) * 1e3,
-        "seen_rms_mm": rms(&seen) * 1e3,
-        "seen_fraction": seen.len() as f64 / d.len().max(1) as f64,
+        "model_rms_mm": rms(&d_visible) * 1e3,
+        "model_rms_all_mm": rms(&d) * 1e3,
+        "visible_fraction": d_visible.len() as f64 / d.len().max(1) as f64,
+        "covered_fraction_2mm": d_visible.iter().filter(|&&x| x < 0.002).count() as f64 / d_visible.len().max(1) as f64,
         "surfel_rms_mm": rms(&surfel_d) * 1e3,
-        "surfel_rms_unaligned_mm": rms(&raw_d) * 1e3,
         "surfel_err_mm_p50": percentile(&surfel_d, 0.5) * 1e3,
         "surfel_err_mm_p90": percentile(&surfel_d, 0.9) * 1e3,
         "surfel_err_mm_p99": percentile(&surfel_d, 0.99) * 1e3,
@@ -163,9 +166,127 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The true outer surface of the hand, as samples with outward normals
+/// (hand frame), and the robot's solids for visibility tests.
+struct TrueHand {
+    /// Points sampled uniformly by area on the hand link's visual geometry,
+    /// without those inside another closed (convex primitive) visual of the
+    /// robot: the hand is a union of overlapping primitives, and the parts
+    /// of one inside another are not surface. Meshes read from files are
+    /// not known to be closed, so they exclude nothing.
+    samples: Vec<(Vec3, Vec3)>,
+    /// Every visual of the robot in the hand frame (at the end of the scan;
+    /// the links turned by the wrist keep their pose relative to the hand).
+    solids: Vec<TriMesh>,
+}
+
+impl TrueHand {
+    fn new(sim: &Sim, area_per: f64, seed: u64) -> Self {
+        let truth = sim.ground_truth();
+        let robot = truth.robot();
+        let hand_name = sim.rig().hand_link;
+        let hand_from_world = truth
+            .world_from_link(&hand_name)
+            .map_or(glam::DAffine3::IDENTITY, |p| p.inverse());
+        let mut solids = Vec::new();
+        let mut of_hand = Vec::new();
+        for link in &robot.links {
+            let Some(world_from_link) = truth.world_from_link(&link.name) else {
+                continue;
+            };
+            for v in &link.visuals {
+                let f = hand_from_world * world_from_link * v.link_from_mesh;
+                let mut m = TriMesh {
+                    closed: v.mesh.closed,
+                    ..Default::default()
+                };
+                m.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+                of_hand.push(link.name == hand_name);
+                solids.push(m);
+            }
+        }
+        let mut samples = Vec::new();
+        for (k, mesh) in solids.iter().enumerate() {
+            if !of_hand[k] {
+                continue;
+            }
+            for (p, n) in sample_surface(mesh, area_per, seed.wrapping_add(k as u64)) {
+                let hidden = solids
+                    .iter()
+                    .enumerate()
+                    .any(|(j, other)| j != k && other.closed && inside_convex(other, p));
+                if !hidden {
+                    samples.push((p, n));
+                }
+            }
+        }
+        Self { samples, solids }
+    }
+
+    /// Whether each sample was visible to the depth sensor in at least one
+    /// of the frames `camera_from_hand`: in the image, 0.5–4 m away, facing
+    /// the camera at less than the sensor's 75° grazing cut-off, and not
+    /// hidden by any solid (noise-free z-buffer of all solids, 2 mm
+    /// tolerance).
+    fn visible_in_any(
+        &self,
+        camera_from_hand: &[glam::Affine3A],
+        k: amb_hw::Intrinsics,
+    ) -> Vec<bool> {
+        let mut renderer = Renderer::new(k);
+        let mut ideal = IdealFrame::new();
+        let mut seen = vec![false; self.samples.len()];
+        let cos_max = 75f32.to_radians().cos();
+        let w = k.width as usize;
+        for pose in camera_from_hand {
+            let items: Vec<DrawItem<'_>> = self
+                .solids
+                .iter()
+                .map(|m| DrawItem {
+                    mesh: m,
+                    camera_from_mesh: *pose,
+                    albedo: Vec3::ONE,
+                    texture_seed: 0,
+                })
+                .collect();
+            renderer.render(&items, Vec3::NEG_Z, &mut ideal);
+            for (s, (p, n)) in seen.iter_mut().zip(&self.samples) {
+                if *s {
+                    continue;
+                }
+                let p_c = pose.transform_point3(*p);
+                let n_c = pose.transform_vector3(*n);
+                if !(0.5..=4.0).contains(&p_c.z) || n_c.dot(-p_c.normalize()) < cos_max {
+                    continue;
+                }
+                let Some(px) = k.project(p_c).filter(|px| k.contains(*px)) else {
+                    continue;
+                };
+                let i = (px.y.round() as usize).min(k.height as usize - 1) * w
+                    + (px.x.round() as usize).min(w - 1);
+                let inv = ideal.inv_depth[i];
+                *s = inv > 0.0 && p_c.z <= 1.0 / inv + 0.002;
+            }
+        }
+        seen
+    }
+}
+
+/// Whether `p` is strictly inside a closed convex mesh wound
+/// counter-clockwise from outside (behind every face plane by 0.1 mm).
+fn inside_convex(mesh: &TriMesh, p: Vec3) -> bool {
+    mesh.triangles.iter().all(|t| {
+        let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        let len = n.length();
+        len == 0.0 || (p - a).dot(n) / len < -1e-4
+    })
+}
+
 /// Points sampled uniformly by area on `mesh`, about one per `area_per`
-/// square metres (deterministic for a seed).
-fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<Vec3> {
+/// square metres (deterministic for a seed), with their triangle's unit
+/// normal (outward for a counter-clockwise mesh).
+fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<(Vec3, Vec3)> {
     let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     let mut uniform = move || {
         // xorshift64*: enough for sampling positions on triangles.
@@ -177,7 +298,9 @@ fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<Vec3> {
     let mut out = Vec::new();
     for t in &mesh.triangles {
         let [a, b, c] = t.map(|i| mesh.positions[i as usize].as_dvec3());
-        let area = 0.5 * (b - a).cross(c - a).length();
+        let cross = (b - a).cross(c - a);
+        let area = 0.5 * cross.length();
+        let normal = cross.normalize_or_zero().as_vec3();
         let expected = area / area_per;
         let mut n = expected.floor() as usize;
         if uniform() < expected - n as f64 {
@@ -188,7 +311,7 @@ fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<Vec3> {
             if r1 + r2 > 1.0 {
                 (r1, r2) = (1.0 - r1, 1.0 - r2);
             }
-            out.push((a + (b - a) * r1 + (c - a) * r2).as_vec3());
+            out.push(((a + (b - a) * r1 + (c - a) * r2).as_vec3(), normal));
         }
     }
     out

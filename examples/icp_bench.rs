@@ -1,35 +1,49 @@
-//! `icp_bench`: scores and times `amb_icp::align` on a simulated pair of
-//! Kinect frames of the default rig's hand, and exports the pair for
-//! comparison with other ICP implementations.
-//!
-//! Frame A shows the hand alone (its centre 0.7 m in front of the camera, a
-//! wall 0.5 m behind it) with the default Kinect noise; the model is built
-//! from A's cloud cropped to a box around the true hand pose (model frame =
-//! camera frame of A). Frame B shows the hand after a known motion (3° about
-//! the oblique axis (1, 2, 3) through the hand's centre, then 8 mm along
-//! (2, −1, 1)), with fresh noise. ICP starts from the identity.
+//! `icp_bench`: scores and times `amb_icp` on simulated Kinect frames of the
+//! default rig's hand, and exports the pair for comparison with other ICP
+//! implementations (`bench/compare_icp.py`).
 //!
 //! ```text
-//! cargo run --release --example icp_bench -- --out out/icp_bench --seed 0 --runs 30
+//! cargo run --release --example icp_bench -- --out out/icp_bench --seed 0
+//! cargo run --release --example icp_bench -- --out out/icp_bench_built --built
+//! cargo run --release --example icp_bench -- --out out/icp_sequence --built --sequence
 //! ```
-//! Options: `--max-iterations N` for another ICP iteration cap.
 //!
-//! Writes `model.ply` (frame-A camera coordinates), `frame.ply` (every valid
-//! point of frame B, uncropped), `gt.txt` (the 4x4 mapping the model onto
-//! frame B, row-major), `init.txt` (the identity) and `metrics.json`.
-//! Ground truth is used here only to render the frames and to score ICP.
+//! **Pair mode** (default). Frame A shows the hand alone (its centre
+//! 0.7 m in front of the camera on the optical axis, the rig's hand
+//! orientation, a wall 0.5 m behind it) with the default Kinect noise. The
+//! model is A's cloud cropped to a box around the hand (model frame =
+//! camera frame of A), or with `--built` the model `hand_model` builds by
+//! turning the wrist 180° on the simulated robot (see
+//! `amb_examples::hand`), placed in frame A. Frame B shows the hand after a
+//! known motion (3° about the oblique axis (1, 2, 3) through the hand's
+//! centre, then 8 mm along (2, −1, 1)), with fresh noise. ICP starts from
+//! the identity. Timed, each over `--runs` runs with buffers kept between
+//! runs (as a tracker keeps them): the full-frame cloud of B, ICP against
+//! it (`icp_ms_median`, what the comparison uses), and a tracker's
+//! per-frame work (the cloud inside the crop box at the last pose, then
+//! ICP: `track_ms_median`).
+//!
+//! **Sequence mode** (`--sequence`). The hand turns 180° about its long
+//! axis through its centre, 1° a frame, with fresh noise each frame; the
+//! model is tracked from the last pose (constant-velocity prediction, crop
+//! box moved with the model) and `metrics.json` reports frames per second
+//! of compute and the drift against ground truth.
+//!
+//! Pair mode writes `model.ply` (model positions and normals in frame-A
+//! camera coordinates), `frame.ply` (every valid point of frame B, with
+//! normals), `gt.txt` (the 4x4 mapping the model onto frame B, row-major),
+//! `init.txt` (the identity) and `metrics.json`. Ground truth is used only
+//! to render frames, to place the built model in frame A, and to score.
 
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
+use amb_examples::hand::{ScanConfig, scan_hand};
 use amb_examples::{Args, median, progress, write_metrics};
-use amb_hw::image::RgbImage;
-use amb_hw::{DepthImage, RgbdFrame};
-use amb_icp::{Aligner, IcpConfig};
-use amb_sim::kinect::KinectSensor;
-use amb_sim::render::{DrawItem, Renderer};
-use amb_sim::{DepthNoise, Sim, TriMesh};
+use amb_icp::{Aligner, IcpConfig, Status};
+use amb_sim::stage::{HandStage, affine_f64};
+use amb_sim::{DepthNoise, Sim};
 use amb_surfel::{CloudConfig, OrganisedCloud, OrientedBox, PlyEncoding, SurfelModel};
 use glam::{Affine3A, DAffine3, DVec3, Mat4, Vec3};
 
@@ -47,125 +61,140 @@ const MOTION_MM: f32 = 8.0;
 const MOTION_DIR: [f32; 3] = [2.0, -1.0, 1.0];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args = Args::parse(&[
-        ("out", "output folder (default out/icp_bench)"),
-        ("seed", "noise seed (default 0)"),
-        ("runs", "number of timed ICP runs (default 30)"),
-        (
-            "max-iterations",
-            "ICP iteration cap (default: IcpConfig's, 30)",
-        ),
-    ]);
+    let args = Args::parse_with_flags(
+        &[
+            ("out", "output folder (default out/icp_bench)"),
+            ("seed", "noise seed (default 0)"),
+            ("runs", "number of timed runs (default 30)"),
+            ("max-iterations", "ICP iteration cap (default: IcpConfig's)"),
+        ],
+        &[
+            (
+                "built",
+                "use the model built by turning the wrist 180° (as hand_model)",
+            ),
+            (
+                "sequence",
+                "track through a 180° turn instead of timing one pair",
+            ),
+            (
+                "noise-off",
+                "render exact depth (for diagnosis; figures use the default noise)",
+            ),
+        ],
+    );
     let seed: u64 = args.get("seed", 0);
     let runs: usize = args.get::<usize>("runs", 30).max(1);
     let out = args.path("out").unwrap_or_else(|| "out/icp_bench".into());
     std::fs::create_dir_all(&out)?;
+    let mut icp_config = IcpConfig::default();
+    icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
+    let cloud_config = CloudConfig::default();
 
-    // The hand, from the default rig (ground truth: this example renders its
-    // own frames and scores ICP against the motion it applies).
-    let sim = Sim::default_rig()?;
-    let rig = sim.rig();
-    let k = rig.camera.intrinsics;
-    let truth = sim.ground_truth();
-    let hand = truth.hand_mesh();
-    if hand.positions.is_empty() {
-        return Err("the default rig's hand mesh is empty".into());
+    let scan_config = ScanConfig::default();
+    // With --built, the model holds some of the forearm and wrist too, so
+    // they are drawn.
+    let rig_sim = Sim::default_rig()?;
+    let noise = if args.flag("noise-off") {
+        DepthNoise::exact()
+    } else {
+        DepthNoise::default()
+    };
+    let mut stage = HandStage::from_sim(&rig_sim, noise, seed)?;
+    if args.flag("built") {
+        stage = stage.with_links_from(&rig_sim, &scan_config.joint)?;
     }
-    // Centre of the hand's bounding box, in the hand frame.
-    let (lo, hi) = hand.positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    );
-    let centre_in_hand = 0.5 * (lo + hi);
-    // Keep the rig's hand orientation, put the hand's centre on the optical
-    // axis at HAND_Z so that it is fully in view.
-    let rot = affine_f32(&truth.camera_from_hand()).matrix3;
+    stage.set_wall_distance(HAND_Z + WALL_BEHIND);
     let centre = Vec3::new(0.0, 0.0, HAND_Z);
-    let camera_from_hand_a = Affine3A {
-        matrix3: rot,
-        translation: (centre - rot * centre_in_hand).into(),
+    let camera_from_hand_a = stage.pose_with_centre_at(centre);
+    let crop = OrientedBox::new(
+        camera_from_hand_a * Affine3A::from_translation(stage.centre_in_hand()),
+        Vec3::splat(CROP_HALF),
+    )?;
+    let frame_a = stage.render(camera_from_hand_a, 0)?;
+
+    // The model in frame-A camera coordinates.
+    let (model, build) = if args.flag("built") {
+        let mut sim = Sim::default_rig()?;
+        let scan = scan_hand(&mut sim, &scan_config)?;
+        // model frame -> hand (true start pose of the scan) -> frame A.
+        let mut model = scan.model;
+        model.transform(camera_from_hand_a * scan.true_camera_from_hand[0].inverse())?;
+        (model, Some(scan.frame_ms.iter().sum::<f64>()))
+    } else {
+        let cloud_a = OrganisedCloud::from_frame(&frame_a, &cloud_config, Some(&crop))?;
+        (SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?, None)
     };
 
+    let mut metrics = if args.flag("sequence") {
+        sequence(
+            &mut stage,
+            &model,
+            camera_from_hand_a,
+            &crop,
+            &cloud_config,
+            &icp_config,
+        )?
+    } else {
+        pair(
+            &mut stage,
+            &model,
+            camera_from_hand_a,
+            &crop,
+            &cloud_config,
+            &icp_config,
+            runs,
+            &out,
+        )?
+    };
+    metrics["seed"] = seed.into();
+    metrics["built"] = args.flag("built").into();
+    metrics["model_points"] = model.len().into();
+    if let Some(ms) = build {
+        metrics["model_build_ms"] = ms.into();
+    }
+    write_metrics(&out, &metrics)?;
+    Ok(())
+}
+
+/// Pair mode: see the module docs.
+#[allow(clippy::too_many_arguments)]
+fn pair(
+    stage: &mut HandStage,
+    model: &SurfelModel,
+    camera_from_hand_a: Affine3A,
+    crop: &OrientedBox,
+    cloud_config: &CloudConfig,
+    icp_config: &IcpConfig,
+    runs: usize,
+    out: &Path,
+) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
     // The known motion in the camera frame: model (frame A) -> frame B.
     let axis = Vec3::from_array(MOTION_AXIS).normalize();
     let dir = Vec3::from_array(MOTION_DIR).normalize();
     let gt = Affine3A::from_translation(centre + dir * (MOTION_MM * 1e-3))
         * Affine3A::from_axis_angle(axis, MOTION_DEG.to_radians())
         * Affine3A::from_translation(-centre);
-    let camera_from_hand_b = gt * camera_from_hand_a;
+    let frame_b = stage.render(gt * camera_from_hand_a, 1)?;
 
-    // A wall behind the hand, facing the camera, so that there is background.
-    let wall = TriMesh::cuboid(Vec3::new(3.0, 3.0, 0.02));
-    let camera_from_wall = Affine3A::from_translation(Vec3::new(0.0, 0.0, HAND_Z + WALL_BEHIND));
-
-    let mut renderer = Renderer::new(k);
-    let mut sensor = KinectSensor::new(DepthNoise::default(), rig.noise.colour_sigma, seed);
-    // Light from above and behind the camera (unit vector towards the light).
-    let light = Vec3::new(-0.3, -0.5, -1.0).normalize();
-    let mut grab = |camera_from_hand: Affine3A, sequence: u64| {
-        let items = [
-            DrawItem {
-                mesh: &hand,
-                camera_from_mesh: camera_from_hand,
-                albedo: Vec3::new(0.7, 0.7, 0.72),
-                texture_seed: 1,
-            },
-            DrawItem {
-                mesh: &wall,
-                camera_from_mesh: camera_from_wall,
-                albedo: Vec3::new(0.6, 0.55, 0.5),
-                texture_seed: 2,
-            },
-        ];
-        renderer.rasterise(&items, light);
-        let (depth, colour) = sensor.capture(&renderer);
-        Ok::<_, Box<dyn std::error::Error>>(RgbdFrame {
-            depth: DepthImage::from_vec(k.width, k.height, depth)?,
-            colour: RgbImage::from_raw(k.width, k.height, colour)
-                .ok_or("colour buffer has the wrong size")?,
-            intrinsics: k,
-            timestamp: sequence as f64 / 30.0,
-            sequence,
-        })
-    };
-    let frame_a = grab(camera_from_hand_a, 0)?;
-    let frame_b = grab(camera_from_hand_b, 1)?;
-
-    let cloud_config = CloudConfig::default();
-    let crop = OrientedBox::new(
-        camera_from_hand_a * Affine3A::from_translation(centre_in_hand),
-        Vec3::splat(CROP_HALF),
-    )?;
-    let cloud_a = OrganisedCloud::from_frame(&frame_a, &cloud_config, Some(&crop))?;
-    let model = SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?;
-
-    // Timed runs, each from the identity: the full-frame cloud of frame B
-    // (what the exported frame.ply holds), ICP against it, and the
-    // tracker's per-frame work (the cloud inside the crop box placed at the
-    // last pose, then ICP). Buffers persist across runs as in a tracker:
-    // every run does all of the per-frame work, none of the allocation.
-    let mut icp_config = IcpConfig::default();
-    icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
     let bar = progress(runs as u64, "icp runs");
-    let mut cloud_ms = Vec::with_capacity(runs);
-    let mut icp_ms = Vec::with_capacity(runs);
-    let mut track_ms = Vec::with_capacity(runs);
-    let mut cloud_b = OrganisedCloud::from_frame(&frame_b, &cloud_config, None)?;
+    let (mut cloud_ms, mut icp_ms, mut track_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut cloud_b = OrganisedCloud::from_frame(&frame_b, cloud_config, None)?;
     let mut cropped_b = cloud_b.clone();
     let mut aligner = Aligner::new();
-    let mut result = None;
-    let mut tracked = None;
+    let (mut result, mut tracked) = (None, None);
     for _ in 0..runs {
         let t0 = Instant::now();
-        cloud_b.update(&frame_b, &cloud_config, None)?;
+        cloud_b.update(&frame_b, cloud_config, None)?;
         cloud_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         let t0 = Instant::now();
-        let r = aligner.align(&model, &cloud_b, Affine3A::IDENTITY, &icp_config)?;
+        let r = aligner.align(model, &cloud_b, Affine3A::IDENTITY, icp_config)?;
         icp_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         result = Some(r);
         let t0 = Instant::now();
-        cropped_b.update(&frame_b, &cloud_config, Some(&crop))?;
-        let r = aligner.align(&model, &cropped_b, Affine3A::IDENTITY, &icp_config)?;
+        cropped_b.update(&frame_b, cloud_config, Some(crop))?;
+        let r = aligner.align(model, &cropped_b, Affine3A::IDENTITY, icp_config)?;
         track_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         tracked = Some(r);
         bar.inc(1);
@@ -175,14 +204,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("no ICP run".into());
     };
 
-    // Error transform truth⁻¹ · estimate, in f64; translation error at the
-    // hand's centre.
-    let rot_err_deg = rotation_error_deg(&gt, &result.camera_from_model);
-    let trans_err_mm = translation_error_mm(&gt, &result.camera_from_model, centre);
-
     amb_surfel::save_model(
         &out.join("model.ply"),
-        &model,
+        model,
         PlyEncoding::BinaryLittleEndian,
     )?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("frame.ply"))?);
@@ -191,41 +215,113 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     write_matrix(&out.join("gt.txt"), &gt)?;
     write_matrix(&out.join("init.txt"), &Affine3A::IDENTITY)?;
 
-    let metrics = serde_json::json!({
-        "seed": seed,
+    Ok(serde_json::json!({
+        "mode": "pair",
         "runs": runs,
         "icp_ms_median": median(&icp_ms),
         "cloud_ms_median": median(&cloud_ms),
         "track_ms_median": median(&track_ms),
-        "track_rot_err_deg": rotation_error_deg(&gt, &tracked.camera_from_model),
-        "track_trans_err_mm": translation_error_mm(&gt, &tracked.camera_from_model, centre),
-        "track_iterations": tracked.iterations,
-        "track_points": cropped_b.valid_count(),
-        "score_point": centre.to_array(),
-        "rot_err_deg": rot_err_deg,
-        "trans_err_mm": trans_err_mm,
+        "rot_err_deg": rotation_error_deg(&gt, &result.camera_from_model),
+        "trans_err_mm": translation_error_mm(&gt, &result.camera_from_model, centre),
         "max_iterations": icp_config.max_iterations,
         "iterations": result.iterations,
         "status": format!("{:?}", result.status),
         "inliers": result.inliers,
         "rms_residual_mm": f64::from(result.rms_residual) * 1e3,
-        "model_points": model.len(),
         "frame_points": cloud_b.valid_count(),
-    });
-    write_metrics(&out, &metrics)?;
-    Ok(())
+        "track_rot_err_deg": rotation_error_deg(&gt, &tracked.camera_from_model),
+        "track_trans_err_mm": translation_error_mm(&gt, &tracked.camera_from_model, centre),
+        "track_iterations": tracked.iterations,
+        "track_points": cropped_b.valid_count(),
+        "score_point": centre.to_array(),
+    }))
 }
 
-fn affine_f32(a: &DAffine3) -> Affine3A {
-    Affine3A::from_mat4(a_mat4(a))
-}
-
-fn a_mat4(a: &DAffine3) -> Mat4 {
-    glam::DMat4::from(*a).as_mat4()
-}
-
-fn affine_f64(a: &Affine3A) -> DAffine3 {
-    DAffine3::from_mat4(Mat4::from(*a).as_dmat4())
+/// Sequence mode: see the module docs.
+fn sequence(
+    stage: &mut HandStage,
+    model: &SurfelModel,
+    camera_from_hand_a: Affine3A,
+    crop: &OrientedBox,
+    cloud_config: &CloudConfig,
+    icp_config: &IcpConfig,
+) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
+    // The hand's long axis (its bounding box's longest side), camera frame.
+    let (lo, hi) = stage.hand_mesh().positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
+    let size = hi - lo;
+    let long = if size.z >= size.x.max(size.y) {
+        Vec3::Z
+    } else if size.y >= size.x {
+        Vec3::Y
+    } else {
+        Vec3::X
+    };
+    let axis = camera_from_hand_a.transform_vector3(long).normalize();
+    let mut cloud = OrganisedCloud::from_frame(
+        &stage.render(camera_from_hand_a, 0)?,
+        cloud_config,
+        Some(crop),
+    )?;
+    let crop_in_model = *crop; // the model frame is frame A's camera frame
+    let mut aligner = Aligner::new();
+    let mut poses = vec![Affine3A::IDENTITY];
+    let (mut frame_ms, mut rot_err, mut trans_err) = (Vec::new(), Vec::new(), Vec::new());
+    let mut lost = 0;
+    let frames = 180;
+    let bar = progress(frames, "frames");
+    for f in 1..=frames {
+        let truth = Affine3A::from_translation(centre)
+            * Affine3A::from_axis_angle(axis, (f as f32).to_radians())
+            * Affine3A::from_translation(-centre);
+        let frame = stage.render(truth * camera_from_hand_a, f)?;
+        let t0 = Instant::now();
+        let last = poses[poses.len() - 1];
+        let guess = match poses.len() {
+            1 => last,
+            n => last * poses[n - 2].inverse() * last,
+        };
+        let box_now = OrientedBox::new(
+            guess * crop_in_model.camera_from_box(),
+            crop_in_model.half_extents(),
+        )?;
+        let pose = match cloud.update(&frame, cloud_config, Some(&box_now)) {
+            Ok(()) => {
+                let r = aligner.align(model, &cloud, guess, icp_config)?;
+                if r.status == Status::Converged {
+                    r.camera_from_model
+                } else {
+                    lost += 1;
+                    guess
+                }
+            }
+            Err(_) => {
+                lost += 1;
+                guess
+            }
+        };
+        frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        rot_err.push(rotation_error_deg(&truth, &pose));
+        trans_err.push(translation_error_mm(&truth, &pose, centre));
+        poses.push(pose);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    Ok(serde_json::json!({
+        "mode": "sequence",
+        "frames": frames,
+        "frame_ms_median": median(&frame_ms),
+        "fps": 1e3 / median(&frame_ms),
+        "not_converged_frames": lost,
+        "drift_rot_deg": rot_err.last().copied().unwrap_or(f64::NAN),
+        "drift_trans_mm": trans_err.last().copied().unwrap_or(f64::NAN),
+        "max_rot_err_deg": max(&rot_err),
+        "max_trans_err_mm": max(&trans_err),
+    }))
 }
 
 /// Angle of `truth⁻¹ · estimate`, degrees.

@@ -29,8 +29,11 @@ pub struct ScanConfig {
     pub from: f64,
     /// Last joint position, radians.
     pub to: f64,
-    /// Joint speed, rad/s; at the rig's 30 Hz, 0.5236 rad/s is 1° a frame.
-    pub speed: f64,
+    /// Rotation between processed frames, radians (default 1°). The joint
+    /// turns at its rig speed; every k-th frame is processed, with k the
+    /// smallest whole number of frames that turn the joint this far (the
+    /// thesis tracked at 15 Hz for the same reason).
+    pub step: f64,
     /// Margin added around the hand mesh's bounding box for the crop box,
     /// metres.
     pub crop_margin: f32,
@@ -50,7 +53,7 @@ impl Default for ScanConfig {
             joint: "r_wrist_roll".into(),
             from: (-90f64).to_radians(),
             to: 90f64.to_radians(),
-            speed: 1f64.to_radians() * 30.0,
+            step: 1f64.to_radians(),
             crop_margin: 0.01,
             cloud: CloudConfig::default(),
             icp: IcpConfig::default(),
@@ -77,8 +80,10 @@ pub struct HandScan {
     pub unconverged: usize,
     /// Merges into the model (including the initial frame).
     pub merges: usize,
-    /// Compute time of each frame: cloud + ICP + fusion (when merging),
-    /// milliseconds.
+    /// Frames grabbed per processed frame.
+    pub frames_per_step: usize,
+    /// Compute time of each processed frame: cloud + ICP + fusion (when
+    /// merging), milliseconds.
     pub frame_ms: Vec<f64>,
     /// Time of each fusion alone, milliseconds.
     pub fusion_ms: Vec<f64>,
@@ -148,11 +153,17 @@ pub fn scan_hand(
     let mut fusion_ms = Vec::new();
     let mut icp = Vec::new();
 
-    sim.command(&[JointTarget::new(&config.joint, config.to, config.speed)])?;
+    let rate = sim.rig().frame_rate_hz;
+    let per_frame = limits.max_speed / rate;
+    let frames_per_step = (config.step / per_frame).ceil().max(1.0) as usize;
+    sim.command(&[JointTarget::new(&config.joint, config.to, limits.max_speed)])?;
     // At most twice the nominal frame count, in case the joint stops early.
-    let nominal = ((config.to - config.from).abs() / config.speed * 30.0).ceil() as usize;
-    for _ in 0..2 * nominal + 30 {
+    let nominal = ((config.to - config.from).abs() / per_frame).ceil() as usize;
+    for _ in 0..(2 * nominal + 30) / frames_per_step {
         let settled = sim.is_settled()?;
+        for _ in 1..frames_per_step {
+            sim.grab()?;
+        }
         let frame = sim.grab()?;
         true_camera_from_hand.push(affine_f32(&sim.ground_truth().camera_from_hand()));
         let t0 = Instant::now();
@@ -195,6 +206,7 @@ pub fn scan_hand(
         true_camera_from_hand,
         unconverged,
         merges,
+        frames_per_step,
         frame_ms,
         fusion_ms,
         icp,

@@ -11,10 +11,11 @@ use std::path::{Path, PathBuf};
 use amb_hw::DepthImage;
 use amb_hw::image::{Rgb, RgbImage};
 
-/// Parsed `--key value` options.
+/// Parsed `--key value` options and `--flag` switches.
 #[derive(Debug, Clone)]
 pub struct Args {
     values: BTreeMap<String, String>,
+    flags: Vec<String>,
     program: String,
 }
 
@@ -22,13 +23,22 @@ impl Args {
     /// Parses `std::env::args`, accepting only the keys in `allowed`; exits
     /// with a usage message on anything else.
     pub fn parse(allowed: &[(&str, &str)]) -> Self {
+        Self::parse_with_flags(allowed, &[])
+    }
+
+    /// [`Args::parse`], also accepting the value-less switches in `flags`.
+    pub fn parse_with_flags(allowed: &[(&str, &str)], flags: &[(&str, &str)]) -> Self {
         let mut it = std::env::args();
         let program = it.next().unwrap_or_default();
         let mut values = BTreeMap::new();
+        let mut set = Vec::new();
         let usage = || {
             let mut s = format!("usage: {program}");
             for (k, help) in allowed {
                 s.push_str(&format!("\n  --{k} <value>   {help}"));
+            }
+            for (k, help) in flags {
+                s.push_str(&format!("\n  --{k}   {help}"));
             }
             s
         };
@@ -44,6 +54,11 @@ impl Args {
                 eprintln!("unexpected argument {a:?}\n{}", usage());
                 std::process::exit(2);
             };
+            if flags.iter().any(|(k, _)| *k == key) {
+                set.push(key.to_owned());
+                i += 1;
+                continue;
+            }
             if !allowed.iter().any(|(k, _)| *k == key) {
                 eprintln!("unknown option --{key}\n{}", usage());
                 std::process::exit(2);
@@ -55,7 +70,16 @@ impl Args {
             values.insert(key.to_owned(), v.clone());
             i += 2;
         }
-        Self { values, program }
+        Self {
+            values,
+            flags: set,
+            program,
+        }
+    }
+
+    /// Whether the switch `--key` was given.
+    pub fn flag(&self, key: &str) -> bool {
+        self.flags.iter().any(|f| f == key)
     }
 
     /// The value of `--key` parsed as `T`, or `default`; exits on a bad value.

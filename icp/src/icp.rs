@@ -311,7 +311,10 @@ pub struct IcpResult {
     /// Iterations (association + solve attempts) used, at most
     /// [`IcpConfig::max_iterations`].
     pub iterations: u32,
-    /// Pairs with non-zero weight at the returned pose.
+    /// Pairs with non-zero weight at the returned pose. (For a
+    /// [`Status::Converged`] run, this and the fields below are evaluated
+    /// at the last iterate before the final step, which is smaller than the
+    /// convergence tolerances; this saves one association.)
     pub inliers: usize,
     /// Root-mean-square unweighted residual of those pairs at the returned
     /// pose, metres (point-to-plane distance, or point-to-point distance).
@@ -618,8 +621,10 @@ fn build_system(
 /// [`IcpError::Surfel`] if the pose is not finite.
 ///
 /// # Performance
-/// O(M + width·height) per iteration (association and accumulation), at
-/// most `max_iterations + 1` iterations (the last evaluates the result).
+/// O(M) per iteration for M surfels (association and accumulation, plus
+/// the area of the model's bounding rectangle in the image), at most
+/// `max_iterations` iterations, plus one evaluation of the result unless
+/// the run converged.
 pub fn align(
     model: &SurfelModel,
     cloud: &OrganisedCloud,
@@ -645,6 +650,7 @@ fn align_with(
     let mut status = Status::MaxIterations;
     let mut iterations = 0;
     let rot_tol = config.rotation_tolerance.to_radians();
+    let mut last = None;
     while iterations < config.max_iterations {
         iterations += 1;
         let sys = build_system(work, model, cloud, pose, config)?;
@@ -679,10 +685,17 @@ fn align_with(
         pose = delta * pose;
         if omega.length() <= rot_tol && t.length() <= config.translation_tolerance {
             status = Status::Converged;
+            last = Some(sys);
             break;
         }
     }
-    let fin = build_system(work, model, cloud, pose, config)?;
+    // A converged run reports the system of its last iterate (the final
+    // step is below the tolerances); otherwise one more evaluation at the
+    // returned pose.
+    let fin = match last {
+        Some(sys) => sys,
+        None => build_system(work, model, cloud, pose, config)?,
+    };
     Ok(IcpResult {
         camera_from_model: pose,
         status,

@@ -61,9 +61,8 @@ pub fn associate(
     let mut associator = Associator::new();
     let mut matches = Vec::new();
     let visible = associator.associate(model, cloud, camera_from_model, &mut matches)?;
-    let owner = (0..associator.zbuf.len())
-        .map(|pix| associator.owner(pix))
-        .collect();
+    let n = cloud.width() as usize * cloud.height() as usize;
+    let owner = (0..n).map(|pix| associator.owner(pix)).collect();
     Ok(Association {
         matches,
         visible,
@@ -72,14 +71,15 @@ pub fn associate(
 }
 
 /// Reusable buffers for projective association (see [`associate`] for the
-/// method): a z-buffer that keeps, per pixel, the nearest surfel's depth
-/// and index packed in one `u64`, and the list of pixels written, so that
-/// the next call clears only those. After [`Associator::associate`], the
-/// z-buffer stays readable through [`Associator::owner`] until the next
-/// call.
+/// method). The z-buffer covers only the bounding rectangle of the pixels
+/// the visible surfels project to (a hand-sized object at 0.7 m covers a
+/// few percent of a 640x480 image), so it stays in cache; each entry packs
+/// the nearest surfel's depth and index in one `u64`. After
+/// [`Associator::associate`], the z-buffer stays readable through
+/// [`Associator::owner`] until the next call.
 ///
-/// Cost per call: O(M) for M surfels, with no allocation once the buffers
-/// have grown to the image and model sizes.
+/// Cost per call: O(M) for M surfels plus the rectangle's area, with no
+/// allocation once the buffers have grown.
 ///
 /// ```
 /// # use amb_hw::{DepthImage, Intrinsics, RgbdFrame, image::RgbImage};
@@ -100,18 +100,28 @@ pub fn associate(
 /// ```
 #[derive(Clone, Debug, Default)]
 pub struct Associator {
-    /// Per pixel: `(depth.to_bits() << 32) | surfel`, `u64::MAX` if empty.
-    /// Depths are positive, so their bit patterns order like the values and
-    /// the minimum key is the nearest surfel (ties to the lower index).
-    zbuf: Vec<u64>,
-    /// Pixels written by the last call (to clear them on the next).
-    touched: Vec<u32>,
-    /// Per surfel, its pixel or `u32::MAX` if not visible.
+    /// Z-buffer over the rectangle `[u0, u0 + rw) x [v0, v0 + rh)`, row-major:
+    /// `(depth.to_bits() << 32) | surfel`, `u64::MAX` if empty. Depths are
+    /// positive, so their bit patterns order like the values and the
+    /// minimum key is the nearest surfel (ties to the lower index).
+    keys: Vec<u64>,
+    u0: usize,
+    v0: usize,
+    rw: usize,
+    rh: usize,
+    /// Image width of the last call, pixels.
+    width: usize,
+    /// Per surfel: `(v << 16) | u` of its pixel, or `u32::MAX` if not
+    /// visible.
     pixel_of: Vec<u32>,
+    /// Per surfel: its depth, metres (where visible).
+    depth: Vec<f32>,
 }
 
 /// Empty z-buffer entry.
 const EMPTY: u64 = u64::MAX;
+/// Not-visible marker in [`Associator::pixel_of`].
+const HIDDEN: u32 = u32::MAX;
 
 impl Associator {
     /// Empty buffers; they grow on first use.
@@ -125,7 +135,9 @@ impl Associator {
     /// number of visible surfels.
     ///
     /// # Errors
-    /// [`SurfelError::InvalidPose`] if `camera_from_model` is not finite.
+    /// [`SurfelError::InvalidPose`] if `camera_from_model` is not finite,
+    /// [`SurfelError::InvalidConfig`] for an image wider or taller than
+    /// 65 535 pixels.
     pub fn associate(
         &mut self,
         model: &SurfelModel,
@@ -137,33 +149,45 @@ impl Associator {
         matches.clear();
         let k = cloud.intrinsics();
         let (w, h) = (k.width as usize, k.height as usize);
-        if self.zbuf.len() != w * h {
-            self.zbuf.clear();
-            self.zbuf.resize(w * h, EMPTY);
-        } else {
-            for &pix in &self.touched {
-                self.zbuf[pix as usize] = EMPTY;
-            }
+        if w > 0xFFFF || h > 0xFFFF {
+            return Err(SurfelError::InvalidConfig {
+                parameter: "intrinsics",
+                value: w.max(h) as f64,
+                reason: "association supports images up to 65535 pixels wide and high",
+            });
         }
-        self.touched.clear();
+        self.width = w;
+        let m = model.len();
         self.pixel_of.clear();
-        self.pixel_of.resize(model.len(), u32::MAX);
+        self.pixel_of.resize(m, HIDDEN);
+        self.depth.clear();
+        self.depth.resize(m, 0.0);
         let (fx, fy, cx, cy) = (k.fx, k.fy, k.cx, k.cy);
         // Pixel centres are at integers: u = round(x) is inside the image
         // when -0.5 <= x < w - 0.5.
-        let (u_max, v_max) = (w as f32 - 0.5, h as f32 - 0.5);
+        let (x_max, y_max) = (w as f32 - 0.5, h as f32 - 0.5);
+        let (mut u_lo, mut u_hi, mut v_lo, mut v_hi) = (usize::MAX, 0, usize::MAX, 0);
         let mut visible = 0;
+        // Pass 1: place, cull, project (sequential in the model's arrays).
+        // The facing test n̂_c · 𝐯_c = (R n̂) · (R 𝐯 + 𝐭) = n̂ · (𝐯 + Rᵀ𝐭) needs
+        // no rotated normal: with 𝐜 = Rᵀ𝐭 (the camera centre is −𝐜 in the
+        // model frame) it is n̂ · (𝐯 + 𝐜) < 0.
+        let c = camera_from_model.matrix3.transpose() * camera_from_model.translation;
+        let c = Vec3::from(c);
         let surfels = model.positions().iter().zip(model.normals());
-        for (i, ((&p, &n), pixel)) in surfels.zip(self.pixel_of.iter_mut()).enumerate() {
+        let out = self.pixel_of.iter_mut().zip(self.depth.iter_mut());
+        for ((&p, &n), (pixel, depth)) in surfels.zip(out) {
+            if !(n.dot(p + c) < 0.0) {
+                continue;
+            }
             let p_c = camera_from_model.transform_point3(p);
-            let n_c = camera_from_model.transform_vector3(n);
-            if !(n_c.dot(p_c) < 0.0 && p_c.z > 0.0) {
+            if !(p_c.z > 0.0) {
                 continue;
             }
             let inv_z = 1.0 / p_c.z;
             let x = fx * p_c.x * inv_z + cx;
             let y = fy * p_c.y * inv_z + cy;
-            if !(x >= -0.5 && y >= -0.5 && x < u_max && y < v_max) {
+            if !(x >= -0.5 && y >= -0.5 && x < x_max && y < y_max) {
                 continue;
             }
             // x + 0.5 >= 0, so truncation is floor: round half up.
@@ -172,25 +196,41 @@ impl Associator {
                 continue;
             }
             visible += 1;
-            let pix = v * w + u;
-            *pixel = pix as u32;
-            let key = (u64::from(p_c.z.to_bits()) << 32) | i as u64;
-            let slot = &mut self.zbuf[pix];
-            if *slot == EMPTY {
-                self.touched.push(pix as u32);
-            }
-            if key < *slot {
-                *slot = key;
-            }
+            *pixel = ((v as u32) << 16) | u as u32;
+            *depth = p_c.z;
+            u_lo = u_lo.min(u);
+            u_hi = u_hi.max(u);
+            v_lo = v_lo.min(v);
+            v_hi = v_hi.max(v);
         }
+        // Pass 2: z-buffer over the bounding rectangle.
+        if visible == 0 {
+            (self.u0, self.v0, self.rw, self.rh) = (0, 0, 0, 0);
+            self.keys.clear();
+            return Ok(0);
+        }
+        (self.u0, self.v0) = (u_lo, v_lo);
+        (self.rw, self.rh) = (u_hi - u_lo + 1, v_hi - v_lo + 1);
+        self.keys.clear();
+        self.keys.resize(self.rw * self.rh, EMPTY);
+        for (i, (&pix, &z)) in self.pixel_of.iter().zip(&self.depth).enumerate() {
+            if pix == HIDDEN {
+                continue;
+            }
+            let slot = &mut self.keys[local(pix, self.u0, self.v0, self.rw)];
+            let key = (u64::from(z.to_bits()) << 32) | i as u64;
+            *slot = (*slot).min(key);
+        }
+        // Pass 3: each z-buffer winner meets the point at its pixel.
         let valid = cloud.valid();
         for (i, &pix) in self.pixel_of.iter().enumerate() {
-            if pix != u32::MAX && self.zbuf[pix as usize] as u32 == i as u32 && valid[pix as usize]
+            if pix == HIDDEN || self.keys[local(pix, self.u0, self.v0, self.rw)] as u32 != i as u32
             {
-                matches.push(Match {
-                    surfel: i,
-                    point: pix as usize,
-                });
+                continue;
+            }
+            let point = (pix >> 16) as usize * w + (pix & 0xFFFF) as usize;
+            if valid[point] {
+                matches.push(Match { surfel: i, point });
             }
         }
         Ok(visible)
@@ -201,9 +241,16 @@ impl Associator {
     /// outside the image).
     #[inline]
     pub fn owner(&self, pixel: usize) -> Option<u32> {
-        match self.zbuf.get(pixel) {
-            Some(&key) if key != EMPTY => Some(key as u32),
-            _ => None,
+        if self.width == 0 {
+            return None;
+        }
+        let (u, v) = (pixel % self.width, pixel / self.width);
+        if u < self.u0 || v < self.v0 || u >= self.u0 + self.rw || v >= self.v0 + self.rh {
+            return None;
+        }
+        match self.keys[(v - self.v0) * self.rw + (u - self.u0)] {
+            EMPTY => None,
+            key => Some(key as u32),
         }
     }
 
@@ -212,6 +259,12 @@ impl Associator {
     pub fn is_covered(&self, pixel: usize) -> bool {
         self.owner(pixel).is_some()
     }
+}
+
+/// Index in the rectangle's z-buffer of a packed `(v << 16) | u` pixel.
+#[inline(always)]
+fn local(pix: u32, u0: usize, v0: usize, rw: usize) -> usize {
+    ((pix >> 16) as usize - v0) * rw + ((pix & 0xFFFF) as usize - u0)
 }
 
 /// Brute-force reference: for each surfel facing the camera (same test as

@@ -26,6 +26,9 @@ use crate::{DepthNoise, Sim, SimError, TriMesh};
 #[derive(Clone, Debug)]
 pub struct HandStage {
     hand: TriMesh,
+    /// Everything drawn, hand frame: the hand, and with
+    /// [`HandStage::with_links_from`] the links it carries.
+    drawn: TriMesh,
     wall: TriMesh,
     intrinsics: Intrinsics,
     renderer: Renderer,
@@ -72,6 +75,7 @@ impl HandStage {
         let k = rig.camera.intrinsics;
         let camera_from_hand = Affine3A::from_mat4(DMat4::from(truth.camera_from_hand()).as_mat4());
         Ok(Self {
+            drawn: hand.clone(),
             hand,
             wall: TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.02)),
             intrinsics: k,
@@ -84,6 +88,56 @@ impl HandStage {
         })
     }
 
+    /// Also draws every link moved by joint `joint` (the subtree of its
+    /// child link, which should hold the hand), rigidly attached to the
+    /// hand as in the rig's power-on pose: e.g. with the wrist roll, the
+    /// forearm and wrist that turn with the hand, as a model built by
+    /// turning that joint sees them.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidArgument`] if `sim`'s robot has no such joint.
+    pub fn with_links_from(mut self, sim: &Sim, joint: &str) -> Result<Self, SimError> {
+        let truth = sim.ground_truth();
+        let robot = truth.robot();
+        let Some(j) = robot.joints.iter().position(|x| x.name == joint) else {
+            return Err(SimError::InvalidArgument(format!(
+                "the robot has no joint named {joint:?}"
+            )));
+        };
+        let hand_name = sim.rig().hand_link;
+        let hand_from_world = truth
+            .world_from_link(&hand_name)
+            .map(|p| p.inverse())
+            .ok_or_else(|| SimError::InvalidArgument(format!("no hand link {hand_name:?}")))?;
+        // Links whose chain of parent joints passes through `j`.
+        let moved_by = |mut link: usize| loop {
+            match robot.links[link].parent_joint {
+                None => return false,
+                Some(pj) if pj == j => return true,
+                Some(pj) => link = robot.joints[pj].parent,
+            }
+        };
+        let mut drawn = TriMesh {
+            closed: true,
+            ..Default::default()
+        };
+        for (li, link) in robot.links.iter().enumerate() {
+            if !moved_by(li) {
+                continue;
+            }
+            let Some(world_from_link) = truth.world_from_link(&link.name) else {
+                continue;
+            };
+            for v in &link.visuals {
+                let f = hand_from_world * world_from_link * v.link_from_mesh;
+                drawn.closed &= v.mesh.closed;
+                drawn.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+            }
+        }
+        self.drawn = drawn;
+        Ok(self)
+    }
+
     /// Moves the wall to `distance` metres from the camera (default 1.2 m).
     pub fn set_wall_distance(&mut self, distance: f32) {
         self.wall_distance = distance;
@@ -94,7 +148,8 @@ impl HandStage {
         self.intrinsics
     }
 
-    /// The hand mesh, hand frame (metres).
+    /// The hand mesh, hand frame (metres), without the links drawn by
+    /// [`HandStage::with_links_from`].
     pub fn hand_mesh(&self) -> &TriMesh {
         &self.hand
     }
@@ -128,7 +183,7 @@ impl HandStage {
         let k = self.intrinsics;
         let items = [
             DrawItem {
-                mesh: &self.hand,
+                mesh: &self.drawn,
                 camera_from_mesh: camera_from_hand,
                 albedo: Vec3::new(0.7, 0.7, 0.72),
                 texture_seed: 1,
