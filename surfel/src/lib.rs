@@ -65,6 +65,8 @@ pub mod surfel;
 pub use association::{Association, Match, associate, nearest_neighbours};
 pub use cloud::{CloudConfig, OrganisedCloud, OrientedBox, erode_mask, surfel_radius};
 pub use error::SurfelError;
-pub use fusion::{FusionConfig, FusionReport, MergeConfig, MergeTrigger, fuse};
+pub use fusion::{
+    ConfidenceRules, FusionConfig, FusionReport, FusionRules, MergeConfig, MergeTrigger, fuse,
+};
 pub use ply::{PlyEncoding, load_model, read_model, save_model, write_cloud, write_model};
 pub use surfel::{Surfel, SurfelModel};

@@ -2,11 +2,16 @@
 //!
 //! One `vertex` element with the standard properties `x y z` (float,
 //! metres), `nx ny nz` (float, unit normal), `red green blue` (uchar) and
-//! the extra float property `radius` (metres, eq. 4.8), which MeshLab,
-//! CloudCompare and Open3D load as a point cloud with normals and colours
-//! (the radius shows up as a scalar field / custom attribute). Observation
-//! counts and view cosines are not stored: a model read back starts with
-//! one observation per surfel.
+//! the extra float property `radius` (metres, eq. 4.8); models also carry
+//! the extra float property `confidence` (accumulated confidence c̄,
+//! dimensionless; Keller et al. 2013 §4.2, see
+//! [`SurfelModel::confidences`]). MeshLab, CloudCompare and Open3D load
+//! such files as a point cloud with normals and colours (the extra
+//! properties show up as scalar fields / custom attributes). Observation
+//! counts, view cosines and merge indices are not stored: a model read
+//! back starts with one observation per surfel, every surfel created at
+//! merge 0, and a merge count of 0; files without `confidence` give
+//! confidence 1 (= observations).
 //!
 //! Writing supports binary little-endian and ASCII; reading accepts ASCII,
 //! binary little- and big-endian, any numeric property types, and colours
@@ -38,6 +43,9 @@ pub enum PlyEncoding {
 
 const FLOATS: [&str; 7] = ["x", "y", "z", "nx", "ny", "nz", "radius"];
 
+/// Name of the extra vertex property that holds a surfel's confidence.
+const CONFIDENCE: &str = "confidence";
+
 fn write_err(reason: impl ToString) -> SurfelError {
     SurfelError::Ply {
         operation: "write",
@@ -52,9 +60,12 @@ fn read_err(reason: impl ToString) -> SurfelError {
     }
 }
 
+/// Writes `surfels`, each with its confidence when `confidences` is given
+/// (then one per surfel, in order).
 fn write_surfels<W: Write>(
     out: &mut W,
     surfels: impl Iterator<Item = Surfel>,
+    confidences: Option<&[f32]>,
     encoding: PlyEncoding,
     comment: &str,
 ) -> Result<(), SurfelError> {
@@ -80,9 +91,14 @@ fn write_surfels<W: Write>(
     vertex
         .properties
         .add(PropertyDef::new("radius".to_string(), float()));
+    if confidences.is_some() {
+        vertex
+            .properties
+            .add(PropertyDef::new(CONFIDENCE.to_string(), float()));
+    }
     ply.header.elements.add(vertex);
     let mut payload = Vec::new();
-    for s in surfels {
+    for (index, s) in surfels.enumerate() {
         let mut e = DefaultElement::new();
         let f = [
             s.position.x,
@@ -99,6 +115,13 @@ fn write_surfels<W: Write>(
             e.insert((*name).to_string(), Property::UChar(c));
         }
         e.insert("radius".to_string(), Property::Float(s.radius));
+        if let Some(confidences) = confidences {
+            let c = confidences
+                .get(index)
+                .copied()
+                .ok_or_else(|| write_err(format!("surfel {index} has no confidence")))?;
+            e.insert(CONFIDENCE.to_string(), Property::Float(c));
+        }
         payload.push(e);
     }
     ply.payload.insert("vertex".to_string(), payload);
@@ -110,7 +133,8 @@ fn write_surfels<W: Write>(
     Ok(())
 }
 
-/// Writes a surfel model (model frame) as PLY.
+/// Writes a surfel model (model frame) as PLY, with each surfel's
+/// confidence as the extra float property `confidence`.
 ///
 /// # Errors
 /// [`SurfelError::Ply`] if writing fails.
@@ -122,8 +146,10 @@ pub fn write_model<W: Write>(
     write_surfels(
         out,
         (0..model.len()).filter_map(|i| model.get(i)),
+        Some(model.confidences()),
         encoding,
-        "amb-surfel surfel model; radius in metres (thesis eq. 4.8)",
+        "amb-surfel surfel model; radius in metres (thesis eq. 4.8); \
+         confidence = accumulated observation weight (Keller et al. 2013)",
     )
 }
 
@@ -142,6 +168,7 @@ pub fn write_cloud<W: Write>(
         cloud
             .valid_indices()
             .map(|i| point_surfel(cloud, i, Affine3A::IDENTITY)),
+        None,
         encoding,
         "amb-surfel point cloud (camera frame); radius in metres (thesis eq. 4.8)",
     )
@@ -150,12 +177,14 @@ pub fn write_cloud<W: Write>(
 /// Reads a PLY file with a `vertex` element as a surfel model.
 ///
 /// `x y z nx ny nz radius` are required (any numeric type); `red green
-/// blue` are optional (white when missing). Normals are normalised.
+/// blue` are optional (white when missing); `confidence` is optional (1,
+/// one observation, when missing). Normals are normalised.
 ///
 /// # Errors
 /// [`SurfelError::Ply`] for a malformed file, a missing `vertex` element or
-/// property, or a vertex with non-finite values, zero normal or
-/// non-positive radius (the message names the vertex).
+/// property, or a vertex with non-finite values, zero normal,
+/// non-positive radius or negative confidence (the message names the
+/// vertex).
 pub fn read_model<R: Read>(input: &mut R) -> Result<SurfelModel, SurfelError> {
     let mut reader = BufReader::new(input);
     let ply = Parser::<DefaultElement>::new()
@@ -181,15 +210,22 @@ pub fn read_model<R: Read>(input: &mut R) -> Result<SurfelModel, SurfelError> {
                 *c = v;
             }
         }
+        let confidence = match e.get(CONFIDENCE) {
+            None => 1.0,
+            Some(p) => p.to_f32_lossy().ok_or_else(|| {
+                read_err(format!("vertex {index}: `{CONFIDENCE}` is not numeric"))
+            })?,
+        };
+        let surfel = Surfel {
+            position: Vec3::new(f[0], f[1], f[2]),
+            normal: Vec3::new(f[3], f[4], f[5]),
+            radius: f[6],
+            colour,
+            observations: 1,
+            view_cos: 0.0,
+        };
         model
-            .try_push(Surfel {
-                position: Vec3::new(f[0], f[1], f[2]),
-                normal: Vec3::new(f[3], f[4], f[5]),
-                radius: f[6],
-                colour,
-                observations: 1,
-                view_cos: 0.0,
-            })
+            .try_push_with_confidence(surfel, confidence)
             .map_err(|err| read_err(format!("vertex {index}: {err}")))?;
     }
     Ok(model)

@@ -1,5 +1,7 @@
 //! The surfel model 𝔖 = {𝔰₁, …, 𝔰_M} of thesis 4.2.3: position, normal,
-//! radius and colour per surfel, stored as a struct of arrays.
+//! radius and colour per surfel, stored as a struct of arrays, with the
+//! confidence and merge bookkeeping of the confidence fusion rules
+//! ([`crate::FusionRules::Confidence`], after Keller et al. 2013).
 
 use glam::{Affine3A, Vec3};
 
@@ -13,6 +15,24 @@ use crate::{OrganisedCloud, SurfelError};
 /// number of observations averaged into it, and the best view cosine
 /// `|n̂_point · n̂_image|` seen so far (which decides colour updates,
 /// 4.2.3.2).
+///
+/// # Confidence and merge bookkeeping
+///
+/// Each surfel also carries an accumulated confidence c̄ (dimensionless,
+/// Keller et al. 2013 §4.2: the sum of the weights α of the observations
+/// behind it; [`SurfelModel::confidences`]) and the merge indices at which
+/// it was created and last updated ([`SurfelModel::created_at`],
+/// [`SurfelModel::updated_at`]).
+///
+/// The model keeps its own merge counter ([`SurfelModel::merge_count`]):
+/// every [`crate::fuse`] under [`crate::FusionRules::Confidence`] advances
+/// it by one before it touches the surfels, so a surfel created by merge
+/// `k` has `created_at == k`, and its age after merge `n` is `n − k`
+/// merges. The thesis rules ([`crate::FusionRules::Thesis`]) have no notion
+/// of age and leave the counter alone; they give every observation weight
+/// 1, so a model built by them alone has `confidence == observations`.
+/// Surfels pushed by hand or read from a file are stamped with the current
+/// counter.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SurfelModel {
     positions: Vec<Vec3>,
@@ -21,6 +41,23 @@ pub struct SurfelModel {
     colours: Vec<[u8; 3]>,
     observations: Vec<u32>,
     view_cos: Vec<f32>,
+    confidences: Vec<f32>,
+    created_at: Vec<u32>,
+    updated_at: Vec<u32>,
+    merge_count: u32,
+}
+
+/// The per-surfel bookkeeping of the confidence rules that [`Surfel`] does
+/// not carry (a new public field in `Surfel` would break every struct
+/// literal of it in users' code).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Bookkeeping {
+    /// Accumulated confidence c̄ (Keller et al. 2013 §4.2).
+    pub(crate) confidence: f32,
+    /// Merge index at which the surfel was created.
+    pub(crate) created_at: u32,
+    /// Merge index at which the surfel was last updated.
+    pub(crate) updated_at: u32,
 }
 
 /// One surfel, by value (for building models and reading them back).
@@ -79,12 +116,41 @@ impl SurfelModel {
     /// Appends a surfel. Its normal is normalised; a surfel whose position,
     /// normal or radius is unusable (non-finite, zero normal, radius ≤ 0)
     /// is rejected with [`SurfelError::InvalidConfig`] naming the field.
+    ///
+    /// Its confidence is its observation count (weight 1 per observation,
+    /// as under the thesis rules), and it is stamped as created and updated
+    /// at the current [`SurfelModel::merge_count`]. Use
+    /// [`SurfelModel::try_push_with_confidence`] to give another confidence.
     pub fn try_push(&mut self, s: Surfel) -> Result<(), SurfelError> {
+        let confidence = s.observations.max(1) as f32;
+        self.try_push_with_confidence(s, confidence)
+    }
+
+    /// Appends a surfel with accumulated confidence `confidence` (c̄ of
+    /// Keller et al. 2013 §4.2, dimensionless, finite and ≥ 0), stamped as
+    /// created and updated at the current [`SurfelModel::merge_count`].
+    /// The surfel is checked as by [`SurfelModel::try_push`].
+    ///
+    /// # Errors
+    /// [`SurfelError::InvalidConfig`] naming the field (`position`,
+    /// `normal`, `radius` or `confidence`).
+    pub fn try_push_with_confidence(
+        &mut self,
+        s: Surfel,
+        confidence: f32,
+    ) -> Result<(), SurfelError> {
         let bad = |parameter, value: f32, reason| SurfelError::InvalidConfig {
             parameter,
             value: f64::from(value),
             reason,
         };
+        if !(confidence >= 0.0 && confidence.is_finite()) {
+            return Err(bad(
+                "confidence",
+                confidence,
+                "must be finite and non-negative",
+            ));
+        }
         if !s.position.is_finite() {
             return Err(bad(
                 "position",
@@ -106,26 +172,96 @@ impl SurfelModel {
                 "must be finite and positive (metres)",
             ));
         }
-        self.push(Surfel { normal, ..s });
+        let now = self.merge_count;
+        self.push_with(
+            Surfel { normal, ..s },
+            Bookkeeping {
+                confidence,
+                created_at: now,
+                updated_at: now,
+            },
+        );
         Ok(())
     }
 
+    /// Appends a surfel with confidence = observations, stamped now.
     pub(crate) fn push(&mut self, s: Surfel) {
+        let now = self.merge_count;
+        self.push_with(
+            s,
+            Bookkeeping {
+                confidence: s.observations.max(1) as f32,
+                created_at: now,
+                updated_at: now,
+            },
+        );
+    }
+
+    pub(crate) fn push_with(&mut self, s: Surfel, b: Bookkeeping) {
         self.positions.push(s.position);
         self.normals.push(s.normal);
         self.radii.push(s.radius);
         self.colours.push(s.colour);
         self.observations.push(s.observations.max(1));
         self.view_cos.push(s.view_cos.clamp(0.0, 1.0));
+        self.confidences.push(b.confidence);
+        self.created_at.push(b.created_at);
+        self.updated_at.push(b.updated_at);
     }
 
-    pub(crate) fn set(&mut self, i: usize, s: Surfel) {
+    /// Surfel `i` and its bookkeeping. `i < len()` (a bug otherwise).
+    #[inline(always)]
+    pub(crate) fn read(&self, i: usize) -> (Surfel, Bookkeeping) {
+        (
+            Surfel {
+                position: self.positions[i],
+                normal: self.normals[i],
+                radius: self.radii[i],
+                colour: self.colours[i],
+                observations: self.observations[i],
+                view_cos: self.view_cos[i],
+            },
+            Bookkeeping {
+                confidence: self.confidences[i],
+                created_at: self.created_at[i],
+                updated_at: self.updated_at[i],
+            },
+        )
+    }
+
+    /// Overwrites surfel `i` and its bookkeeping. `i < len()`.
+    #[inline(always)]
+    pub(crate) fn write(&mut self, i: usize, s: Surfel, b: Bookkeeping) {
         self.positions[i] = s.position;
         self.normals[i] = s.normal;
         self.radii[i] = s.radius;
         self.colours[i] = s.colour;
         self.observations[i] = s.observations;
         self.view_cos[i] = s.view_cos;
+        self.confidences[i] = b.confidence;
+        self.created_at[i] = b.created_at;
+        self.updated_at[i] = b.updated_at;
+    }
+
+    /// Keeps the first `len` surfels of every array (after an in-place,
+    /// order-preserving compaction).
+    pub(crate) fn truncate(&mut self, len: usize) {
+        self.positions.truncate(len);
+        self.normals.truncate(len);
+        self.radii.truncate(len);
+        self.colours.truncate(len);
+        self.observations.truncate(len);
+        self.view_cos.truncate(len);
+        self.confidences.truncate(len);
+        self.created_at.truncate(len);
+        self.updated_at.truncate(len);
+    }
+
+    /// Advances the merge counter by one (saturating) and returns the new
+    /// merge index.
+    pub(crate) fn advance_merge_count(&mut self) -> u32 {
+        self.merge_count = self.merge_count.saturating_add(1);
+        self.merge_count
     }
 
     /// Surfel `i` by value, or `None` if `i >= len()`.
@@ -168,6 +304,34 @@ impl SurfelModel {
     /// Best view cosine `|n̂ · n̂_image|` behind each surfel's colour.
     pub fn view_cos(&self) -> &[f32] {
         &self.view_cos
+    }
+
+    /// Accumulated confidence c̄ of each surfel, dimensionless: the sum of
+    /// the weights α of the observations fused into it (Keller et al. 2013,
+    /// "Real-time 3D reconstruction in dynamic scenes using point-based
+    /// fusion", 3DV, doi:10.1109/3DV.2013.9, §4.2; see
+    /// [`crate::ConfidenceRules::observation_weight`]). Under the thesis
+    /// rules every observation weighs 1.
+    pub fn confidences(&self) -> &[f32] {
+        &self.confidences
+    }
+
+    /// Merge index ([`SurfelModel::merge_count`]) at which each surfel was
+    /// created (or last replaced by the thesis rules).
+    pub fn created_at(&self) -> &[u32] {
+        &self.created_at
+    }
+
+    /// Merge index at which each surfel was last updated by an observation
+    /// (averaged in, or confirmed by a coarser view).
+    pub fn updated_at(&self) -> &[u32] {
+        &self.updated_at
+    }
+
+    /// Number of merges under the confidence rules so far (the model's
+    /// clock; 0 for a new, initialised or loaded model). See the type docs.
+    pub fn merge_count(&self) -> u32 {
+        self.merge_count
     }
 
     /// Moves every surfel by the rigid `new_from_model` (positions and

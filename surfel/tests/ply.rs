@@ -3,8 +3,8 @@
 mod common;
 
 use amb_surfel::{
-    CloudConfig, OrganisedCloud, PlyEncoding, SurfelError, SurfelModel, load_model, read_model,
-    save_model, write_cloud, write_model,
+    CloudConfig, FusionConfig, OrganisedCloud, PlyEncoding, SurfelError, SurfelModel, fuse,
+    load_model, read_model, save_model, write_cloud, write_model,
 };
 use common::{frame_from, small_camera, sphere_depth};
 use glam::{Affine3A, Vec3};
@@ -136,4 +136,95 @@ end_header\n0 0 1 0 0 0 0.01\n";
             ..
         })
     ));
+}
+
+/// A model built by the confidence rules: every surfel's confidence is the
+/// weight of its observation, different across the image.
+fn confident_sphere_model() -> SurfelModel {
+    let (cloud, _) = sphere_model();
+    let mut model = SurfelModel::new();
+    let pose = Affine3A::from_rotation_z(-0.4);
+    fuse(&mut model, &cloud, pose, &FusionConfig::confidence()).unwrap();
+    fuse(&mut model, &cloud, pose, &FusionConfig::confidence()).unwrap();
+    model
+}
+
+#[test]
+fn confidence_round_trips_as_an_extra_vertex_property() {
+    let model = confident_sphere_model();
+    assert!(model.len() > 100);
+    let c = model.confidences();
+    assert!(c.iter().all(|&c| c > 0.0 && c <= 2.0));
+    assert!(c.iter().any(|&x| (x - c[0]).abs() > 0.01)); // not all alike
+    for encoding in [PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii] {
+        let mut bytes = Vec::new();
+        write_model(&mut bytes, &model, encoding).unwrap();
+        let end = bytes
+            .windows(11)
+            .position(|w| w == b"end_header\n")
+            .unwrap();
+        let header = String::from_utf8_lossy(&bytes[..end]).to_string();
+        // The standard properties come first; confidence is one extra float.
+        assert!(
+            header.contains("property float radius\nproperty float confidence\n"),
+            "{header}"
+        );
+        let back = read_model(&mut bytes.as_slice()).unwrap();
+        let tol = if encoding == PlyEncoding::Ascii {
+            1e-6
+        } else {
+            0.0
+        };
+        assert_same_surfels(&back, &model, tol);
+        for (a, b) in back.confidences().iter().zip(model.confidences()) {
+            assert!((a - b).abs() <= tol, "{a} vs {b}");
+        }
+        // Merge history is not stored: the model restarts its clock.
+        assert_eq!(back.merge_count(), 0);
+        assert!(back.created_at().iter().all(|&t| t == 0));
+    }
+}
+
+#[test]
+fn files_without_confidence_load_with_one_observation_each() {
+    // Clouds are written without confidence ...
+    let (cloud, _) = sphere_model();
+    let mut bytes = Vec::new();
+    write_cloud(&mut bytes, &cloud, PlyEncoding::Ascii).unwrap();
+    assert!(!String::from_utf8_lossy(&bytes).contains("confidence"));
+    let back = read_model(&mut bytes.as_slice()).unwrap();
+    assert_eq!(back.len(), cloud.valid_count());
+    // ... and read back with confidence = observations = 1.
+    assert!(back.confidences().iter().all(|&c| c == 1.0));
+    assert!(back.observations().iter().all(|&o| o == 1));
+}
+
+#[test]
+fn negative_or_non_numeric_confidence_is_a_typed_error() {
+    let header = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n\
+property float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty float radius\n\
+property float confidence\nend_header\n";
+    let file = format!("{header}0 0 1 0 0 -1 0.01 3.5\n0 0 1 0 0 -1 0.01 -1\n");
+    let err = read_model(&mut file.as_bytes()).unwrap_err();
+    assert!(matches!(
+        err,
+        SurfelError::Ply {
+            operation: "read",
+            ..
+        }
+    ));
+    let text = err.to_string();
+    assert!(
+        text.contains("vertex 1") && text.contains("confidence"),
+        "{text}"
+    );
+    let good = format!("{header}0 0 1 0 0 -1 0.01 3.5\n0 0 1 0 0 -1 0.01 0\n");
+    let model = read_model(&mut good.as_bytes()).unwrap();
+    assert_eq!(model.confidences(), &[3.5, 0.0]);
+    // A list is not a number.
+    let list = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n\
+property float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty float radius\n\
+property list uchar float confidence\nend_header\n0 0 1 0 0 -1 0.01 2 1 1\n";
+    let err = read_model(&mut list.as_bytes()).unwrap_err();
+    assert!(err.to_string().contains("confidence"), "{err}");
 }
