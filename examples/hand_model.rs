@@ -72,13 +72,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         joint: args.get("joint", "r_wrist_roll".to_string()),
         ..ScanConfig::default()
     };
-    config.cloud.erosion_radius = args.get("erosion", config.cloud.erosion_radius);
+    config.fusion_cloud.erosion_radius = args.get("erosion", config.fusion_cloud.erosion_radius);
     config.merge.phi_model = args
         .get("phi", config.merge.phi_model.to_degrees())
         .to_radians();
     config.fusion = match args.get("fusion", String::new()).as_str() {
-        "" | "thesis" => FusionConfig::default(),
-        other => return Err(format!("--fusion {other}: expected thesis").into()),
+        "" => FusionConfig::default(),
+        "thesis" => FusionConfig::thesis(),
+        "confidence" => FusionConfig::confidence(),
+        other => return Err(format!("--fusion {other}: expected thesis or confidence").into()),
     };
 
     let wall = Instant::now();
@@ -138,7 +140,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(out.join("tracking.csv"), csv)?;
     let metrics = serde_json::json!({
         "seed": seed,
-        "fusion": format!("{:?}", config.fusion),
+        "fusion": match config.fusion.rules {
+            amb_surfel::FusionRules::Thesis => "thesis",
+            amb_surfel::FusionRules::Confidence(_) => "confidence",
+        },
         "frames": scan.frame_ms.len(),
         "merges": scan.merges,
         "unconverged_frames": scan.unconverged,

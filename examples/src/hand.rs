@@ -37,8 +37,14 @@ pub struct ScanConfig {
     /// Margin added around the hand mesh's bounding box for the crop box,
     /// metres.
     pub crop_margin: f32,
-    /// Cloud parameters.
+    /// Cloud parameters for tracking.
     pub cloud: CloudConfig,
+    /// Cloud parameters for fusion: by default erosion radius 1 instead of
+    /// 2. ICP is more accurate without the pixels next to depth
+    /// discontinuities, but the model needs them: on `hand_model`, erosion
+    /// 2 leaves the finger sides thin (RMS 3.1 mm against the visible
+    /// mesh), erosion 1 does not (1.7 mm).
+    pub fusion_cloud: CloudConfig,
     /// ICP parameters.
     pub icp: IcpConfig,
     /// Fusion rules.
@@ -56,6 +62,10 @@ impl Default for ScanConfig {
             step: 1f64.to_radians(),
             crop_margin: 0.01,
             cloud: CloudConfig::default(),
+            fusion_cloud: CloudConfig {
+                erosion_radius: 1,
+                ..CloudConfig::default()
+            },
             icp: IcpConfig::default(),
             fusion: FusionConfig::default(),
             merge: MergeConfig::default(),
@@ -142,8 +152,18 @@ pub fn scan_hand(
 
     let frame = sim.grab()?;
     let t0 = Instant::now();
+    let mut fusion_cloud =
+        OrganisedCloud::from_frame(&frame, &config.fusion_cloud, Some(&crop_in_model))?;
+    // The first cloud fused into an empty model (every point becomes a
+    // surfel, with the weight of the chosen rules).
+    let mut model = SurfelModel::new();
+    fuse(
+        &mut model,
+        &fusion_cloud,
+        Affine3A::IDENTITY,
+        &config.fusion,
+    )?;
     let mut cloud = OrganisedCloud::from_frame(&frame, &config.cloud, Some(&crop_in_model))?;
-    let mut model = SurfelModel::from_cloud(&cloud, Affine3A::IDENTITY)?;
     let mut frame_ms = vec![t0.elapsed().as_secs_f64() * 1e3];
     let mut true_camera_from_hand = vec![affine_f32(&sim.ground_truth().camera_from_hand())];
     let mut poses = vec![Affine3A::IDENTITY];
@@ -188,7 +208,12 @@ pub fn scan_hand(
         }
         if trigger.should_merge(pose)? {
             let tf = Instant::now();
-            fuse(&mut model, &cloud, pose, &config.fusion)?;
+            let crop = OrientedBox::new(
+                pose * crop_in_model.camera_from_box(),
+                crop_in_model.half_extents(),
+            )?;
+            fusion_cloud.update(&frame, &config.fusion_cloud, Some(&crop))?;
+            fuse(&mut model, &fusion_cloud, pose, &config.fusion)?;
             fusion_ms.push(tf.elapsed().as_secs_f64() * 1e3);
             merges += 1;
         }

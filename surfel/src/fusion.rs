@@ -11,9 +11,9 @@
 use amb_hw::Intrinsics;
 use glam::{Affine3A, Quat, Vec2, Vec3};
 
-use crate::association::{associate, ray_direction};
+use crate::association::{Associator, Match, ray_direction};
 use crate::surfel::{Bookkeeping, check_pose, point_surfel};
-use crate::{Association, OrganisedCloud, Surfel, SurfelError, SurfelModel};
+use crate::{OrganisedCloud, Surfel, SurfelError, SurfelModel};
 
 /// Parameters of [`fuse`]: the distance threshold and which update rules
 /// to apply.
@@ -463,7 +463,7 @@ pub fn fuse(
     config: &FusionConfig,
 ) -> Result<FusionReport, SurfelError> {
     config.validate()?;
-    let assoc = associate(model, cloud, camera_from_model)?;
+    let assoc = Assoc::new(model, cloud, camera_from_model)?;
     let model_from_camera = camera_from_model.inverse();
     check_pose(model_from_camera, "model_from_camera")?;
     let poses = Poses {
@@ -490,7 +490,7 @@ fn fuse_thesis(
     cloud: &OrganisedCloud,
     poses: Poses,
     d_max: f32,
-    assoc: &Association,
+    assoc: &Assoc,
 ) -> FusionReport {
     let now = model.merge_count();
     let mut report = FusionReport::default();
@@ -539,7 +539,7 @@ fn fuse_confidence(
     poses: Poses,
     d_max: f32,
     rules: &ConfidenceRules,
-    mut assoc: Association,
+    mut assoc: Assoc,
 ) -> FusionReport {
     let now = model.advance_merge_count();
     let k = *cloud.intrinsics();
@@ -606,7 +606,7 @@ fn fuse_confidence(
         } else if let Some(pix) = visible_pixel(&k, w, h, poses.camera_from_model, p_c, s.normal) {
             // Visible but not the z-buffer winner. `owner` says whether the
             // association saw anything at this pixel at all.
-            if valid[pix] && assoc.owner.get(pix).is_some_and(Option::is_some) {
+            if valid[pix] && assoc.is_covered(pix) {
                 let q = points[pix];
                 let delta = (p_c - q).dot(ray_of_valid(q));
                 if delta < -d_max {
@@ -767,6 +767,33 @@ fn weighted_update(s: &mut Surfel, c: f32, obs: &Observation, alpha: f32) {
         s.view_cos = obs.view_cos;
     }
     s.observations = s.observations.saturating_add(1);
+}
+
+/// Projective association kept for the fusion rules: the matches and the
+/// z-buffer that says which pixels a visible surfel covers.
+struct Assoc {
+    associator: Associator,
+    matches: Vec<Match>,
+}
+
+impl Assoc {
+    fn new(
+        model: &SurfelModel,
+        cloud: &OrganisedCloud,
+        camera_from_model: Affine3A,
+    ) -> Result<Self, SurfelError> {
+        let mut associator = Associator::new();
+        let mut matches = Vec::new();
+        associator.associate(model, cloud, camera_from_model, &mut matches)?;
+        Ok(Self {
+            associator,
+            matches,
+        })
+    }
+
+    fn is_covered(&self, pixel: usize) -> bool {
+        self.associator.is_covered(pixel)
+    }
 }
 
 /// Parameters of [`MergeTrigger`].
