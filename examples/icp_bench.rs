@@ -81,6 +81,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "noise-off",
                 "render exact depth (for diagnosis; figures use the default noise)",
             ),
+            (
+                "precision",
+                "repeat measurements of a still hand on a grid of positions (Table 4.1)",
+            ),
         ],
     );
     let seed: u64 = args.get("seed", 0);
@@ -126,7 +130,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?, None)
     };
 
-    let mut metrics = if args.flag("sequence") {
+    let mut metrics = if args.flag("precision") {
+        precision(
+            &mut stage,
+            &model,
+            camera_from_hand_a,
+            &crop,
+            &cloud_config,
+            &icp_config,
+        )?
+    } else if args.flag("sequence") {
         sequence(
             &mut stage,
             &model,
@@ -139,6 +152,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         pair(
             &mut stage,
             &model,
+            &frame_a,
             camera_from_hand_a,
             &crop,
             &cloud_config,
@@ -162,6 +176,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 fn pair(
     stage: &mut HandStage,
     model: &SurfelModel,
+    frame_a: &amb_hw::RgbdFrame,
     camera_from_hand_a: Affine3A,
     crop: &OrientedBox,
     cloud_config: &CloudConfig,
@@ -177,6 +192,13 @@ fn pair(
         * Affine3A::from_axis_angle(axis, MOTION_DEG.to_radians())
         * Affine3A::from_translation(-centre);
     let frame_b = stage.render(gt * camera_from_hand_a, 1)?;
+    // The model's pose in frame A, measured the same way: the motion is
+    // then measured as pose_B · pose_A⁻¹, which does not depend on how well
+    // a built model's own frame matches the hand (for a model made from
+    // frame A, pose_A is the identity to within ICP's tolerance).
+    let cloud_a = OrganisedCloud::from_frame(frame_a, cloud_config, None)?;
+    let pose_a = Aligner::new().align(model, &cloud_a, Affine3A::IDENTITY, icp_config)?;
+    let motion = |pose_b: Affine3A| pose_b * pose_a.camera_from_model.inverse();
 
     let bar = progress(runs as u64, "icp runs");
     let (mut cloud_ms, mut icp_ms, mut track_ms) = (Vec::new(), Vec::new(), Vec::new());
@@ -221,16 +243,18 @@ fn pair(
         "icp_ms_median": median(&icp_ms),
         "cloud_ms_median": median(&cloud_ms),
         "track_ms_median": median(&track_ms),
-        "rot_err_deg": rotation_error_deg(&gt, &result.camera_from_model),
-        "trans_err_mm": translation_error_mm(&gt, &result.camera_from_model, centre),
+        "rot_err_deg": rotation_error_deg(&gt, &motion(result.camera_from_model)),
+        "trans_err_mm": translation_error_mm(&gt, &motion(result.camera_from_model), centre),
+        "pose_a_rot_deg": rotation_error_deg(&Affine3A::IDENTITY, &pose_a.camera_from_model),
+        "pose_a_trans_mm": translation_error_mm(&Affine3A::IDENTITY, &pose_a.camera_from_model, centre),
         "max_iterations": icp_config.max_iterations,
         "iterations": result.iterations,
         "status": format!("{:?}", result.status),
         "inliers": result.inliers,
         "rms_residual_mm": f64::from(result.rms_residual) * 1e3,
         "frame_points": cloud_b.valid_count(),
-        "track_rot_err_deg": rotation_error_deg(&gt, &tracked.camera_from_model),
-        "track_trans_err_mm": translation_error_mm(&gt, &tracked.camera_from_model, centre),
+        "track_rot_err_deg": rotation_error_deg(&gt, &motion(tracked.camera_from_model)),
+        "track_trans_err_mm": translation_error_mm(&gt, &motion(tracked.camera_from_model), centre),
         "track_iterations": tracked.iterations,
         "track_points": cropped_b.valid_count(),
         "score_point": centre.to_array(),
@@ -322,6 +346,125 @@ fn sequence(
         "max_rot_err_deg": max(&rot_err),
         "max_trans_err_mm": max(&trans_err),
     }))
+}
+
+/// Precision mode (thesis 4.3.2, Table 4.1): at each position of a 3D grid
+/// around frame A's hand position, 10 frames of the still hand with fresh
+/// noise are aligned (each from the model's pose in frame A moved by the
+/// grid offset); the precision at a position is the standard deviation of
+/// the 10 measurements, per camera axis: translation of the hand's centre
+/// (mm) and rotation (degrees, small-angle components about the camera
+/// axes relative to the mean rotation). Runs that hit the iteration cap
+/// are counted (`iteration_capped_runs`) and kept: their pose is the last
+/// iterate.
+fn precision(
+    stage: &mut HandStage,
+    model: &SurfelModel,
+    camera_from_hand_a: Affine3A,
+    crop: &OrientedBox,
+    cloud_config: &CloudConfig,
+    icp_config: &IcpConfig,
+) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    const REPEATS: usize = 10;
+    let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
+    let mut aligner = Aligner::new();
+    let mut cloud = OrganisedCloud::from_frame(
+        &stage.render(camera_from_hand_a, 0)?,
+        cloud_config,
+        Some(crop),
+    )?;
+    // The model's pose in frame A (the identity for a model made from A).
+    let pose_a = aligner
+        .align(model, &cloud, Affine3A::IDENTITY, icp_config)?
+        .camera_from_model;
+    let mut rows = Vec::new();
+    let mut sequence = 1;
+    let mut capped = 0;
+    for dz in [-0.1f32, 0.0, 0.1] {
+        for dy in [-0.05f32, 0.05] {
+            for dx in [-0.1f32, 0.0, 0.1] {
+                let offset = Affine3A::from_translation(Vec3::new(dx, dy, dz));
+                let guess = offset * pose_a;
+                let box_here =
+                    OrientedBox::new(offset * crop.camera_from_box(), crop.half_extents())?;
+                let mut t = Vec::new();
+                let mut r = Vec::new();
+                for _ in 0..REPEATS {
+                    let frame = stage.render(offset * camera_from_hand_a, sequence)?;
+                    sequence += 1;
+                    cloud.update(&frame, cloud_config, Some(&box_here))?;
+                    let res = aligner.align(model, &cloud, guess, icp_config)?;
+                    match res.status {
+                        Status::Converged => {}
+                        Status::MaxIterations => capped += 1,
+                        other => {
+                            return Err(format!(
+                                "ICP failed at offset ({dx}, {dy}, {dz}): {other:?}"
+                            )
+                            .into());
+                        }
+                    }
+                    let pose = res.camera_from_model * pose_a.inverse();
+                    t.push(pose.transform_point3(centre).as_dvec3() * 1e3);
+                    r.push(affine_f64(&pose));
+                }
+                let (st, sr) = (std_dev(&t), rotation_std_deg(&r));
+                rows.push(serde_json::json!({
+                    "offset_m": [dx, dy, dz],
+                    "trans_std_mm": st.to_array(),
+                    "rot_std_deg": sr.to_array(),
+                }));
+            }
+        }
+    }
+    let axis_mean = |key: &str, k: usize| {
+        rows.iter()
+            .map(|r| r[key][k].as_f64().unwrap_or(f64::NAN))
+            .sum::<f64>()
+            / rows.len() as f64
+    };
+    let axis_max = |key: &str| {
+        rows.iter()
+            .flat_map(|r| (0..3).map(move |k| r[key][k].as_f64().unwrap_or(f64::NAN)))
+            .fold(0.0, f64::max)
+    };
+    Ok(serde_json::json!({
+        "mode": "precision",
+        "positions": rows.len(),
+        "repeats": REPEATS,
+        "iteration_capped_runs": capped,
+        "trans_std_mm_mean": [axis_mean("trans_std_mm", 0), axis_mean("trans_std_mm", 1), axis_mean("trans_std_mm", 2)],
+        "rot_std_deg_mean": [axis_mean("rot_std_deg", 0), axis_mean("rot_std_deg", 1), axis_mean("rot_std_deg", 2)],
+        "trans_std_mm_max": axis_max("trans_std_mm"),
+        "rot_std_deg_max": axis_max("rot_std_deg"),
+        "grid": rows,
+    }))
+}
+
+/// Per-component sample standard deviation.
+fn std_dev(v: &[DVec3]) -> DVec3 {
+    let n = v.len() as f64;
+    let mean = v.iter().copied().sum::<DVec3>() / n;
+    let var = v.iter().map(|x| (*x - mean) * (*x - mean)).sum::<DVec3>() / (n - 1.0);
+    DVec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt())
+}
+
+/// Per-axis standard deviation of rotations, degrees: the small-angle
+/// vector of each `R_i · R_0ᵀ`, about its mean.
+fn rotation_std_deg(v: &[DAffine3]) -> DVec3 {
+    let r0 = v[0].matrix3;
+    let w: Vec<DVec3> = v
+        .iter()
+        .map(|a| {
+            let m = a.matrix3 * r0.transpose();
+            DVec3::new(
+                m.y_axis.z - m.z_axis.y,
+                m.z_axis.x - m.x_axis.z,
+                m.x_axis.y - m.y_axis.x,
+            ) * 0.5
+        })
+        .collect();
+    std_dev(&w) * (180.0 / std::f64::consts::PI)
 }
 
 /// Angle of `truth⁻¹ · estimate`, degrees.

@@ -133,6 +133,7 @@ impl Kernel {
 /// assert_eq!(c.translation_tolerance, 1e-5);
 /// assert_eq!(c.degeneracy_ratio, 1e-4);
 /// assert_eq!(c.point_search_radius, 3);
+/// assert_eq!(c.insignificant_step, 0.5);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IcpConfig {
@@ -182,6 +183,17 @@ pub struct IcpConfig {
     /// outer ring or on the boundary of the cloud are rejected. Default
     /// 3 px. Point-to-plane ignores it.
     pub point_search_radius: u32,
+    /// Second convergence test, dimensionless: the run has also converged
+    /// when a step is shorter than this many standard deviations of the
+    /// estimate (the Mahalanobis length `√(xᵀHx) / σ` of the step `x`,
+    /// with `H = JᵀWJ` and σ the residual RMS). Near the optimum the
+    /// iterates cycle among poses that the data cannot tell apart; this
+    /// stops there even when the cycle is wider than the pose tolerances
+    /// (it is, close to the camera: at 0.6 m the hand's cycle exceeds
+    /// 0.01°, in steps of 0.2–0.4 standard deviations). 0 disables the
+    /// test. Default 0.5: stopping there adds at most half a standard
+    /// deviation to the error.
+    pub insignificant_step: f64,
 }
 
 impl Default for IcpConfig {
@@ -197,6 +209,7 @@ impl Default for IcpConfig {
             translation_tolerance: 1e-5,
             degeneracy_ratio: 1e-4,
             point_search_radius: 3,
+            insignificant_step: 0.5,
         }
     }
 }
@@ -250,6 +263,13 @@ impl IcpConfig {
                 "must be finite, >= 0 (metres)",
             ));
         }
+        if !(self.insignificant_step >= 0.0 && self.insignificant_step.is_finite()) {
+            return Err(invalid(
+                "insignificant_step",
+                self.insignificant_step,
+                "must be finite, >= 0 (standard deviations)",
+            ));
+        }
         if !(self.degeneracy_ratio >= 0.0 && self.degeneracy_ratio < 1.0) {
             return Err(invalid(
                 "degeneracy_ratio",
@@ -284,7 +304,8 @@ impl IcpConfig {
 /// How a run of [`align`] ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
-    /// A step fell below both convergence thresholds.
+    /// A step fell below both pose-change thresholds, or below
+    /// [`IcpConfig::insignificant_step`] standard deviations.
     Converged,
     /// [`IcpConfig::max_iterations`] ran out first; the pose is the last
     /// iterate.
@@ -683,7 +704,16 @@ fn align_with(
             * Affine3A::from_quat(Quat::from_scaled_axis(omega))
             * Affine3A::from_translation(-c);
         pose = delta * pose;
-        if omega.length() <= rot_tol && t.length() <= config.translation_tolerance {
+        // The step's length in standard deviations of the estimate: with
+        // H = JᵀWJ and the residual RMS σ, the covariance is σ²H⁻¹, so the
+        // Mahalanobis length of the step x is √(xᵀHx) / σ.
+        let sigmas = if sys.rms > 0.0 {
+            (x.dot(&(sys.h * x))).max(0.0).sqrt() / f64::from(sys.rms)
+        } else {
+            f64::INFINITY
+        };
+        let small = omega.length() <= rot_tol && t.length() <= config.translation_tolerance;
+        if small || sigmas <= config.insignificant_step {
             status = Status::Converged;
             last = Some(sys);
             break;
