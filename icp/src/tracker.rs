@@ -13,6 +13,7 @@ use crate::{Aligner, IcpConfig, IcpError, IcpResult, Status};
 /// ```
 /// let c = amb_icp::TrackerConfig::default();
 /// assert_eq!(c.min_inliers, 100);
+/// assert!(c.recentre);
 /// assert_eq!(c.icp, amb_icp::IcpConfig::default());
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +25,16 @@ pub struct TrackerConfig {
     /// Fewest inliers `N_track` at the converged pose for the frame to count
     /// as tracked, pairs. Default 100.
     pub min_inliers: usize,
+    /// When ICP from the last pose does not converge, retry once from that
+    /// pose translated so that the centroid of the surfels facing the
+    /// camera lands on the centroid of the frame's points (meaningful with
+    /// a crop box, which leaves only the object's points). Widens the
+    /// basin beyond the object's width in the image. Default true.
+    pub recentre: bool,
+    /// A converged pose that turned the model by more than this from the
+    /// last pose, degrees, is suspect (a wrong minimum) and triggers the
+    /// recentred retry. Default 15°.
+    pub max_rotation_jump: f32,
 }
 
 impl Default for TrackerConfig {
@@ -32,6 +43,8 @@ impl Default for TrackerConfig {
             icp: IcpConfig::default(),
             cloud: CloudConfig::default(),
             min_inliers: 100,
+            recentre: true,
+            max_rotation_jump: 15.0,
         }
     }
 }
@@ -181,12 +194,33 @@ impl Tracker {
                 });
             }
         };
-        let result = self.aligner.align(
+        let mut result = self.aligner.align(
             &self.model,
             &cloud,
             self.camera_from_model,
             &self.config.icp,
         )?;
+        let jump = rotation_angle(result.camera_from_model * self.camera_from_model.inverse());
+        let suspect =
+            result.status != Status::Converged || jump > self.config.max_rotation_jump.to_radians();
+        if suspect && self.config.recentre {
+            // Projective association needs the model and the object to
+            // overlap in the image; after a jump larger than the object's
+            // width they do not, and ICP stops or slides into a wrong
+            // minimum. Inside the crop box the points are the object's, so
+            // moving the model's visible centroid onto theirs restores the
+            // overlap. Keep the converged run with more inliers.
+            if let Some(guess) = recentred(&self.model, &cloud, self.camera_from_model) {
+                let retry = self
+                    .aligner
+                    .align(&self.model, &cloud, guess, &self.config.icp)?;
+                let better = retry.status == Status::Converged
+                    && (result.status != Status::Converged || retry.inliers > result.inliers);
+                if better {
+                    result = retry;
+                }
+            }
+        }
         let reason = if result.status != Status::Converged {
             Some(LostReason::NotConverged {
                 status: result.status,
@@ -210,4 +244,38 @@ impl Tracker {
             },
         })
     }
+}
+
+/// `camera_from_model` translated so that the centroid of the model's
+/// surfels that face the camera meets the centroid of the cloud's valid
+/// points, or `None` if either set is empty.
+fn recentred(
+    model: &SurfelModel,
+    cloud: &OrganisedCloud,
+    camera_from_model: Affine3A,
+) -> Option<Affine3A> {
+    let (mut sum_m, mut n_m) = (glam::DVec3::ZERO, 0usize);
+    for (&p, &n) in model.positions().iter().zip(model.normals()) {
+        let p_c = camera_from_model.transform_point3(p);
+        if camera_from_model.transform_vector3(n).dot(p_c) < 0.0 {
+            sum_m += p_c.as_dvec3();
+            n_m += 1;
+        }
+    }
+    let (mut sum_c, mut n_c) = (glam::DVec3::ZERO, 0usize);
+    for i in cloud.valid_indices() {
+        sum_c += cloud.points()[i].as_dvec3();
+        n_c += 1;
+    }
+    if n_m == 0 || n_c == 0 {
+        return None;
+    }
+    let shift = (sum_c / n_c as f64 - sum_m / n_m as f64).as_vec3();
+    Some(Affine3A::from_translation(shift) * camera_from_model)
+}
+
+/// Rotation angle of a rigid transform, radians.
+fn rotation_angle(a: Affine3A) -> f32 {
+    let q = glam::Quat::from_mat3a(&a.matrix3);
+    2.0 * q.xyz().length().atan2(q.w.abs())
 }
