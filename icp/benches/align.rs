@@ -83,6 +83,13 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("align");
     for (name, model) in [("single", &s.single), ("fused", &s.fused)] {
         let mut aligner = Aligner::new();
+        let r = aligner
+            .align(model, &s.frame, Affine3A::IDENTITY, &config)
+            .expect("align");
+        eprintln!(
+            "{name}: {:?} after {} iterations, {} inliers",
+            r.status, r.iterations, r.inliers
+        );
         g.bench_function(format!("{name}_full_frame"), |b| {
             b.iter(|| {
                 aligner

@@ -134,6 +134,7 @@ impl Kernel {
 /// assert_eq!(c.degeneracy_ratio, 1e-4);
 /// assert_eq!(c.point_search_radius, 3);
 /// assert_eq!(c.insignificant_step, 0.5);
+/// assert_eq!(c.coarse_stride, 4);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IcpConfig {
@@ -194,6 +195,12 @@ pub struct IcpConfig {
     /// test. Default 0.5: stopping there adds at most half a standard
     /// deviation to the error.
     pub insignificant_step: f64,
+    /// Coarse-to-fine: while the steps are large, iterate on every
+    /// `coarse_stride`-th surfel only (when that leaves at least 1000),
+    /// then on all of them; convergence is decided on the full model, so
+    /// the result's accuracy is the full model's. 1 disables. Default 4:
+    /// on a 19k-surfel hand model, the early iterations cost a quarter.
+    pub coarse_stride: usize,
 }
 
 impl Default for IcpConfig {
@@ -210,6 +217,7 @@ impl Default for IcpConfig {
             degeneracy_ratio: 1e-4,
             point_search_radius: 3,
             insignificant_step: 0.5,
+            coarse_stride: 4,
         }
     }
 }
@@ -262,6 +270,9 @@ impl IcpConfig {
                 v,
                 "must be finite, >= 0 (metres)",
             ));
+        }
+        if self.coarse_stride == 0 {
+            return Err(invalid("coarse_stride", 0.0, "must be at least 1"));
         }
         if !(self.insignificant_step >= 0.0 && self.insignificant_step.is_finite()) {
             return Err(invalid(
@@ -351,6 +362,12 @@ pub struct IcpResult {
     /// the last evaluation, dimensionless: near 0 for degenerate geometry.
     pub conditioning: f64,
 }
+
+/// Smallest coarse model worth a coarse phase, surfels.
+const COARSE_MIN_SURFELS: usize = 1000;
+/// Step length, in standard deviations of the coarse estimate, below which
+/// the coarse phase ends.
+const COARSE_SWITCH: f64 = 2.0;
 
 /// The normal equations of one iteration, about the pairs' centroid.
 struct System {
@@ -672,9 +689,27 @@ fn align_with(
     let mut iterations = 0;
     let rot_tol = config.rotation_tolerance.to_radians();
     let mut last = None;
+    // Coarse-to-fine: the first iterations use every `coarse_stride`-th
+    // surfel, until a step is within `COARSE_SWITCH` standard deviations
+    // (of the coarse estimate) or fails; convergence is only declared on
+    // the full model.
+    let mut last_sigmas = f64::INFINITY;
+    let mut coarse = (config.coarse_stride > 1
+        && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS)
+        .then(|| model.every_nth(config.coarse_stride));
     while iterations < config.max_iterations {
         iterations += 1;
-        let sys = build_system(work, model, cloud, pose, config)?;
+        let current = coarse.as_ref().unwrap_or(model);
+        let sys = build_system(work, current, cloud, pose, config)?;
+        if coarse.is_some()
+            && (sys.inliers < config.min_correspondences
+                || sys.conditioning() < config.degeneracy_ratio)
+        {
+            // Too little for the coarse model: go on with every surfel.
+            coarse = None;
+            iterations -= 1;
+            continue;
+        }
         let failed = if sys.inliers < config.min_correspondences {
             Some(Status::TooFewCorrespondences)
         } else if sys.conditioning() < config.degeneracy_ratio {
@@ -713,6 +748,16 @@ fn align_with(
             f64::INFINITY
         };
         let small = omega.length() <= rot_tol && t.length() <= config.translation_tolerance;
+        if coarse.is_some() {
+            // End the coarse phase when close, or when it stops making
+            // progress (sparse surfels can cycle with steps of a few
+            // standard deviations).
+            if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
+                coarse = None;
+            }
+            last_sigmas = sigmas;
+            continue;
+        }
         if small || sigmas <= config.insignificant_step {
             status = Status::Converged;
             last = Some(sys);

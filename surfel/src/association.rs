@@ -120,6 +120,9 @@ pub struct Associator {
 
 /// Empty z-buffer entry.
 const EMPTY: u64 = u64::MAX;
+/// Surfels projected together in pass 1 of [`Associator::associate`].
+const LANES: usize = 8;
+
 /// Not-visible marker in [`Associator::pixel_of`].
 const HIDDEN: u32 = u32::MAX;
 
@@ -166,43 +169,77 @@ impl Associator {
         // Pixel centres are at integers: u = round(x) is inside the image
         // when -0.5 <= x < w - 0.5.
         let (x_max, y_max) = (w as f32 - 0.5, h as f32 - 0.5);
-        let (mut u_lo, mut u_hi, mut v_lo, mut v_hi) = (usize::MAX, 0, usize::MAX, 0);
-        let mut visible = 0;
+        // Per-lane visible counts and pixel bounds, reduced after the loop.
+        let mut seen = [0.0f32; LANES];
+        let (mut lo_u, mut lo_v) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
+        let (mut hi_u, mut hi_v) = ([0.0f32; LANES], [0.0f32; LANES]);
         // Pass 1: place, cull, project (sequential in the model's arrays).
         // The facing test n̂_c · 𝐯_c = (R n̂) · (R 𝐯 + 𝐭) = n̂ · (𝐯 + Rᵀ𝐭) needs
         // no rotated normal: with 𝐜 = Rᵀ𝐭 (the camera centre is −𝐜 in the
         // model frame) it is n̂ · (𝐯 + 𝐜) < 0.
         let c = camera_from_model.matrix3.transpose() * camera_from_model.translation;
         let c = Vec3::from(c);
-        let surfels = model.positions().iter().zip(model.normals());
-        let out = self.pixel_of.iter_mut().zip(self.depth.iter_mut());
-        for ((&p, &n), (pixel, depth)) in surfels.zip(out) {
-            if !(n.dot(p + c) < 0.0) {
-                continue;
+        // Eight surfels at a time in fixed-size lanes, every test evaluated
+        // and combined without branches: the compiler turns each lane loop
+        // into vector instructions (AVX2 where available).
+        let r = camera_from_model.matrix3;
+        let t = camera_from_model.translation;
+        let (u_top, v_top) = ((w - 1) as f32, (h - 1) as f32);
+        let chunks = model
+            .positions()
+            .chunks(LANES)
+            .zip(model.normals().chunks(LANES))
+            .zip(
+                self.pixel_of
+                    .chunks_mut(LANES)
+                    .zip(self.depth.chunks_mut(LANES)),
+            );
+        for ((pc, nc), (pix_out, depth_out)) in chunks {
+            let mut p = [[0.0f32; LANES]; 3];
+            let mut n = [[0.0f32; LANES]; 3];
+            for (j, (q, m)) in pc.iter().zip(nc).enumerate() {
+                (p[0][j], p[1][j], p[2][j]) = (q.x, q.y, q.z);
+                (n[0][j], n[1][j], n[2][j]) = (m.x, m.y, m.z);
             }
-            let p_c = camera_from_model.transform_point3(p);
-            if !(p_c.z > 0.0) {
-                continue;
+            let mut pix = [HIDDEN; LANES];
+            let mut zs = [0.0f32; LANES];
+            for j in 0..LANES {
+                let facing = n[0][j] * (p[0][j] + c.x)
+                    + n[1][j] * (p[1][j] + c.y)
+                    + n[2][j] * (p[2][j] + c.z)
+                    < 0.0;
+                let xc = r.x_axis.x * p[0][j] + r.y_axis.x * p[1][j] + r.z_axis.x * p[2][j] + t.x;
+                let yc = r.x_axis.y * p[0][j] + r.y_axis.y * p[1][j] + r.z_axis.y * p[2][j] + t.y;
+                let zc = r.x_axis.z * p[0][j] + r.y_axis.z * p[1][j] + r.z_axis.z * p[2][j] + t.z;
+                let inv_z = 1.0 / zc;
+                let x = fx * xc * inv_z + cx;
+                let y = fy * yc * inv_z + cy;
+                let ok =
+                    facing & (zc > 0.0) & (x >= -0.5) & (y >= -0.5) & (x < x_max) & (y < y_max);
+                // Round half up: x + 0.5 >= 0 where ok; clamping keeps the
+                // conversion in range elsewhere.
+                let (xu, yv) = ((x + 0.5).clamp(0.0, u_top), (y + 0.5).clamp(0.0, v_top));
+                let (u, v) = (xu as i32 as u32, yv as i32 as u32);
+                pix[j] = if ok { (v << 16) | u } else { HIDDEN };
+                zs[j] = zc;
+                seen[j] += if ok { 1.0 } else { 0.0 };
+                // Bounds in f32 (vector min/max on every x86-64); the
+                // truncation above is monotonic, so they truncate alike.
+                lo_u[j] = lo_u[j].min(if ok { xu } else { f32::INFINITY });
+                lo_v[j] = lo_v[j].min(if ok { yv } else { f32::INFINITY });
+                hi_u[j] = hi_u[j].max(if ok { xu } else { 0.0 });
+                hi_v[j] = hi_v[j].max(if ok { yv } else { 0.0 });
             }
-            let inv_z = 1.0 / p_c.z;
-            let x = fx * p_c.x * inv_z + cx;
-            let y = fy * p_c.y * inv_z + cy;
-            if !(x >= -0.5 && y >= -0.5 && x < x_max && y < y_max) {
-                continue;
-            }
-            // x + 0.5 >= 0, so truncation is floor: round half up.
-            let (u, v) = ((x + 0.5) as usize, (y + 0.5) as usize);
-            if u >= w || v >= h {
-                continue;
-            }
-            visible += 1;
-            *pixel = ((v as u32) << 16) | u as u32;
-            *depth = p_c.z;
-            u_lo = u_lo.min(u);
-            u_hi = u_hi.max(u);
-            v_lo = v_lo.min(v);
-            v_hi = v_hi.max(v);
+            let len = pix_out.len();
+            pix_out.copy_from_slice(&pix[..len]);
+            depth_out.copy_from_slice(&zs[..len]);
         }
+        // Counts below 2^24 per lane are exact in f32.
+        let visible = seen.iter().map(|&s| s as usize).sum::<usize>();
+        let fold_min = |a: [f32; LANES]| a.iter().copied().fold(f32::INFINITY, f32::min) as usize;
+        let fold_max = |a: [f32; LANES]| a.iter().copied().fold(0.0, f32::max) as usize;
+        let (u_lo, v_lo) = (fold_min(lo_u), fold_min(lo_v));
+        let (u_hi, v_hi) = (fold_max(hi_u), fold_max(hi_v));
         // Pass 2: z-buffer over the bounding rectangle.
         if visible == 0 {
             (self.u0, self.v0, self.rw, self.rh) = (0, 0, 0, 0);
@@ -221,18 +258,22 @@ impl Associator {
             let key = (u64::from(z.to_bits()) << 32) | i as u64;
             *slot = (*slot).min(key);
         }
-        // Pass 3: each z-buffer winner meets the point at its pixel.
+        // Pass 3: each z-buffer winner meets the point at its pixel,
+        // scanning the rectangle in memory order, then sorted by surfel.
         let valid = cloud.valid();
-        for (i, &pix) in self.pixel_of.iter().enumerate() {
-            if pix == HIDDEN || self.keys[local(pix, self.u0, self.v0, self.rw)] as u32 != i as u32
-            {
-                continue;
-            }
-            let point = (pix >> 16) as usize * w + (pix & 0xFFFF) as usize;
-            if valid[point] {
-                matches.push(Match { surfel: i, point });
+        for (row, keys) in self.keys.chunks_exact(self.rw).enumerate() {
+            let base = (self.v0 + row) * w + self.u0;
+            for (x, &key) in keys.iter().enumerate() {
+                let point = base + x;
+                if key != EMPTY && valid[point] {
+                    matches.push(Match {
+                        surfel: key as u32 as usize,
+                        point,
+                    });
+                }
             }
         }
+        matches.sort_unstable_by_key(|m| m.surfel);
         Ok(visible)
     }
 

@@ -184,6 +184,43 @@ impl SurfelModel {
         Ok(())
     }
 
+    /// Every `stride`-th surfel (0, stride, 2·stride, …) as a new model
+    /// with the same merge count: a coarse model for the first iterations
+    /// of a coarse-to-fine alignment. `stride` 0 is taken as 1.
+    ///
+    /// ```
+    /// use amb_surfel::{Surfel, SurfelModel};
+    /// use glam::Vec3;
+    /// let mut m = SurfelModel::new();
+    /// for i in 0..10 {
+    ///     let s = Surfel { position: Vec3::X * i as f32, normal: Vec3::Z, radius: 0.001,
+    ///                      colour: [0; 3], observations: 1, view_cos: 1.0 };
+    ///     m.try_push(s)?;
+    /// }
+    /// let coarse = m.every_nth(4);
+    /// assert_eq!(coarse.len(), 3); // surfels 0, 4, 8
+    /// assert_eq!(coarse.positions()[2], Vec3::X * 8.0);
+    /// # Ok::<(), amb_surfel::SurfelError>(())
+    /// ```
+    pub fn every_nth(&self, stride: usize) -> SurfelModel {
+        fn pick<T: Copy>(v: &[T], stride: usize) -> Vec<T> {
+            v.iter().step_by(stride).copied().collect()
+        }
+        let stride = stride.max(1);
+        SurfelModel {
+            positions: pick(&self.positions, stride),
+            normals: pick(&self.normals, stride),
+            radii: pick(&self.radii, stride),
+            colours: pick(&self.colours, stride),
+            observations: pick(&self.observations, stride),
+            view_cos: pick(&self.view_cos, stride),
+            confidences: pick(&self.confidences, stride),
+            created_at: pick(&self.created_at, stride),
+            updated_at: pick(&self.updated_at, stride),
+            merge_count: self.merge_count,
+        }
+    }
+
     /// Appends a surfel with confidence = observations, stamped now.
     pub(crate) fn push(&mut self, s: Surfel) {
         let now = self.merge_count;
