@@ -275,9 +275,12 @@ def versions(o3d) -> dict:
 # --------------------------------------------------------------------------
 
 
-def run_amb(directory: Path, runs: int, amb_bin: Path | None) -> list[str]:
-    """Runs icp_bench so that it writes a fresh export into directory."""
+def run_amb(directory: Path, runs: int, amb_bin: Path | None, built: bool = False) -> list[str]:
+    """Runs icp_bench so that it writes a fresh export into directory
+    (with --built: the ~15k-surfel model built by turning the wrist)."""
     args = ["--out", str(directory), "--seed", "0", "--runs", str(runs)]
+    if built:
+        args.append("--built")
     if amb_bin is not None:
         if not amb_bin.is_file():
             raise BenchError(f"{amb_bin}: no such binary (build it with cargo build --release --example icp_bench)")
@@ -568,6 +571,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--dir", type=Path, default=DEFAULT_DIR,
                    help=f"icp_bench export folder (default: {DEFAULT_DIR.relative_to(REPO_ROOT)} under the repo root)")
     p.add_argument("--runs", type=int, default=30, help="timed runs per method (default 30)")
+    p.add_argument("--built", action="store_true",
+                   help="pass --built to icp_bench (model built by a 180-degree wrist turn)")
     p.add_argument("--run-amb", action=argparse.BooleanOptionalAction, default=True,
                    help="run icp_bench first (default on), so all are timed in the same run")
     p.add_argument("--amb-bin", type=Path, default=None,
@@ -594,7 +599,11 @@ def main(argv: list[str]) -> int:
     o3d, sg = import_libraries()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
-    amb_cmd = run_amb(directory, args.runs, args.amb_bin.resolve() if args.amb_bin else None) if args.run_amb else None
+    amb_cmd = (
+        run_amb(directory, args.runs, args.amb_bin.resolve() if args.amb_bin else None, args.built)
+        if args.run_amb
+        else None
+    )
     data = load_dataset(directory)
     point, point_source = score_point(data, args.score_point)
     notes = []

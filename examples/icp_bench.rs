@@ -29,9 +29,12 @@
 //! box moved with the model) and `metrics.json` reports frames per second
 //! of compute and the drift against ground truth.
 //!
-//! Pair mode writes `model.ply` (model positions and normals in frame-A
-//! camera coordinates), `frame.ply` (every valid point of frame B, with
-//! normals), `gt.txt` (the 4x4 mapping the model onto frame B, row-major),
+//! Pair mode writes `model.ply` (positions and normals, in frame-A camera
+//! coordinates, of the surfels that face camera A: all of a model made
+//! from frame A, the near side of a built one; `model_full.ply` has every
+//! surfel), `frame.ply` (every valid point of frame B, with
+//! normals), `gt.txt` (the 4x4 mapping the model onto frame B, row-major:
+//! the true motion after the model's measured pose in frame A),
 //! `init.txt` (the identity) and `metrics.json`. Ground truth is used only
 //! to render frames, to place the built model in frame A, and to score.
 
@@ -226,15 +229,33 @@ fn pair(
         return Err("no ICP run".into());
     };
 
+    // model.ply holds the surfels that face camera A (what projective
+    // association can match; a nearest-neighbour ICP given the far side
+    // too would match it to the near side), model_full.ply all of them.
+    let mut facing = SurfelModel::new();
+    for i in 0..model.len() {
+        if let Some(s) = model.get(i)
+            && s.normal.dot(s.position) < 0.0
+        {
+            facing.try_push(s)?;
+        }
+    }
     amb_surfel::save_model(
         &out.join("model.ply"),
+        &facing,
+        PlyEncoding::BinaryLittleEndian,
+    )?;
+    amb_surfel::save_model(
+        &out.join("model_full.ply"),
         model,
         PlyEncoding::BinaryLittleEndian,
     )?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("frame.ply"))?);
     amb_surfel::write_cloud(&mut f, &cloud_b, PlyEncoding::BinaryLittleEndian)?;
     f.flush()?;
-    write_matrix(&out.join("gt.txt"), &gt)?;
+    // The truth for the exported model: the motion after the model's own
+    // pose in frame A (the identity for a model made from frame A).
+    write_matrix(&out.join("gt.txt"), &(gt * pose_a.camera_from_model))?;
     write_matrix(&out.join("init.txt"), &Affine3A::IDENTITY)?;
 
     Ok(serde_json::json!({
@@ -253,6 +274,7 @@ fn pair(
         "inliers": result.inliers,
         "rms_residual_mm": f64::from(result.rms_residual) * 1e3,
         "frame_points": cloud_b.valid_count(),
+        "exported_model_points": facing.len(),
         "track_rot_err_deg": rotation_error_deg(&gt, &motion(tracked.camera_from_model)),
         "track_trans_err_mm": translation_error_mm(&gt, &motion(tracked.camera_from_model), centre),
         "track_iterations": tracked.iterations,
