@@ -61,8 +61,17 @@ pub fn associate(
     let mut associator = Associator::new();
     let mut matches = Vec::new();
     let visible = associator.associate(model, cloud, camera_from_model, &mut matches)?;
-    let n = cloud.width() as usize * cloud.height() as usize;
-    let owner = (0..n).map(|pix| associator.owner(pix)).collect();
+    let w = cloud.width() as usize;
+    let mut owner = vec![None; w * cloud.height() as usize];
+    let a = &associator;
+    for (row, keys) in a.keys.chunks_exact(a.rw.max(1)).enumerate() {
+        let base = (a.v0 + row) * w + a.u0;
+        for (x, &key) in keys.iter().enumerate() {
+            if key != EMPTY {
+                owner[base + x] = Some(key as u32);
+            }
+        }
+    }
     Ok(Association {
         matches,
         visible,
