@@ -24,10 +24,13 @@
 //! ICP: `track_ms_median`).
 //!
 //! **Sequence mode** (`--sequence`). The hand turns 180° about its long
-//! axis through its centre, 1° a frame, with fresh noise each frame; the
-//! model is tracked from the last pose (constant-velocity prediction, crop
-//! box moved with the model) and `metrics.json` reports frames per second
-//! of compute and the drift against ground truth.
+//! axis through its centre (−90° to +90° from frame A's orientation, what
+//! the wrist turn of `--built` covers, starting from the known start
+//! pose), 1° a frame, with fresh noise each frame; an
+//! `amb_icp::Tracker` follows the model from the last good pose (its crop
+//! box, the one the model was built with, moves with it) and
+//! `metrics.json` reports frames per second of compute (cloud + ICP) and
+//! the drift against ground truth.
 //!
 //! Pair mode writes `model.ply` (positions and normals, in frame-A camera
 //! coordinates, of the surfels that face camera A: all of a model made
@@ -44,7 +47,7 @@ use std::time::Instant;
 
 use amb_examples::hand::{ScanConfig, scan_hand};
 use amb_examples::{Args, median, progress, write_metrics};
-use amb_icp::{Aligner, IcpConfig, Status};
+use amb_icp::{Aligner, IcpConfig, Status, TrackOutcome, Tracker, TrackerConfig};
 use amb_sim::stage::{HandStage, affine_f64};
 use amb_sim::{DepthNoise, Sim};
 use amb_surfel::{CloudConfig, OrganisedCloud, OrientedBox, PlyEncoding, SurfelModel};
@@ -121,16 +124,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let frame_a = stage.render(camera_from_hand_a, 0)?;
 
     // The model in frame-A camera coordinates.
-    let (model, build) = if args.flag("built") {
+    // The model in frame-A camera coordinates, and the crop box it was
+    // built with (in the same frame).
+    let (model, crop_in_model, build) = if args.flag("built") {
         let mut sim = Sim::default_rig()?;
         let scan = scan_hand(&mut sim, &scan_config)?;
         // model frame -> hand (true start pose of the scan) -> frame A.
+        let place = camera_from_hand_a * scan.true_camera_from_hand[0].inverse();
         let mut model = scan.model;
-        model.transform(camera_from_hand_a * scan.true_camera_from_hand[0].inverse())?;
-        (model, Some(scan.frame_ms.iter().sum::<f64>()))
+        model.transform(place)?;
+        let b = scan.crop_in_model;
+        let crop_in_model = OrientedBox::new(place * b.camera_from_box(), b.half_extents())?;
+        (
+            model,
+            crop_in_model,
+            Some(scan.frame_ms.iter().sum::<f64>()),
+        )
     } else {
         let cloud_a = OrganisedCloud::from_frame(&frame_a, &cloud_config, Some(&crop))?;
-        (SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?, None)
+        (
+            SurfelModel::from_cloud(&cloud_a, Affine3A::IDENTITY)?,
+            crop,
+            None,
+        )
     };
 
     let mut metrics = if args.flag("precision") {
@@ -147,7 +163,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &mut stage,
             &model,
             camera_from_hand_a,
-            &crop,
+            &crop_in_model,
             &cloud_config,
             &icp_config,
         )?
@@ -307,52 +323,38 @@ fn sequence(
         Vec3::X
     };
     let axis = camera_from_hand_a.transform_vector3(long).normalize();
-    let mut cloud = OrganisedCloud::from_frame(
-        &stage.render(camera_from_hand_a, 0)?,
-        cloud_config,
-        Some(crop),
-    )?;
-    let crop_in_model = *crop; // the model frame is frame A's camera frame
-    let mut aligner = Aligner::new();
-    let mut poses = vec![Affine3A::IDENTITY];
+    // The library's tracker: the crop box (the one the model was built
+    // with, in the model frame) moves with the model, each frame starts
+    // from the last good pose.
+    let tracker_config = TrackerConfig {
+        icp: *icp_config,
+        cloud: *cloud_config,
+        ..TrackerConfig::default()
+    };
+    // The turn covers what the wrist turn that built the model showed,
+    // -90° to +90° from frame A's orientation; like hand_model, it starts
+    // from the known start pose.
+    let turned = |deg: f32| {
+        Affine3A::from_translation(centre)
+            * Affine3A::from_axis_angle(axis, deg.to_radians())
+            * Affine3A::from_translation(-centre)
+    };
+    let mut tracker = Tracker::new(model.clone(), turned(-90.0), Some(*crop), tracker_config)?;
     let (mut frame_ms, mut rot_err, mut trans_err) = (Vec::new(), Vec::new(), Vec::new());
     let mut lost = 0;
     let frames = 180;
     let bar = progress(frames, "frames");
     for f in 1..=frames {
-        let truth = Affine3A::from_translation(centre)
-            * Affine3A::from_axis_angle(axis, (f as f32).to_radians())
-            * Affine3A::from_translation(-centre);
+        let truth = turned(-90.0 + f as f32);
         let frame = stage.render(truth * camera_from_hand_a, f)?;
         let t0 = Instant::now();
-        let last = poses[poses.len() - 1];
-        let guess = match poses.len() {
-            1 => last,
-            n => last * poses[n - 2].inverse() * last,
-        };
-        let box_now = OrientedBox::new(
-            guess * crop_in_model.camera_from_box(),
-            crop_in_model.half_extents(),
-        )?;
-        let pose = match cloud.update(&frame, cloud_config, Some(&box_now)) {
-            Ok(()) => {
-                let r = aligner.align(model, &cloud, guess, icp_config)?;
-                if r.status == Status::Converged {
-                    r.camera_from_model
-                } else {
-                    lost += 1;
-                    guess
-                }
-            }
-            Err(_) => {
-                lost += 1;
-                guess
-            }
-        };
+        if let TrackOutcome::TrackingLost { .. } = tracker.track(&frame)? {
+            lost += 1;
+        }
         frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        let pose = tracker.camera_from_model();
         rot_err.push(rotation_error_deg(&truth, &pose));
         trans_err.push(translation_error_mm(&truth, &pose, centre));
-        poses.push(pose);
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -362,7 +364,7 @@ fn sequence(
         "frames": frames,
         "frame_ms_median": median(&frame_ms),
         "fps": 1e3 / median(&frame_ms),
-        "not_converged_frames": lost,
+        "lost_frames": lost,
         "drift_rot_deg": rot_err.last().copied().unwrap_or(f64::NAN),
         "drift_trans_mm": trans_err.last().copied().unwrap_or(f64::NAN),
         "max_rot_err_deg": max(&rot_err),
