@@ -47,10 +47,15 @@
 //! ## Modules, in the order of the method
 //!
 //! - [`cloud`]: [`OrganisedCloud`] from an [`amb_hw::RgbdFrame`] (4.2.3);
+//!   [`OrganisedCloud::update`] rebuilds one in place, only inside the crop
+//!   box's projection;
 //! - [`surfel`]: [`SurfelModel`] and the radius of eq. 4.8;
 //! - [`association`]: projective association with a z-buffer (4.2.3.1);
-//! - [`fusion`]: the update rules with d_max and the φ_model merge
-//!   schedule (4.2.3.2);
+//!   keep an [`Associator`] for repeated calls;
+//! - [`fusion`]: the update rules with d_max (4.2.3.2), the thesis's
+//!   ([`FusionConfig::thesis`], the default) or ElasticFusion-style
+//!   confidence rules ([`FusionConfig::confidence`]; docs/FUSION.md compares
+//!   them on a hand model), and the φ_model merge schedule;
 //! - [`ply`]: PLY files of models and clouds.
 
 #![warn(missing_docs)]
