@@ -54,7 +54,7 @@ impl HandStage {
     }
 
     /// The hand of `sim`'s rig, its camera's intrinsics and colour noise,
-    /// with depth noise `noise` (use [`DepthNoise::off`] for exact depth).
+    /// with depth noise `noise` (use [`DepthNoise::exact`] for exact depth).
     ///
     /// # Errors
     /// [`SimError::InvalidArgument`] if the rig's hand link has no visual
