@@ -399,7 +399,7 @@ pub struct FusionReport {
 /// (e.g. from ICP, eq. 4.9), by the rules `config.rules` select.
 ///
 /// Both rule sets match surfels and points by projective association
-/// ([`associate`]) and measure Δ = (𝐯_c(𝔰) − 𝐯(𝔭)) · r̂, the signed
+/// ([`associate`](crate::associate)) and measure Δ = (𝐯_c(𝔰) − 𝐯(𝔭)) · r̂, the signed
 /// distance of a surfel from a point along the point's view ray r̂ (the
 /// thesis writes Δ = v_z(𝔰) − v_z(𝔭); along the ray is the same test for
 /// points off the optical axis). Positive Δ: the surfel is behind the
@@ -677,7 +677,7 @@ struct Observation {
 }
 
 /// The pixel (row-major slot) a surfel projects to if it is visible, by
-/// the same test as [`associate`]: its normal faces the camera along its
+/// the same test as [`associate`](crate::associate): its normal faces the camera along its
 /// view ray and it projects inside the image (nearest pixel centre).
 #[inline]
 fn visible_pixel(
