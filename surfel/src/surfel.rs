@@ -303,14 +303,7 @@ impl SurfelModel {
 
     /// Surfel `i` by value, or `None` if `i >= len()`.
     pub fn get(&self, i: usize) -> Option<Surfel> {
-        (i < self.len()).then(|| Surfel {
-            position: self.positions[i],
-            normal: self.normals[i],
-            radius: self.radii[i],
-            colour: self.colours[i],
-            observations: self.observations[i],
-            view_cos: self.view_cos[i],
-        })
+        (i < self.len()).then(|| self.read(i).0)
     }
 
     /// Positions 𝐯(𝔰), metres, model frame.
