@@ -196,6 +196,10 @@ struct Scratch {
     rows: Vec<bool>,
     /// Pixels for the general normal rule.
     general: Vec<usize>,
+    /// (u − cx)/fx per column.
+    xf: Vec<f32>,
+    /// Per column of a row: needs the general rule.
+    flags: Vec<bool>,
 }
 
 /// A pixel rectangle `[u0, u1) x [v0, v1)`.
@@ -544,6 +548,7 @@ impl OrganisedCloud {
         if scratch.valid.len() != n {
             scratch.valid = vec![false; n];
             scratch.keep = vec![false; n];
+            scratch.flags = vec![false; wu];
         }
 
         // 1 + 2. Back-projection and box filter; every slot of the region
@@ -588,35 +593,89 @@ impl OrganisedCloud {
         let normals = &mut self.normals;
         let general = &mut scratch.general;
         general.clear();
+        // Column factors (u − cx)/fx, as in the back-projection, so that
+        // xf[u]·z is exactly points[i].x.
+        scratch.xf.clear();
+        scratch
+            .xf
+            .extend((0..wu).map(|u| (u as f32 - k.cx) * inv_fx));
+        let xf = &scratch.xf;
         for v in roi.v0..roi.v1 {
+            let row = v * wu;
             let interior_row = v > 0 && v + 1 < hu;
-            for u in roi.u0..roi.u1 {
-                let i = v * wu + u;
-                if !(interior_row && u > 0 && u + 1 < wu) {
-                    keep[i] = false;
-                    normals[i] = Vec3::ZERO;
-                    if valid[i] {
-                        general.push(i);
-                    }
-                    continue;
+            // Interior columns of the region in this row.
+            let (ua, ub) = if interior_row {
+                (roi.u0.max(1), roi.u1.min(wu - 1).max(roi.u0.max(1)))
+            } else {
+                (roi.u0, roi.u0)
+            };
+            for u in (roi.u0..ua).chain(ub..roi.u1) {
+                let i = row + u;
+                keep[i] = false;
+                normals[i] = Vec3::ZERO;
+                if valid[i] {
+                    general.push(i);
                 }
-                let p = points[i];
-                let (pr, pd, pl, pu) =
-                    (points[i + 1], points[i + wu], points[i - 1], points[i - wu]);
-                let (vr, vd, vl, vu) = (valid[i + 1], valid[i + wu], valid[i - 1], valid[i - wu]);
-                let far = |q: Vec3| (q.z - p.z).abs() > jump;
-                let disc = (vr & far(pr)) | (vd & far(pd)) | (vl & far(pl)) | (vu & far(pu));
-                let all4 = vr & vd & vl & vu;
-                // −(Σₜ eₜ × eₜ₊₁), normalised and turned towards the camera.
-                let sum = (pr - pl).cross(pd - pu);
+            }
+            if ua >= ub {
+                continue;
+            }
+            let n = ub - ua;
+            // Depths of this row and its neighbours, and their validity,
+            // as slices of one length: the loop below has no bounds
+            // checks and no branches, so it vectorises.
+            let (yu, yc, yd) = (
+                (v as f32 - 1.0 - k.cy) * inv_fy,
+                (v as f32 - k.cy) * inv_fy,
+                (v as f32 + 1.0 - k.cy) * inv_fy,
+            );
+            let zc = &z[row + ua..row + ub];
+            let zl = &z[row + ua - 1..row + ub - 1];
+            let zr = &z[row + ua + 1..row + ub + 1];
+            let zu = &z[row - wu + ua..row - wu + ub];
+            let zd = &z[row + wu + ua..row + wu + ub];
+            let vc = &valid[row + ua..row + ub];
+            let vl = &valid[row + ua - 1..row + ub - 1];
+            let vr = &valid[row + ua + 1..row + ub + 1];
+            let vu = &valid[row - wu + ua..row - wu + ub];
+            let vd = &valid[row + wu + ua..row + wu + ub];
+            let (xc, xl, xr) = (&xf[ua..ub], &xf[ua - 1..ub - 1], &xf[ua + 1..ub + 1]);
+            let out_n = &mut normals[row + ua..row + ub];
+            let out_k = &mut keep[row + ua..row + ub];
+            let flag = &mut scratch.flags[..n];
+            for j in 0..n {
+                let z0 = zc[j];
+                let far = |q: f32| (q - z0).abs() > jump;
+                let disc = (vr[j] & far(zr[j]))
+                    | (vd[j] & far(zd[j]))
+                    | (vl[j] & far(zl[j]))
+                    | (vu[j] & far(zu[j]));
+                let all4 = vr[j] & vd[j] & vl[j] & vu[j];
+                // (p_r − p_l) × (p_d − p_u) = Σₜ eₜ × eₜ₊₁ of the 4 triangles.
+                let a = Vec3::new(
+                    xr[j] * zr[j] - xl[j] * zl[j],
+                    yc * (zr[j] - zl[j]),
+                    zr[j] - zl[j],
+                );
+                let b = Vec3::new(
+                    xc[j] * (zd[j] - zu[j]),
+                    yd * zd[j] - yu * zu[j],
+                    zd[j] - zu[j],
+                );
+                let sum = a.cross(b);
+                let p = Vec3::new(xc[j] * z0, yc * z0, z0);
                 let len2 = sum.length_squared();
+                // −sum normalised, turned towards the camera.
                 let sign = if sum.dot(p) >= 0.0 { -1.0 } else { 1.0 };
                 let nrm = sum * (sign / len2.sqrt());
-                let fast = valid[i] & all4 & !disc & (len2 > 0.0) & nrm.is_finite();
-                keep[i] = fast;
-                normals[i] = if fast { nrm } else { Vec3::ZERO };
-                if valid[i] & !all4 & !disc {
-                    general.push(i);
+                let fast = vc[j] & all4 & !disc & (len2 > 0.0) & nrm.is_finite();
+                out_k[j] = fast;
+                out_n[j] = if fast { nrm } else { Vec3::ZERO };
+                flag[j] = vc[j] & !all4 & !disc;
+            }
+            for (j, &f) in flag.iter().enumerate() {
+                if f {
+                    general.push(row + ua + j);
                 }
             }
         }
@@ -651,22 +710,28 @@ impl OrganisedCloud {
         let floor = config.radius_cos_floor;
         let mut valid_count = 0;
         for v in roi.v0..roi.v1 {
-            for u in roi.u0..roi.u1 {
-                let i = v * wu + u;
-                let n_i = self.normals[i];
-                let r = self.points[i].z / (scale * n_i.z.abs().max(floor));
-                let ok = scratch.keep[i] && r.is_finite() && r > 0.0;
-                self.valid[i] = ok;
-                if ok {
-                    self.colours[i] = [colour[3 * i], colour[3 * i + 1], colour[3 * i + 2]];
-                    self.radii[i] = r;
-                    valid_count += 1;
+            // Row slices of one length, every slot written with selects.
+            let (a, b) = (v * wu + roi.u0, v * wu + roi.u1);
+            let keep = &scratch.keep[a..b];
+            let rgb = &colour[3 * a..3 * b];
+            let points = &mut self.points[a..b];
+            let normals = &mut self.normals[a..b];
+            let radii = &mut self.radii[a..b];
+            let colours = &mut self.colours[a..b];
+            let valid = &mut self.valid[a..b];
+            for j in 0..keep.len() {
+                let r = points[j].z / (scale * normals[j].z.abs().max(floor));
+                let ok = keep[j] & r.is_finite() & (r > 0.0);
+                valid[j] = ok;
+                valid_count += usize::from(ok);
+                radii[j] = if ok { r } else { 0.0 };
+                colours[j] = if ok {
+                    [rgb[3 * j], rgb[3 * j + 1], rgb[3 * j + 2]]
                 } else {
-                    self.colours[i] = [0; 3];
-                    self.radii[i] = 0.0;
-                    self.points[i] = Vec3::ZERO;
-                    self.normals[i] = Vec3::ZERO;
-                }
+                    [0; 3]
+                };
+                points[j] = if ok { points[j] } else { Vec3::ZERO };
+                normals[j] = if ok { normals[j] } else { Vec3::ZERO };
             }
         }
         if valid_count == 0 {
