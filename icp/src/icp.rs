@@ -6,7 +6,8 @@
 //!
 //! One iteration of [`align`], as in the thesis:
 //! 1. place the model in the camera with the current `camera_from_model`
-//!    and match surfels to points with [`amb_surfel::associate`];
+//!    and match surfels to points by projective association
+//!    ([`amb_surfel::Associator`], the method of [`amb_surfel::associate`]);
 //! 2. reject pairs farther apart than [`IcpConfig::max_distance`] or whose
 //!    normals differ by more than [`IcpConfig::max_normal_angle`];
 //! 3. weight each pair with the robust [`Kernel`] (one step of iteratively
@@ -15,7 +16,15 @@
 //!    normal equations `JᵀWJ x = −JᵀWr` in `f64` and solve them once
 //!    (Cholesky);
 //! 5. apply the step on the left of `camera_from_model` and stop when it is
-//!    below the thresholds, or after [`IcpConfig::max_iterations`].
+//!    below the pose thresholds or shorter than
+//!    [`IcpConfig::insignificant_step`] standard deviations of the
+//!    estimate, or after [`IcpConfig::max_iterations`].
+//!
+//! Beyond the thesis, for speed: while the steps are large the iterations
+//! use every [`IcpConfig::coarse_stride`]-th surfel (coarse-to-fine);
+//! convergence is only declared on the full model. Keep an [`Aligner`] to
+//! reuse the buffers between calls. On this machine a 19k-surfel hand model
+//! converges against a 640x480 frame in 1.85 ms (docs/BENCHMARKS.md).
 //!
 //! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
 //! centroid and with its rotation block scaled by the points' RMS spread
