@@ -115,6 +115,98 @@ impl OrientedBox {
         })
     }
 
+    /// The 3D box of thesis 4.2.3 around an object found as a 2D box in
+    /// the image (e.g. by waving the hand, 4.2.1): pixels `u0..u1` (right
+    /// exclusive) by `v0..v1`. Its depth starts at the nearest return in the
+    /// rectangle (depth-camera artefacts at edges lie between the object and
+    /// what is behind it, not in front) and extends by the rectangle's
+    /// diagonal at that depth ("the depth of the hand will not be greater
+    /// than the diagonal of the 2D bounding box"); across, it covers the
+    /// rectangle's viewing frustum over that depth range. Axis-aligned in
+    /// the camera frame; metres.
+    ///
+    /// ```
+    /// use amb_hw::{DepthImage, Intrinsics};
+    /// use amb_surfel::OrientedBox;
+    /// use glam::Vec3;
+    /// let k = Intrinsics { width: 64, height: 48, fx: 50.0, fy: 50.0, cx: 31.5, cy: 23.5 };
+    /// // A wall at 2 m with a 20x20-pixel object at 1 m in the middle.
+    /// let depth: Vec<f32> = (0..64 * 48)
+    ///     .map(|i| if (22..42).contains(&(i % 64)) && (14..34).contains(&(i / 64)) { 1.0 } else { 2.0 })
+    ///     .collect();
+    /// let depth = DepthImage::from_vec(64, 48, depth)?;
+    /// let b = OrientedBox::from_image_box(&depth, &k, [22, 14, 42, 34])?;
+    /// assert!(b.contains(k.unproject(glam::Vec2::new(30.0, 20.0), 1.0)));
+    /// assert!(!b.contains(k.unproject(glam::Vec2::new(30.0, 20.0), 2.0))); // the wall
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`SurfelError::InvalidConfig`] for an empty rectangle or one that
+    /// leaves the image, [`SurfelError::SizeMismatch`] if `depth` and
+    /// `intrinsics` disagree, [`SurfelError::NoValidDepth`] if no pixel of
+    /// the rectangle has a return.
+    pub fn from_image_box(
+        depth: &amb_hw::DepthImage,
+        intrinsics: &Intrinsics,
+        rect: [u32; 4],
+    ) -> Result<Self, SurfelError> {
+        let [u0, v0, u1, v1] = rect;
+        let (w, h) = (depth.width(), depth.height());
+        if (intrinsics.width, intrinsics.height) != (w, h) {
+            return Err(SurfelError::SizeMismatch {
+                what: "intrinsics",
+                expected_width: w,
+                expected_height: h,
+                found_width: intrinsics.width,
+                found_height: intrinsics.height,
+            });
+        }
+        if !(u0 < u1 && v0 < v1 && u1 <= w && v1 <= h) {
+            return Err(SurfelError::InvalidConfig {
+                parameter: "rect",
+                value: f64::from(u1.saturating_sub(u0).min(v1.saturating_sub(v0))),
+                reason: "must be a non-empty [u0, v0, u1, v1] inside the image (pixels)",
+            });
+        }
+        let z = depth.as_slice();
+        let z_near = (v0..v1)
+            .flat_map(|v| (u0..u1).map(move |u| z[(v * w + u) as usize]))
+            .filter(|&d| is_valid_depth(d))
+            .fold(f32::INFINITY, f32::min);
+        if !z_near.is_finite() {
+            return Err(SurfelError::NoValidDepth {
+                width: u1 - u0,
+                height: v1 - v0,
+            });
+        }
+        // 0.1% nearer, so that the nearest return itself is inside after
+        // rounding.
+        let z_near = z_near * 0.999;
+        let l = (intrinsics.fx * intrinsics.fy).sqrt();
+        let diag_px = (((u1 - u0) as f32).powi(2) + ((v1 - v0) as f32).powi(2)).sqrt();
+        let z_far = z_near + diag_px * z_near / l;
+        // Pixel edges are half a pixel beyond the centres.
+        let (x_lo, x_hi) = (
+            (u0 as f32 - 0.5 - intrinsics.cx) / intrinsics.fx,
+            (u1 as f32 - 0.5 - intrinsics.cx) / intrinsics.fx,
+        );
+        let (y_lo, y_hi) = (
+            (v0 as f32 - 0.5 - intrinsics.cy) / intrinsics.fy,
+            (v1 as f32 - 0.5 - intrinsics.cy) / intrinsics.fy,
+        );
+        let span = |lo: f32, hi: f32| {
+            let ends = [lo * z_near, lo * z_far, hi * z_near, hi * z_far];
+            let a = ends.iter().copied().fold(f32::INFINITY, f32::min);
+            let b = ends.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            (a, b)
+        };
+        let ((xa, xb), (ya, yb)) = (span(x_lo, x_hi), span(y_lo, y_hi));
+        let centre = Vec3::new(0.5 * (xa + xb), 0.5 * (ya + yb), 0.5 * (z_near + z_far));
+        let half = Vec3::new(0.5 * (xb - xa), 0.5 * (yb - ya), 0.5 * (z_far - z_near));
+        Self::new(Affine3A::from_translation(centre), half)
+    }
+
     /// Pose of the box in the camera frame.
     pub fn camera_from_box(&self) -> Affine3A {
         self.camera_from_box

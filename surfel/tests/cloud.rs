@@ -454,3 +454,75 @@ fn a_failed_update_leaves_no_valid_point() {
     assert!(cloud.valid().iter().all(|&b| !b));
     assert!(cloud.points().iter().all(|&p| p == Vec3::ZERO));
 }
+
+#[test]
+fn image_box_becomes_a_3d_box_that_keeps_the_object_and_drops_the_wall() {
+    let k = small_camera();
+    let c = Vec3::new(0.0, 0.0, 0.8);
+    let sphere = sphere_depth(k, c, 0.15);
+    let frame = frame_from(k, |u, v| {
+        let s = sphere(u, v);
+        if s > 0.0 { s } else { 2.0 }
+    });
+    // The sphere's image: pixels whose depth is the sphere's.
+    let (mut lo, mut hi) = ((u32::MAX, u32::MAX), (0, 0));
+    for v in 0..k.height {
+        for u in 0..k.width {
+            if sphere(u, v) > 0.0 {
+                lo = (lo.0.min(u), lo.1.min(v));
+                hi = (hi.0.max(u + 1), hi.1.max(v + 1));
+            }
+        }
+    }
+    let b = OrientedBox::from_image_box(&frame.depth, &k, [lo.0, lo.1, hi.0, hi.1]).unwrap();
+    // Every pixel (this camera's 2 cm pixels make the sphere's limb look
+    // like depth jumps).
+    let every = CloudConfig {
+        erosion_radius: 0,
+        depth_jump: f32::INFINITY,
+        ..CloudConfig::default()
+    };
+    let all = OrganisedCloud::from_frame(&frame, &every, None).unwrap();
+    let (mut sphere_in, mut sphere_n, mut wall_in) = (0, 0, 0);
+    for i in all.valid_indices() {
+        let p = all.points()[i];
+        if p.z < 1.5 {
+            sphere_n += 1;
+            sphere_in += usize::from(b.contains(p));
+        } else {
+            wall_in += usize::from(b.contains(p));
+        }
+    }
+    assert!(
+        sphere_n > 50,
+        "{sphere_n} sphere points, box {b:?}, rect {lo:?} {hi:?}, {} valid",
+        all.valid_count()
+    );
+    assert_eq!(sphere_in, sphere_n, "every sphere point is inside the box");
+    assert_eq!(wall_in, 0, "no wall point is inside the box");
+    // Depth: from the sphere's front, no deeper than the box's diagonal.
+    let front = b.camera_from_box().translation.z - b.half_extents().z;
+    assert!((front - 0.65).abs() < 0.01, "front at {front} m");
+    let diag_m = (((hi.0 - lo.0).pow(2) + (hi.1 - lo.1).pow(2)) as f32).sqrt() * front / k.fx;
+    assert!((2.0 * b.half_extents().z - diag_m).abs() < 2e-3);
+    // Typed errors.
+    assert!(matches!(
+        OrientedBox::from_image_box(&frame.depth, &k, [5, 5, 5, 9]),
+        Err(SurfelError::InvalidConfig {
+            parameter: "rect",
+            ..
+        })
+    ));
+    assert!(matches!(
+        OrientedBox::from_image_box(&frame.depth, &k, [0, 0, k.width + 1, 4]),
+        Err(SurfelError::InvalidConfig {
+            parameter: "rect",
+            ..
+        })
+    ));
+    let empty = frame_from(k, |_, _| 0.0);
+    assert!(matches!(
+        OrientedBox::from_image_box(&empty.depth, &k, [0, 0, 10, 10]),
+        Err(SurfelError::NoValidDepth { .. })
+    ));
+}
