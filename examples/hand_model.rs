@@ -36,9 +36,10 @@
 use std::time::Instant;
 
 use amb_examples::hand::{ScanConfig, scan_hand};
-use amb_examples::{Args, median, write_metrics};
+use amb_examples::{Args, median, rig_from_args, write_metrics};
 use amb_sim::render::{DrawItem, IdealFrame, Renderer};
-use amb_sim::{Rig, Sim, TriMesh};
+use amb_sim::stage::visuals_in_link_frame;
+use amb_sim::{Sim, TriMesh};
 use amb_surfel::{FusionConfig, PlyEncoding};
 use glam::{DMat3, DVec3, Vec3};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -62,11 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.get("seed", 0);
     let out = args.path("out").unwrap_or_else(|| "out/hand_model".into());
     std::fs::create_dir_all(&out)?;
-    let (mut rig, dir) = match args.path("rig") {
-        Some(p) => Rig::from_file(&p)?,
-        None => (Rig::default_rig(), std::path::PathBuf::from(".")),
-    };
-    rig.noise.seed = seed;
+    let (rig, dir) = rig_from_args(&args, seed)?;
     let mut sim = Sim::new(rig, &dir)?;
     let mut config = ScanConfig {
         joint: args.get("joint", "r_wrist_roll".to_string()),
@@ -93,7 +90,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
 
     // Scoring against the true hand mesh (ground truth from here on).
-    let truth = TrueHand::new(&sim, 0.25e-6, seed);
+    let truth = TrueHand::new(&sim, 0.25e-6, seed)?;
     let visible = truth.visible_in_any(&scan.true_camera_from_hand, sim.rig().camera.intrinsics);
     let model_from_hand = scan.true_camera_from_hand[0];
     let samples: Vec<[f64; 3]> = truth
@@ -186,30 +183,12 @@ struct TrueHand {
 }
 
 impl TrueHand {
-    fn new(sim: &Sim, area_per: f64, seed: u64) -> Self {
-        let truth = sim.ground_truth();
-        let robot = truth.robot();
+    fn new(sim: &Sim, area_per: f64, seed: u64) -> Result<Self, amb_sim::SimError> {
         let hand_name = sim.rig().hand_link;
-        let hand_from_world = truth
-            .world_from_link(&hand_name)
-            .map_or(glam::DAffine3::IDENTITY, |p| p.inverse());
-        let mut solids = Vec::new();
-        let mut of_hand = Vec::new();
-        for link in &robot.links {
-            let Some(world_from_link) = truth.world_from_link(&link.name) else {
-                continue;
-            };
-            for v in &link.visuals {
-                let f = hand_from_world * world_from_link * v.link_from_mesh;
-                let mut m = TriMesh {
-                    closed: v.mesh.closed,
-                    ..Default::default()
-                };
-                m.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
-                of_hand.push(link.name == hand_name);
-                solids.push(m);
-            }
-        }
+        let hand_index = sim.ground_truth().robot().link_index(&hand_name);
+        let visuals = visuals_in_link_frame(sim, &hand_name)?;
+        let of_hand: Vec<bool> = visuals.iter().map(|v| Some(v.link) == hand_index).collect();
+        let solids: Vec<TriMesh> = visuals.into_iter().map(|v| v.mesh).collect();
         let mut samples = Vec::new();
         for (k, mesh) in solids.iter().enumerate() {
             if !of_hand[k] {
@@ -225,7 +204,7 @@ impl TrueHand {
                 }
             }
         }
-        Self { samples, solids }
+        Ok(Self { samples, solids })
     }
 
     /// Whether each sample was visible to the depth sensor in at least one

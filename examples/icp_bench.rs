@@ -149,40 +149,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )
     };
 
+    let model_points = model.len();
+    let mut bench = Bench {
+        stage,
+        model,
+        camera_from_hand_a,
+        crop,
+        crop_in_model,
+        cloud_config,
+        icp_config,
+    };
     let mut metrics = if args.flag("precision") {
-        precision(
-            &mut stage,
-            &model,
-            camera_from_hand_a,
-            &crop,
-            &cloud_config,
-            &icp_config,
-        )?
+        precision(&mut bench)?
     } else if args.flag("sequence") {
-        sequence(
-            &mut stage,
-            &model,
-            camera_from_hand_a,
-            &crop_in_model,
-            &cloud_config,
-            &icp_config,
-        )?
+        sequence(&mut bench)?
     } else {
-        pair(
-            &mut stage,
-            &model,
-            &frame_a,
-            camera_from_hand_a,
-            &crop,
-            &cloud_config,
-            &icp_config,
-            runs,
-            &out,
-        )?
+        pair(&mut bench, &frame_a, runs, &out)?
     };
     metrics["seed"] = seed.into();
     metrics["built"] = args.flag("built").into();
-    metrics["model_points"] = model.len().into();
+    metrics["model_points"] = model_points.into();
     if let Some(ms) = build {
         metrics["model_build_ms"] = ms.into();
     }
@@ -190,19 +176,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Pair mode: see the module docs.
-#[allow(clippy::too_many_arguments)]
-fn pair(
-    stage: &mut HandStage,
-    model: &SurfelModel,
-    frame_a: &amb_hw::RgbdFrame,
+/// What every mode works on.
+struct Bench {
+    stage: HandStage,
+    /// The model, frame-A camera coordinates.
+    model: SurfelModel,
+    /// The hand's pose in frame A.
     camera_from_hand_a: Affine3A,
-    crop: &OrientedBox,
-    cloud_config: &CloudConfig,
-    icp_config: &IcpConfig,
+    /// A 0.15 m half-extent box around the hand in frame A.
+    crop: OrientedBox,
+    /// The crop box the model was built with, model frame.
+    crop_in_model: OrientedBox,
+    cloud_config: CloudConfig,
+    icp_config: IcpConfig,
+}
+
+/// Pair mode: see the module docs.
+fn pair(
+    bench: &mut Bench,
+    frame_a: &amb_hw::RgbdFrame,
     runs: usize,
     out: &Path,
 ) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let Bench {
+        stage,
+        model,
+        camera_from_hand_a,
+        crop,
+        cloud_config,
+        icp_config,
+        ..
+    } = bench;
+    let camera_from_hand_a = *camera_from_hand_a;
     let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
     // The known motion in the camera frame: model (frame A) -> frame B.
     let axis = Vec3::from_array(MOTION_AXIS).normalize();
@@ -300,20 +305,20 @@ fn pair(
 }
 
 /// Sequence mode: see the module docs.
-fn sequence(
-    stage: &mut HandStage,
-    model: &SurfelModel,
-    camera_from_hand_a: Affine3A,
-    crop: &OrientedBox,
-    cloud_config: &CloudConfig,
-    icp_config: &IcpConfig,
-) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+fn sequence(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let Bench {
+        stage,
+        model,
+        camera_from_hand_a,
+        crop_in_model: crop,
+        cloud_config,
+        icp_config,
+        ..
+    } = bench;
+    let camera_from_hand_a = *camera_from_hand_a;
     let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
     // The hand's long axis (its bounding box's longest side), camera frame.
-    let (lo, hi) = stage.hand_mesh().positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    );
+    let (lo, hi) = stage.hand_mesh().bounds().ok_or("the hand mesh is empty")?;
     let size = hi - lo;
     let long = if size.z >= size.x.max(size.y) {
         Vec3::Z
@@ -381,14 +386,17 @@ fn sequence(
 /// axes relative to the mean rotation). Runs that hit the iteration cap
 /// are counted (`iteration_capped_runs`) and kept: their pose is the last
 /// iterate.
-fn precision(
-    stage: &mut HandStage,
-    model: &SurfelModel,
-    camera_from_hand_a: Affine3A,
-    crop: &OrientedBox,
-    cloud_config: &CloudConfig,
-    icp_config: &IcpConfig,
-) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let Bench {
+        stage,
+        model,
+        camera_from_hand_a,
+        crop,
+        cloud_config,
+        icp_config,
+        ..
+    } = bench;
+    let camera_from_hand_a = *camera_from_hand_a;
     const REPEATS: usize = 10;
     let centre = camera_from_hand_a.transform_point3(stage.centre_in_hand());
     let mut aligner = Aligner::new();

@@ -10,9 +10,9 @@
 
 use std::time::Instant;
 
-use amb_examples::{Args, depth_to_rgb, median, progress, write_metrics};
+use amb_examples::{Args, depth_to_rgb, median, progress, rig_from_args, write_metrics};
 use amb_hw::{Actuators, DepthCamera, JointTarget};
-use amb_sim::{Rig, Sim, measure_repeatability};
+use amb_sim::{Sim, measure_repeatability};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse(&[
@@ -26,11 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = args.path("out").unwrap_or_else(|| "out/sim_render".into());
     std::fs::create_dir_all(&out)?;
 
-    let (mut rig, dir) = match args.path("rig") {
-        Some(p) => Rig::from_file(&p)?,
-        None => (Rig::default_rig(), std::path::PathBuf::from(".")),
-    };
-    rig.noise.seed = seed;
+    let (rig, dir) = rig_from_args(&args, seed)?;
     let mut sim = Sim::new(rig.clone(), &dir)?;
 
     // Sweep: every arm joint (all but the first two, the neck on the default

@@ -139,11 +139,10 @@ pub fn scan_hand(
     }
     // The crop box from the rig's known start pose (see the module docs).
     let truth = sim.ground_truth();
-    let hand = truth.hand_mesh();
-    let (lo, hi) = hand.positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    );
+    let (lo, hi) = truth
+        .hand_mesh()
+        .bounds()
+        .ok_or("the rig's hand link has no visual geometry")?;
     let camera_from_hand = affine_f32(&truth.camera_from_hand());
     let crop_in_model = OrientedBox::new(
         camera_from_hand * Affine3A::from_translation(0.5 * (lo + hi)),

@@ -11,6 +11,21 @@ use std::path::{Path, PathBuf};
 use amb_hw::DepthImage;
 use amb_hw::image::{Rgb, RgbImage};
 
+/// The rig named by `--rig FILE` (with the folder its paths are relative
+/// to), or the built-in one (relative to the working directory), with its
+/// noise seeded by `seed`.
+///
+/// # Errors
+/// The rig file's [`amb_sim::SimError`].
+pub fn rig_from_args(args: &Args, seed: u64) -> Result<(amb_sim::Rig, PathBuf), amb_sim::SimError> {
+    let (mut rig, dir) = match args.path("rig") {
+        Some(p) => amb_sim::Rig::from_file(&p)?,
+        None => (amb_sim::Rig::default_rig(), PathBuf::from(".")),
+    };
+    rig.noise.seed = seed;
+    Ok((rig, dir))
+}
+
 /// Parsed `--key value` options and `--flag` switches.
 #[derive(Debug, Clone)]
 pub struct Args {

@@ -710,9 +710,10 @@ fn align_with(
         iterations += 1;
         let current = coarse.as_ref().unwrap_or(model);
         let sys = build_system(work, current, cloud, pose, config)?;
+        // One 6x6 eigendecomposition per iteration.
+        let conditioning = sys.conditioning();
         if coarse.is_some()
-            && (sys.inliers < config.min_correspondences
-                || sys.conditioning() < config.degeneracy_ratio)
+            && (sys.inliers < config.min_correspondences || conditioning < config.degeneracy_ratio)
         {
             // Too little for the coarse model: go on with every surfel.
             coarse = None;
@@ -721,7 +722,7 @@ fn align_with(
         }
         let failed = if sys.inliers < config.min_correspondences {
             Some(Status::TooFewCorrespondences)
-        } else if sys.conditioning() < config.degeneracy_ratio {
+        } else if conditioning < config.degeneracy_ratio {
             Some(Status::Degenerate)
         } else {
             None
@@ -738,7 +739,7 @@ fn align_with(
                 inliers: sys.inliers,
                 rms_residual: sys.rms,
                 information: sys.information(),
-                conditioning: sys.conditioning(),
+                conditioning,
             });
         };
         let omega = Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);

@@ -409,8 +409,22 @@ fn height_map_normal(
             sum += a.cross(b);
         }
     }
-    let n = (-sum).try_normalize()?;
-    Some(if n.dot(p) > 0.0 { -n } else { n })
+    let n = unit(-sum)?;
+    // Facing test; along the view ray p/z where n·p overflows.
+    let d = n.dot(p);
+    let d = if d.is_finite() { d } else { n.dot(p / p.z) };
+    Some(if d > 0.0 { -n } else { n })
+}
+
+/// `v / |v|`, or `None` for a zero or non-finite `v`. Scaled by its largest
+/// component first, so that vectors whose squared length would underflow
+/// or overflow `f32` (extreme depths) still give unit vectors.
+fn unit(v: Vec3) -> Option<Vec3> {
+    let m = v.abs().max_element();
+    if !(m > 0.0 && m.is_finite()) {
+        return None;
+    }
+    (v / m).try_normalize()
 }
 
 /// Erodes `mask` inside `roi` with a `(2r + 1)²` square (see
@@ -646,6 +660,12 @@ impl OrganisedCloud {
         // 1 + 2. Back-projection and box filter; every slot of the region
         // is written.
         let (inv_fx, inv_fy) = (1.0 / k.fx, 1.0 / k.fy);
+        // Column factors (u − cx)/fx, shared with the normals below, which
+        // rely on xf[u]·z being exactly points[i].x.
+        scratch.xf.clear();
+        scratch
+            .xf
+            .extend((0..wu).map(|u| (u as f32 - k.cx) * inv_fx));
         let mut any_point = false;
         for v in roi.v0..roi.v1 {
             let yf = (v as f32 - k.cy) * inv_fy;
@@ -657,8 +677,7 @@ impl OrganisedCloud {
                 .zip(&mut scratch.valid[row])
                 .enumerate()
             {
-                let u = roi.u0 + x;
-                let q = Vec3::new((u as f32 - k.cx) * inv_fx * d, yf * d, d);
+                let q = Vec3::new(scratch.xf[roi.u0 + x] * d, yf * d, d);
                 let keep = is_valid_depth(d) && q.is_finite() && crop.is_none_or(|b| b.contains(q));
                 *p = if keep { q } else { Vec3::ZERO };
                 *ok = keep;
@@ -685,12 +704,6 @@ impl OrganisedCloud {
         let normals = &mut self.normals;
         let general = &mut scratch.general;
         general.clear();
-        // Column factors (u − cx)/fx, as in the back-projection, so that
-        // xf[u]·z is exactly points[i].x.
-        scratch.xf.clear();
-        scratch
-            .xf
-            .extend((0..wu).map(|u| (u as f32 - k.cx) * inv_fx));
         let xf = &scratch.xf;
         for v in roi.v0..roi.v1 {
             let row = v * wu;
@@ -757,13 +770,23 @@ impl OrganisedCloud {
                 let sum = a.cross(b);
                 let p = Vec3::new(xc[j] * z0, yc * z0, z0);
                 let len2 = sum.length_squared();
-                // −sum normalised, turned towards the camera.
-                let sign = if sum.dot(p) >= 0.0 { -1.0 } else { 1.0 };
+                // −sum normalised, turned towards the camera (the facing
+                // test along the view ray p/z where sum·p overflows).
+                let d = sum.dot(p);
+                let d = if d.is_finite() {
+                    d
+                } else {
+                    sum.dot(Vec3::new(xc[j], yc, 1.0))
+                };
+                let sign = if d >= 0.0 { -1.0 } else { 1.0 };
                 let nrm = sum * (sign / len2.sqrt());
-                let fast = vc[j] & all4 & !disc & (len2 > 0.0) & nrm.is_finite();
+                // Extreme depths overflow or underflow the squared length;
+                // those pixels take the general rule's careful normalisation.
+                let good = (len2 >= f32::MIN_POSITIVE) & len2.is_finite() & nrm.is_finite();
+                let fast = vc[j] & all4 & !disc & good;
                 out_k[j] = fast;
                 out_n[j] = if fast { nrm } else { Vec3::ZERO };
-                flag[j] = vc[j] & !all4 & !disc;
+                flag[j] = vc[j] & !disc & !(all4 & good);
             }
             for (j, &f) in flag.iter().enumerate() {
                 if f {

@@ -734,7 +734,9 @@ fn average(s: Surfel, obs: Surfel) -> Surfel {
         (s.colour, s.view_cos)
     };
     Surfel {
-        position: (s.position * k + obs.position) / k1,
+        // The running mean (k𝐯 + 𝐯_obs)/(k + 1), written as an increment so
+        // that it cannot overflow for extreme positions.
+        position: s.position + (obs.position - s.position) / k1,
         normal: (s.normal * k + obs.normal)
             .try_normalize()
             .unwrap_or(obs.normal),

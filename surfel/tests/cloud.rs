@@ -504,7 +504,7 @@ fn image_box_becomes_a_3d_box_that_keeps_the_object_and_drops_the_wall() {
     let front = b.camera_from_box().translation.z - b.half_extents().z;
     assert!((front - 0.65).abs() < 0.01, "front at {front} m");
     let diag_m = (((hi.0 - lo.0).pow(2) + (hi.1 - lo.1).pow(2)) as f32).sqrt() * front / k.fx;
-    assert!((2.0 * b.half_extents().z - diag_m).abs() < 2e-3);
+    assert!((2.0 * b.half_extents().z - diag_m).abs() < 1e-4);
     // Typed errors.
     assert!(matches!(
         OrientedBox::from_image_box(&frame.depth, &k, [5, 5, 5, 9]),

@@ -198,6 +198,17 @@ impl TriMesh {
         });
     }
 
+    /// Axis-aligned bounds `(min, max)` of the vertices, metres; `None` for
+    /// a mesh without vertices.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let first = *self.positions.first()?;
+        Some(
+            self.positions
+                .iter()
+                .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
+        )
+    }
+
     /// Appends `other` transformed by `f` (e.g. a visual's origin).
     pub fn append_transformed(&mut self, other: &TriMesh, f: impl Fn(Vec3) -> Vec3) {
         let base = self.positions.len() as u32;

@@ -63,17 +63,13 @@ impl HandStage {
         let rig = sim.rig();
         let truth = sim.ground_truth();
         let hand = truth.hand_mesh();
-        if hand.positions.is_empty() {
+        let Some((lo, hi)) = hand.bounds() else {
             return Err(SimError::InvalidArgument(
                 "the rig's hand link has no visual geometry to render".into(),
             ));
-        }
-        let (lo, hi) = hand.positions.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), &p| (lo.min(p), hi.max(p)),
-        );
+        };
         let k = rig.camera.intrinsics;
-        let camera_from_hand = Affine3A::from_mat4(DMat4::from(truth.camera_from_hand()).as_mat4());
+        let camera_from_hand = affine_f32(&truth.camera_from_hand());
         Ok(Self {
             drawn: hand.clone(),
             hand,
@@ -104,11 +100,6 @@ impl HandStage {
                 "the robot has no joint named {joint:?}"
             )));
         };
-        let hand_name = sim.rig().hand_link;
-        let hand_from_world = truth
-            .world_from_link(&hand_name)
-            .map(|p| p.inverse())
-            .ok_or_else(|| SimError::InvalidArgument(format!("no hand link {hand_name:?}")))?;
         // Links whose chain of parent joints passes through `j`.
         let moved_by = |mut link: usize| loop {
             match robot.links[link].parent_joint {
@@ -121,17 +112,9 @@ impl HandStage {
             closed: true,
             ..Default::default()
         };
-        for (li, link) in robot.links.iter().enumerate() {
-            if !moved_by(li) {
-                continue;
-            }
-            let Some(world_from_link) = truth.world_from_link(&link.name) else {
-                continue;
-            };
-            for v in &link.visuals {
-                let f = hand_from_world * world_from_link * v.link_from_mesh;
-                drawn.closed &= v.mesh.closed;
-                drawn.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+        for v in visuals_in_link_frame(sim, &sim.rig().hand_link)? {
+            if moved_by(v.link) {
+                drawn.append_transformed(&v.mesh, |p| p);
             }
         }
         self.drawn = drawn;
@@ -214,6 +197,45 @@ impl HandStage {
             sequence,
         })
     }
+}
+
+/// One visual element of a robot placed in some link's frame.
+#[derive(Clone, Debug)]
+pub struct PlacedVisual {
+    /// Index of the link the visual belongs to (in `RobotModel::links`).
+    pub link: usize,
+    /// The visual's mesh in the chosen frame, metres.
+    pub mesh: TriMesh,
+}
+
+/// Every visual element of `sim`'s robot, at its current pose, in the
+/// frame of link `frame_link` (ground truth: for rendering and scoring).
+///
+/// # Errors
+/// [`SimError::InvalidArgument`] if the robot has no link `frame_link`.
+pub fn visuals_in_link_frame(sim: &Sim, frame_link: &str) -> Result<Vec<PlacedVisual>, SimError> {
+    let truth = sim.ground_truth();
+    let robot = truth.robot();
+    let frame_from_world = truth
+        .world_from_link(frame_link)
+        .map(|p| p.inverse())
+        .ok_or_else(|| SimError::InvalidArgument(format!("no link {frame_link:?}")))?;
+    let mut out = Vec::new();
+    for (li, link) in robot.links.iter().enumerate() {
+        let Some(world_from_link) = truth.world_from_link(&link.name) else {
+            continue;
+        };
+        for v in &link.visuals {
+            let f = frame_from_world * world_from_link * v.link_from_mesh;
+            let mut mesh = TriMesh {
+                closed: v.mesh.closed,
+                ..Default::default()
+            };
+            mesh.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+            out.push(PlacedVisual { link: li, mesh });
+        }
+    }
+    Ok(out)
 }
 
 /// `Affine3A` of a `DAffine3` (for callers mixing the ground truth's `f64`
