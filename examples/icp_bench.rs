@@ -286,6 +286,7 @@ fn pair(
         "cloud_ms_median": median(&cloud_ms),
         "track_ms_median": median(&track_ms),
         "rot_err_deg": rotation_error_deg(&gt, &motion(result.camera_from_model)),
+        "rot_bound_deg": rotation_bound_deg(&result).length(),
         "trans_err_mm": translation_error_mm(&gt, &motion(result.camera_from_model), centre),
         "pose_a_rot_deg": rotation_error_deg(&Affine3A::IDENTITY, &pose_a.camera_from_model),
         "pose_a_trans_mm": translation_error_mm(&Affine3A::IDENTITY, &pose_a.camera_from_model, centre),
@@ -421,6 +422,7 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
                     OrientedBox::new(offset * crop.camera_from_box(), crop.half_extents())?;
                 let mut t = Vec::new();
                 let mut r = Vec::new();
+                let mut bound = DVec3::ZERO;
                 for _ in 0..REPEATS {
                     let frame = stage.render(offset * camera_from_hand_a, sequence)?;
                     sequence += 1;
@@ -439,12 +441,14 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
                     let pose = res.camera_from_model * pose_a.inverse();
                     t.push(pose.transform_point3(centre).as_dvec3() * 1e3);
                     r.push(affine_f64(&pose));
+                    bound += rotation_bound_deg(&res) / REPEATS as f64;
                 }
                 let (st, sr) = (std_dev(&t), rotation_std_deg(&r));
                 rows.push(serde_json::json!({
                     "offset_m": [dx, dy, dz],
                     "trans_std_mm": st.to_array(),
                     "rot_std_deg": sr.to_array(),
+                    "rot_bound_deg": bound.to_array(),
                 }));
             }
         }
@@ -467,10 +471,25 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
         "iteration_capped_runs": capped,
         "trans_std_mm_mean": [axis_mean("trans_std_mm", 0), axis_mean("trans_std_mm", 1), axis_mean("trans_std_mm", 2)],
         "rot_std_deg_mean": [axis_mean("rot_std_deg", 0), axis_mean("rot_std_deg", 1), axis_mean("rot_std_deg", 2)],
+        "rot_bound_deg_mean": [axis_mean("rot_bound_deg", 0), axis_mean("rot_bound_deg", 1), axis_mean("rot_bound_deg", 2)],
         "trans_std_mm_max": axis_max("trans_std_mm"),
         "rot_std_deg_max": axis_max("rot_std_deg"),
         "grid": rows,
     }))
+}
+
+/// The Cramér–Rao bound of one run's rotation, per camera axis, degrees:
+/// `sqrt(diag((JᵀWJ)⁻¹) · rms²)` from the run's own pairs, i.e. the
+/// smallest standard deviation any unbiased estimator could reach from
+/// these point-to-plane pairs if their residuals were independent with the
+/// run's RMS. The rotation block does not depend on the reference point of
+/// the perturbation, so it compares directly with [`rotation_std_deg`].
+fn rotation_bound_deg(res: &amb_icp::IcpResult) -> DVec3 {
+    let sigma2 = f64::from(res.rms_residual).powi(2);
+    let Some(cov) = res.information.try_inverse() else {
+        return DVec3::splat(f64::INFINITY);
+    };
+    DVec3::new(cov[(0, 0)], cov[(1, 1)], cov[(2, 2)]).map(|v| (v * sigma2).sqrt().to_degrees())
 }
 
 /// Per-component sample standard deviation.
