@@ -142,6 +142,18 @@ impl Tracker {
         self.camera_from_model
     }
 
+    /// Moves the pose the next [`Tracker::track`] starts from (and the
+    /// crop box with it), e.g. to a constant-velocity prediction or to a
+    /// pose predicted by a kinematic model.
+    pub fn set_camera_from_model(&mut self, camera_from_model: Affine3A) {
+        self.camera_from_model = camera_from_model;
+    }
+
+    /// The crop box in the model frame, if any.
+    pub fn crop_in_model(&self) -> Option<OrientedBox> {
+        self.crop_in_model
+    }
+
     /// The tracked model.
     pub fn model(&self) -> &SurfelModel {
         &self.model

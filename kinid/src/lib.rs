@@ -15,3 +15,5 @@
 mod error;
 
 pub use error::KinidError;
+pub mod identify;
+pub mod robot;

@@ -1,0 +1,390 @@
+//! Identifying a joint's axis from the tracked motion of the hand (thesis
+//! 4.2.4, eq. 4.13–4.19, and beyond it).
+//!
+//! The thesis screw-decomposes one transform per joint: the motion of the
+//! hand from where it is first seen to where tracking is lost. Here every
+//! tracked pose of a sweep is used. Each sample k pairs the encoder change
+//! `Δ_k` (known gear ratio: radians or metres) with the observed motion
+//! `M_k = camera_from_hand_k · camera_from_hand_0⁻¹`; a revolute joint
+//! predicts `M_k = exp(ξ Δ_k)` with the unit twist `ξ = [ω, −ω × q]` of its
+//! axis (direction `ω`, point `q`), a prismatic one `ξ = [0, d]`.
+//!
+//! 1. A linear fit of the twist, `ξ̂ = Σ log(M_k) Δ_k / Σ Δ_k²`, with no
+//!    constraint, gives the screw of the whole sweep: its rotation per
+//!    encoder unit `|ω̂|` (≈ 1 for a revolute joint with the right gear
+//!    ratio, ≈ 0 for a prismatic one) and its pitch classify the joint.
+//! 2. Gauss–Newton on `Σ_k ‖log(exp(−ξ Δ_k) M_k)‖²_W` over the constrained
+//!    twist (2 parameters of direction, 2 of position), with `W` the
+//!    inverse residual variances of rotation and translation estimated
+//!    from the residuals themselves, refines the axis and gives its
+//!    covariance `(JᵀWJ)⁻¹`.
+//!
+//! Motions are expressed about the hand's centre (conjugated by a
+//! translation) so that the rotation and translation errors of the
+//! tracker, which are small and nearly independent about the hand, stay
+//! so in the fit.
+//!
+//! ```
+//! use amb_kinid::identify::{fit_axis, FitConfig};
+//! use amb_hw::JointKind;
+//! use amb_screw::Screw;
+//! use glam::DVec3;
+//! // A revolute joint about y through (0.1, 0, 0.6), swept by ±20°.
+//! let (axis, point) = (DVec3::Y, DVec3::new(0.1, 0.0, 0.6));
+//! let samples: Vec<(f64, glam::DAffine3)> = (-20..=20)
+//!     .map(|d| {
+//!         let delta = (d as f64).to_radians();
+//!         let m = Screw::new(axis, point, delta, 0.0).unwrap().to_transform().to_affine();
+//!         (delta, m)
+//!     })
+//!     .collect();
+//! let fit = fit_axis("elbow", JointKind::Revolute, &samples, DVec3::new(0.0, 0.0, 0.7), &FitConfig::default())?;
+//! assert!(fit.axis.angle_between(axis) < 1e-9);
+//! assert!((fit.point - point).length() < 1e-9);
+//! # Ok::<(), amb_kinid::KinidError>(())
+//! ```
+
+use amb_hw::JointKind;
+use amb_screw::{RigidTransform, Twist};
+use glam::{DAffine3, DVec3};
+use nalgebra::{DMatrix, DVector, Matrix4, SymmetricEigen};
+
+use crate::KinidError;
+
+/// Parameters of [`fit_axis`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// Smallest encoder span `max Δ − min Δ` of a sweep (rad for revolute,
+    /// m for prismatic) that determines an axis. Default 5° (thesis: the
+    /// range over which the hand stays visible).
+    pub min_span_rad: f64,
+    /// Same for prismatic joints, metres. Default 0.02 m.
+    pub min_span_m: f64,
+    /// Fewest samples. Default 5.
+    pub min_samples: usize,
+    /// Largest relative deviation of the linear fit's rotation per encoder
+    /// unit from 1 for a revolute joint (a wrong gear ratio, slipping
+    /// tracking, or not a revolute joint). Default 0.1.
+    pub max_scale_error: f64,
+    /// Largest 1-σ direction uncertainty for a usable axis, radians.
+    /// Default 0.5°.
+    pub max_axis_std_rad: f64,
+    /// Largest 1-σ position uncertainty for a usable axis, metres. Default
+    /// 3 mm.
+    pub max_point_std_m: f64,
+    /// Gauss–Newton iterations. Default 8.
+    pub iterations: usize,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        Self {
+            min_span_rad: 5f64.to_radians(),
+            min_span_m: 0.02,
+            min_samples: 5,
+            max_scale_error: 0.1,
+            max_axis_std_rad: 0.5f64.to_radians(),
+            max_point_std_m: 0.003,
+            iterations: 8,
+        }
+    }
+}
+
+/// A joint axis fitted to a sweep, in the frame of the motions (the camera
+/// frame at the sweep's start).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxisFit {
+    /// The joint.
+    pub joint: String,
+    /// Revolute or prismatic, from the screw (it must agree with the
+    /// declared kind).
+    pub kind: JointKind,
+    /// Unit direction: the observed hand motion for a positive encoder
+    /// change is a right-handed rotation about it (revolute) or a
+    /// translation along it (prismatic).
+    pub axis: DVec3,
+    /// Point of the axis closest to the frame origin, metres (zero for a
+    /// prismatic joint).
+    pub point: DVec3,
+    /// 1-σ uncertainty of the direction (largest over the two directions
+    /// perpendicular to it), radians. Assumes independent residuals.
+    pub axis_std_rad: f64,
+    /// 1-σ uncertainty of the axis position perpendicular to it, at the
+    /// hand's centre (largest over the two directions), metres.
+    pub point_std_m: f64,
+    /// Rotation (revolute, rad per rad) or translation (prismatic, m per
+    /// m) per encoder unit of the unconstrained linear fit; ≈ 1.
+    pub scale: f64,
+    /// Translation along the axis per radian of the unconstrained fit,
+    /// m/rad (revolute; ≈ 0 for a pure revolute joint).
+    pub pitch: f64,
+    /// RMS rotation residual of the samples about the fitted axis, radians.
+    pub rms_rotation_rad: f64,
+    /// RMS translation residual at the hand's centre, metres.
+    pub rms_translation_m: f64,
+    /// Samples used.
+    pub samples: usize,
+    /// Encoder span covered, rad or m.
+    pub span: f64,
+}
+
+impl AxisFit {
+    /// The unit twist `[ω, v]` of the axis in its frame.
+    pub fn twist(&self) -> Twist {
+        twist_of(self.kind, self.axis, self.point)
+    }
+}
+
+fn twist_of(kind: JointKind, axis: DVec3, point: DVec3) -> Twist {
+    match kind {
+        JointKind::Revolute => Twist::new(axis, -axis.cross(point)),
+        JointKind::Prismatic => Twist::new(DVec3::ZERO, axis),
+    }
+}
+
+/// Fits the axis of `joint` to `samples` of (encoder change `Δ_k`, observed
+/// motion `M_k`) (see the module docs); `centre` is the hand's centre in
+/// the motions' frame, metres, about which the errors are measured.
+/// `declared` is the kind the robot reports for the joint.
+///
+/// # Errors
+/// [`KinidError::IllConditionedAxis`] when the sweep is too short or too
+/// sparse, its screw is neither a rotation nor a translation per encoder
+/// unit of about 1, it disagrees with `declared`, or the fitted axis is
+/// more uncertain than the config allows; [`KinidError::InvalidInput`] for
+/// non-finite samples or motions that are not rigid.
+pub fn fit_axis(
+    joint: &str,
+    declared: JointKind,
+    samples: &[(f64, DAffine3)],
+    centre: DVec3,
+    config: &FitConfig,
+) -> Result<AxisFit, KinidError> {
+    let ill = |reason: String| KinidError::IllConditionedAxis {
+        joint: joint.to_owned(),
+        reason,
+    };
+    if samples.len() < config.min_samples {
+        return Err(ill(format!(
+            "{} samples, at least {} needed",
+            samples.len(),
+            config.min_samples
+        )));
+    }
+    if !centre.is_finite() {
+        return Err(KinidError::InvalidInput {
+            stage: "axis fit",
+            reason: format!("hand centre {centre} is not finite"),
+        });
+    }
+    // Motions about the hand's centre: M' = T(−c) M T(c).
+    let to_c = DAffine3::from_translation(-centre);
+    let from_c = DAffine3::from_translation(centre);
+    let mut data = Vec::with_capacity(samples.len());
+    for (k, &(delta, m)) in samples.iter().enumerate() {
+        if !delta.is_finite() {
+            return Err(KinidError::InvalidInput {
+                stage: "axis fit",
+                reason: format!("sample {k}: encoder change {delta} is not finite"),
+            });
+        }
+        let m =
+            RigidTransform::from_affine_with_tolerance(to_c * m * from_c, 1e-5).map_err(|e| {
+                KinidError::InvalidInput {
+                    stage: "axis fit",
+                    reason: format!("sample {k}: {e}"),
+                }
+            })?;
+        data.push((delta, m));
+    }
+    let (lo, hi) = data
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(d, _)| {
+            (lo.min(d), hi.max(d))
+        });
+    let span = hi - lo;
+    let min_span = match declared {
+        JointKind::Revolute => config.min_span_rad,
+        JointKind::Prismatic => config.min_span_m,
+    };
+    if span < min_span {
+        return Err(ill(format!(
+            "the sweep covered {span:.4} encoder units, at least {min_span:.4} needed"
+        )));
+    }
+
+    // 1. Linear fit of the unconstrained twist.
+    let (mut sw, mut sv, mut dd) = (DVec3::ZERO, DVec3::ZERO, 0.0);
+    for (delta, m) in &data {
+        let y = m.log();
+        sw += y.omega * *delta;
+        sv += y.v * *delta;
+        dd += delta * delta;
+    }
+    let (w, v) = (sw / dd, sv / dd);
+    let rot_scale = w.length();
+    let kind = if (rot_scale - 1.0).abs() <= config.max_scale_error {
+        JointKind::Revolute
+    } else if rot_scale <= config.max_scale_error
+        && (v.length() - 1.0).abs() <= config.max_scale_error
+    {
+        JointKind::Prismatic
+    } else {
+        return Err(ill(format!(
+            "the tracked motion is {rot_scale:.3} rad and {:.3} m per encoder unit, \
+             neither a rotation nor a translation of 1 per unit (wrong gear ratio or slipping tracking?)",
+            v.length()
+        )));
+    };
+    if kind != declared {
+        return Err(ill(format!(
+            "the robot declares it {declared:?} but its motion is {kind:?} ({rot_scale:.3} rad per unit)"
+        )));
+    }
+    let (scale, pitch, axis0, point0) = match kind {
+        JointKind::Revolute => {
+            let axis = w / rot_scale;
+            // v = −ω×q + p ω  ⇒  q⊥ = ω×v/|ω|², pitch = ω·v/|ω|².
+            let q = w.cross(v) / (rot_scale * rot_scale);
+            (rot_scale, w.dot(v) / (rot_scale * rot_scale), axis, q)
+        }
+        JointKind::Prismatic => (v.length(), 0.0, v.normalize(), DVec3::ZERO),
+    };
+
+    // 2. Gauss–Newton on the constrained twist, weighted by the residual
+    // variances.
+    let mut axis = axis0;
+    let mut point = point0;
+    let mut sigma = (1e-3f64, 1e-3f64);
+    let mut cov = Matrix4::<f64>::identity();
+    let n_par = match kind {
+        JointKind::Revolute => 4,
+        JointKind::Prismatic => 2,
+    };
+    for iteration in 0..config.iterations.max(1) {
+        let (b1, b2) = axis.any_orthonormal_pair();
+        let params_to = |p: &[f64]| -> (DVec3, DVec3) {
+            let a = (axis + b1 * p[0] + b2 * p[1]).normalize();
+            let q = if n_par == 4 {
+                point + b1 * p[2] + b2 * p[3]
+            } else {
+                DVec3::ZERO
+            };
+            (a, q)
+        };
+        let residuals = |p: &[f64], sigma: (f64, f64)| -> Result<Vec<f64>, KinidError> {
+            let (a, q) = params_to(p);
+            let xi = twist_of(kind, a, q);
+            let mut r = Vec::with_capacity(6 * data.len());
+            for (delta, m) in &data {
+                let e = (xi.scaled(-*delta).exp()? * *m).log();
+                r.extend_from_slice(&[
+                    e.omega.x / sigma.0,
+                    e.omega.y / sigma.0,
+                    e.omega.z / sigma.0,
+                    e.v.x / sigma.1,
+                    e.v.y / sigma.1,
+                    e.v.z / sigma.1,
+                ]);
+            }
+            Ok(r)
+        };
+        // Residual variances at the current estimate (unweighted).
+        let r0 = residuals(&[0.0; 4], sigma)?;
+        let n = data.len() as f64;
+        let dof = (6.0 * n - n_par as f64).max(1.0) / 6.0;
+        let (mut sr, mut st) = (0.0, 0.0);
+        for c in r0.chunks_exact(6) {
+            sr += (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) * sigma.0 * sigma.0;
+            st += (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]) * sigma.1 * sigma.1;
+        }
+        // A floor keeps noise-free data finite: 1e-9 rad, 1e-9 m.
+        let new_sigma = (
+            (sr / (3.0 * dof)).sqrt().max(1e-9),
+            (st / (3.0 * dof)).sqrt().max(1e-9),
+        );
+        if iteration == 0 || iteration + 1 < config.iterations {
+            sigma = new_sigma;
+        }
+        let r0 = DVector::from_vec(residuals(&[0.0; 4], sigma)?);
+        let mut jac = DMatrix::<f64>::zeros(r0.len(), n_par);
+        for j in 0..n_par {
+            let h = 1e-7;
+            let mut p = [0.0; 4];
+            p[j] = h;
+            let rp = DVector::from_vec(residuals(&p, sigma)?);
+            p[j] = -h;
+            let rm = DVector::from_vec(residuals(&p, sigma)?);
+            jac.set_column(j, &((rp - rm) / (2.0 * h)));
+        }
+        let jtj = jac.transpose() * &jac;
+        let jtr = jac.transpose() * &r0;
+        let Some(chol) = jtj.clone().cholesky() else {
+            return Err(ill("the normal equations are singular".into()));
+        };
+        let step = -chol.solve(&jtr);
+        let mut p = [0.0; 4];
+        p[..n_par].copy_from_slice(step.as_slice());
+        let (a, q) = params_to(&p);
+        axis = a;
+        point = q;
+        let inv = chol.inverse();
+        cov = Matrix4::identity();
+        for i in 0..n_par {
+            for j in 0..n_par {
+                cov[(i, j)] = inv[(i, j)];
+            }
+        }
+        if step.norm() < 1e-12 {
+            break;
+        }
+    }
+    let largest =
+        |m: nalgebra::Matrix2<f64>| SymmetricEigen::new(m).eigenvalues.max().max(0.0).sqrt();
+    let axis_std_rad = largest(cov.fixed_view::<2, 2>(0, 0).into_owned());
+    let point_std_m = if n_par == 4 {
+        largest(cov.fixed_view::<2, 2>(2, 2).into_owned())
+    } else {
+        0.0
+    };
+    // Final residuals, unweighted.
+    let xi = twist_of(kind, axis, point);
+    let (mut sr, mut st) = (0.0, 0.0);
+    for (delta, m) in &data {
+        let e = (xi.scaled(-*delta).exp()? * *m).log();
+        sr += e.omega.length_squared();
+        st += e.v.length_squared();
+    }
+    let n = data.len() as f64;
+    if axis_std_rad > config.max_axis_std_rad || point_std_m > config.max_point_std_m {
+        return Err(ill(format!(
+            "1-σ uncertainty {:.3}° / {:.2} mm exceeds {:.3}° / {:.2} mm",
+            axis_std_rad.to_degrees(),
+            point_std_m * 1e3,
+            config.max_axis_std_rad.to_degrees(),
+            config.max_point_std_m * 1e3
+        )));
+    }
+    // Back to the motions' frame; the point closest to its origin.
+    let point = match kind {
+        JointKind::Revolute => {
+            let q = point + centre;
+            q - axis * q.dot(axis)
+        }
+        JointKind::Prismatic => DVec3::ZERO,
+    };
+    Ok(AxisFit {
+        joint: joint.to_owned(),
+        kind,
+        axis,
+        point,
+        axis_std_rad,
+        point_std_m,
+        scale,
+        pitch,
+        rms_rotation_rad: (sr / n).sqrt(),
+        rms_translation_m: (st / n).sqrt(),
+        samples: data.len(),
+        span,
+    })
+}

@@ -1,0 +1,96 @@
+//! Commanding the robot safely through the `amb-hw` traits: every target is
+//! checked against the joint's allowed range before it is sent.
+
+use amb_hw::{Actuators, DepthCamera, JointInfo, JointTarget, RgbdFrame};
+
+use crate::KinidError;
+
+/// A target for `joint` at `position` (rad or m) and `speed` (rad/s or
+/// m/s, capped at the joint's maximum), or [`KinidError::LimitViolation`]
+/// if `position` is outside `[lower, upper]` or not finite. Nothing is
+/// clamped silently: the caller decides what to do with a refused target.
+pub fn checked_target(
+    joint: &JointInfo,
+    position: f64,
+    speed: f64,
+) -> Result<JointTarget, KinidError> {
+    if !(position.is_finite() && joint.limits.contains(position)) {
+        return Err(KinidError::LimitViolation {
+            joint: joint.name.clone(),
+            position,
+            lower: joint.limits.lower,
+            upper: joint.limits.upper,
+        });
+    }
+    let speed = if speed.is_finite() && speed > 0.0 {
+        speed.min(joint.limits.max_speed)
+    } else {
+        joint.limits.max_speed
+    };
+    Ok(JointTarget::new(&joint.name, position, speed))
+}
+
+/// Commands every joint to `positions` (the robot's joint order), each at
+/// `speed_fraction` of its maximum speed, after checking all of them.
+///
+/// # Errors
+/// [`KinidError::InvalidInput`] for a length mismatch,
+/// [`KinidError::LimitViolation`] for a target outside its range (nothing
+/// is sent then), or the device's error.
+pub fn command_all<R: Actuators + ?Sized>(
+    robot: &mut R,
+    positions: &[f64],
+    speed_fraction: f64,
+) -> Result<(), KinidError> {
+    let joints = robot.joints();
+    if positions.len() != joints.len() {
+        return Err(KinidError::InvalidInput {
+            stage: "command",
+            reason: format!("{} positions for {} joints", positions.len(), joints.len()),
+        });
+    }
+    let targets = joints
+        .iter()
+        .zip(positions)
+        .map(|(j, &p)| checked_target(j, p, speed_fraction * j.limits.max_speed))
+        .collect::<Result<Vec<_>, _>>()?;
+    robot.command(&targets)?;
+    Ok(())
+}
+
+/// Grabs frames until the robot reports settled (then one more, so that the
+/// returned frame shows the settled robot), at most `max_frames`.
+///
+/// # Errors
+/// [`KinidError::NotSettled`] naming `stage` if it does not settle in time,
+/// or the device's error. Dropped frames (timeouts) are skipped.
+pub fn settle<R: Actuators + DepthCamera + ?Sized>(
+    robot: &mut R,
+    max_frames: usize,
+    stage: &'static str,
+) -> Result<RgbdFrame, KinidError> {
+    for _ in 0..max_frames {
+        let settled = robot.is_settled()?;
+        if let Some(frame) = grab(robot)? {
+            if settled {
+                return Ok(frame);
+            }
+        }
+    }
+    Err(KinidError::NotSettled {
+        stage,
+        frames: max_frames,
+    })
+}
+
+/// The next frame, or `None` for a dropped one (a timeout).
+///
+/// # Errors
+/// Device errors other than a timeout.
+pub fn grab<R: DepthCamera + ?Sized>(robot: &mut R) -> Result<Option<RgbdFrame>, KinidError> {
+    match robot.grab() {
+        Ok(f) => Ok(Some(f)),
+        Err(amb_hw::HwError::Timeout { .. }) => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}

@@ -1,0 +1,223 @@
+//! Axis fits on synthetic sweeps with tracker-like noise.
+
+use amb_hw::JointKind;
+use amb_kinid::KinidError;
+use amb_kinid::identify::{FitConfig, fit_axis};
+use amb_screw::{Screw, Twist};
+use glam::{DAffine3, DVec3};
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Gaussian sample by Box–Muller.
+fn gauss(rng: &mut Xoshiro256PlusPlus) -> f64 {
+    let u: f64 = rng.random_range(1e-12..1.0);
+    let v: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// A sweep of `joint` (motion per encoder unit) by `deltas`, each observed
+/// pose perturbed about `centre` by σ_rot (rad) and σ_t (m).
+fn sweep(
+    motion: impl Fn(f64) -> DAffine3,
+    deltas: &[f64],
+    centre: DVec3,
+    sigma: (f64, f64),
+    rng: &mut Xoshiro256PlusPlus,
+) -> Vec<(f64, DAffine3)> {
+    deltas
+        .iter()
+        .map(|&d| {
+            let w = DVec3::new(gauss(rng), gauss(rng), gauss(rng)) * sigma.0;
+            let t = DVec3::new(gauss(rng), gauss(rng), gauss(rng)) * sigma.1;
+            let noise = Twist::new(w, t).exp().unwrap().to_affine();
+            let about_centre =
+                DAffine3::from_translation(centre) * noise * DAffine3::from_translation(-centre);
+            (d, about_centre * motion(d))
+        })
+        .collect()
+}
+
+fn revolute(axis: DVec3, point: DVec3) -> impl Fn(f64) -> DAffine3 {
+    move |d| {
+        Screw::new(axis, point, d, 0.0)
+            .unwrap()
+            .to_transform()
+            .to_affine()
+    }
+}
+
+fn line_distance_at(a: DVec3, p: DVec3, b: DVec3, q: DVec3, at: DVec3) -> f64 {
+    // Distance from the point of line (b, q) nearest `at` to line (a, p).
+    let on_b = q + b * (at - q).dot(b);
+    let r = on_b - p;
+    (r - a * r.dot(a)).length()
+}
+
+#[test]
+fn noisy_revolute_sweep_gives_the_axis_and_a_calibrated_uncertainty() {
+    let axis = DVec3::new(0.3, -0.9, 0.2).normalize();
+    let point = DVec3::new(0.05, 0.1, 0.8);
+    let centre = DVec3::new(0.0, 0.05, 0.7);
+    let deltas: Vec<f64> = (0..=60)
+        .map(|k| (-15.0 + 0.5 * k as f64).to_radians())
+        .collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let (mut dir_err2, mut dir_std2, mut pos_err2, mut pos_std2) = (0.0, 0.0, 0.0, 0.0);
+    let trials = 40;
+    for _ in 0..trials {
+        let s = sweep(
+            revolute(axis, point),
+            &deltas,
+            centre,
+            (0.05f64.to_radians(), 5e-5),
+            &mut rng,
+        );
+        let fit = fit_axis("j", JointKind::Revolute, &s, centre, &FitConfig::default()).unwrap();
+        assert_eq!(fit.kind, JointKind::Revolute);
+        assert!((fit.scale - 1.0).abs() < 0.01, "scale {}", fit.scale);
+        dir_err2 += fit.axis.angle_between(axis).powi(2);
+        dir_std2 += fit.axis_std_rad.powi(2);
+        pos_err2 += line_distance_at(fit.axis, fit.point, axis, point, centre).powi(2);
+        pos_std2 += fit.point_std_m.powi(2);
+    }
+    let n = trials as f64;
+    let (de, ds) = ((dir_err2 / n).sqrt(), (dir_std2 / n).sqrt());
+    let (pe, ps) = ((pos_err2 / n).sqrt(), (pos_std2 / n).sqrt());
+    // The errors are small in absolute terms...
+    assert!(
+        de.to_degrees() < 0.05,
+        "direction RMS error {}°",
+        de.to_degrees()
+    );
+    assert!(pe < 3e-4, "position RMS error {} m", pe);
+    // ...and the reported 1-σ (largest axis) bounds the 2D error's RMS
+    // within a factor consistent with 2 degrees of freedom.
+    assert!(
+        de / ds > 0.5 && de / ds < 2.0,
+        "direction error/std {}",
+        de / ds
+    );
+    assert!(
+        pe / ps > 0.5 && pe / ps < 2.0,
+        "position error/std {}",
+        pe / ps
+    );
+}
+
+#[test]
+fn exact_revolute_motion_is_recovered_exactly() {
+    let axis = DVec3::new(-0.2, 0.1, 0.97).normalize();
+    let point = DVec3::new(0.2, -0.1, 1.0);
+    let deltas: Vec<f64> = (0..20).map(|k| (k as f64 * 1.5).to_radians()).collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    let s = sweep(
+        revolute(axis, point),
+        &deltas,
+        DVec3::new(0.0, 0.0, 0.9),
+        (0.0, 0.0),
+        &mut rng,
+    );
+    let fit = fit_axis(
+        "j",
+        JointKind::Revolute,
+        &s,
+        DVec3::new(0.0, 0.0, 0.9),
+        &FitConfig::default(),
+    )
+    .unwrap();
+    assert!(fit.axis.angle_between(axis) < 1e-8);
+    let expected = point - axis * point.dot(axis);
+    assert!(
+        (fit.point - expected).length() < 1e-8,
+        "{} vs {}",
+        fit.point,
+        expected
+    );
+    assert!(fit.pitch.abs() < 1e-9);
+}
+
+#[test]
+fn prismatic_sweep_gives_its_direction() {
+    let dir = DVec3::new(0.0, 0.6, 0.8);
+    let deltas: Vec<f64> = (0..30).map(|k| k as f64 * 0.002).collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let s = sweep(
+        move |d| DAffine3::from_translation(dir * d),
+        &deltas,
+        DVec3::new(0.0, 0.0, 0.7),
+        (0.02f64.to_radians(), 5e-5),
+        &mut rng,
+    );
+    let fit = fit_axis(
+        "slide",
+        JointKind::Prismatic,
+        &s,
+        DVec3::new(0.0, 0.0, 0.7),
+        &FitConfig::default(),
+    )
+    .unwrap();
+    assert_eq!(fit.kind, JointKind::Prismatic);
+    assert!(
+        fit.axis.angle_between(dir).to_degrees() < 0.2,
+        "{}",
+        fit.axis
+    );
+    // A prismatic sweep declared revolute is refused.
+    let err = fit_axis(
+        "slide",
+        JointKind::Revolute,
+        &s,
+        DVec3::new(0.0, 0.0, 0.7),
+        &FitConfig::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, KinidError::IllConditionedAxis { .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_sweeps_are_typed_errors_naming_the_joint() {
+    let axis = DVec3::Y;
+    let point = DVec3::new(0.0, 0.0, 0.8);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+    let c = DVec3::new(0.0, 0.0, 0.7);
+    // Too short a sweep.
+    let short: Vec<f64> = (0..10).map(|k| (k as f64 * 0.2).to_radians()).collect();
+    let s = sweep(revolute(axis, point), &short, c, (0.0, 0.0), &mut rng);
+    let err = fit_axis("elbow", JointKind::Revolute, &s, c, &FitConfig::default()).unwrap_err();
+    assert!(
+        err.to_string().contains("elbow") && err.to_string().contains("covered"),
+        "{err}"
+    );
+    // A gear ratio off by 2: the motion is half a radian per encoder radian.
+    let long: Vec<f64> = (0..30).map(|k| (k as f64).to_radians()).collect();
+    let s = sweep(
+        move |d| revolute(axis, point)(0.5 * d),
+        &long,
+        c,
+        (0.0, 0.0),
+        &mut rng,
+    );
+    let err = fit_axis("elbow", JointKind::Revolute, &s, c, &FitConfig::default()).unwrap_err();
+    assert!(err.to_string().contains("gear ratio"), "{err}");
+    // Noise so large that the axis is not determined.
+    let s = sweep(
+        revolute(axis, point),
+        &long,
+        c,
+        (2f64.to_radians(), 0.01),
+        &mut rng,
+    );
+    let err = fit_axis("elbow", JointKind::Revolute, &s, c, &FitConfig::default()).unwrap_err();
+    assert!(
+        matches!(err, KinidError::IllConditionedAxis { .. }),
+        "{err}"
+    );
+    // Non-finite input.
+    let mut s = sweep(revolute(axis, point), &long, c, (0.0, 0.0), &mut rng);
+    s[3].0 = f64::NAN;
+    let err = fit_axis("elbow", JointKind::Revolute, &s, c, &FitConfig::default()).unwrap_err();
+    assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
+}
