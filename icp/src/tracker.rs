@@ -149,6 +149,11 @@ impl Tracker {
         self.camera_from_model = camera_from_model;
     }
 
+    /// The tracker's configuration.
+    pub fn config(&self) -> TrackerConfig {
+        self.config
+    }
+
     /// The crop box in the model frame, if any.
     pub fn crop_in_model(&self) -> Option<OrientedBox> {
         self.crop_in_model

@@ -4,20 +4,26 @@
 //! The thesis screw-decomposes one transform per joint: the motion of the
 //! hand from where it is first seen to where tracking is lost. Here every
 //! tracked pose of a sweep is used. Each sample k pairs the encoder change
-//! `Δ_k` (known gear ratio: radians or metres) with the observed motion
-//! `M_k = camera_from_hand_k · camera_from_hand_0⁻¹`; a revolute joint
-//! predicts `M_k = exp(ξ Δ_k)` with the unit twist `ξ = [ω, −ω × q]` of its
-//! axis (direction `ω`, point `q`), a prismatic one `ξ = [0, d]`.
+//! `Δ_k` (known gear ratio: radians or metres) with the tracked pose
+//! `P_k = camera_from_hand_k`; a revolute joint predicts
+//! `P_k = exp(ξ Δ_k) · P_ref` with the unit twist `ξ = [ω, −ω × q]` of its
+//! axis (direction `ω`, point `q`), a prismatic one `ξ = [0, d]`, and
+//! `P_ref` the pose at Δ = 0. No sample is special: the reference pose is
+//! estimated with the axis, so the noise of the first frame does not bias
+//! every motion.
 //!
-//! 1. A linear fit of the twist, `ξ̂ = Σ log(M_k) Δ_k / Σ Δ_k²`, with no
-//!    constraint, gives the screw of the whole sweep: its rotation per
-//!    encoder unit `|ω̂|` (≈ 1 for a revolute joint with the right gear
-//!    ratio, ≈ 0 for a prismatic one) and its pitch classify the joint.
-//! 2. Gauss–Newton on `Σ_k ‖log(exp(−ξ Δ_k) M_k)‖²_W` over the constrained
-//!    twist (2 parameters of direction, 2 of position), with `W` the
-//!    inverse residual variances of rotation and translation estimated
-//!    from the residuals themselves, refines the axis and gives its
-//!    covariance `(JᵀWJ)⁻¹`.
+//! 1. A linear fit of the twist to the motions from the sample nearest
+//!    Δ = 0, `ξ̂ = Σ log(P_k P_0⁻¹) Δ_k / Σ Δ_k²`, with no constraint, gives
+//!    the screw of the whole sweep: its rotation per encoder unit `|ω̂|`
+//!    (≈ 1 for a revolute joint with the right gear ratio, ≈ 0 for a
+//!    prismatic one) and its pitch classify the joint (eq. 4.13–4.17 in
+//!    least-squares form).
+//! 2. Gauss–Newton on `Σ_k ‖log(exp(−ξ Δ_k) P_k P_ref⁻¹)‖²_W` over the
+//!    constrained twist (2 parameters of direction, 2 of position) and the
+//!    reference pose (6), with `W` the inverse residual variances of
+//!    rotation and translation estimated from the residuals themselves,
+//!    refines the axis and gives its covariance, the axis block of
+//!    `(JᵀWJ)⁻¹`.
 //!
 //! Motions are expressed about the hand's centre (conjugated by a
 //! translation) so that the rotation and translation errors of the
@@ -29,7 +35,8 @@
 //! use amb_hw::JointKind;
 //! use amb_screw::Screw;
 //! use glam::DVec3;
-//! // A revolute joint about y through (0.1, 0, 0.6), swept by ±20°.
+//! // A revolute joint about y through (0.1, 0, 0.6), swept by ±20°, with
+//! // the hand at the identity pose at Δ = 0.
 //! let (axis, point) = (DVec3::Y, DVec3::new(0.1, 0.0, 0.6));
 //! let samples: Vec<(f64, glam::DAffine3)> = (-20..=20)
 //!     .map(|d| {
@@ -47,7 +54,7 @@
 use amb_hw::JointKind;
 use amb_screw::{RigidTransform, Twist};
 use glam::{DAffine3, DVec3};
-use nalgebra::{DMatrix, DVector, Matrix4, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use crate::KinidError;
 
@@ -90,8 +97,7 @@ impl Default for FitConfig {
     }
 }
 
-/// A joint axis fitted to a sweep, in the frame of the motions (the camera
-/// frame at the sweep's start).
+/// A joint axis fitted to a sweep, in the camera frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AxisFit {
     /// The joint.
@@ -103,7 +109,7 @@ pub struct AxisFit {
     /// change is a right-handed rotation about it (revolute) or a
     /// translation along it (prismatic).
     pub axis: DVec3,
-    /// Point of the axis closest to the frame origin, metres (zero for a
+    /// Point of the axis closest to the camera origin, metres (zero for a
     /// prismatic joint).
     pub point: DVec3,
     /// 1-σ uncertainty of the direction (largest over the two directions
@@ -142,9 +148,10 @@ fn twist_of(kind: JointKind, axis: DVec3, point: DVec3) -> Twist {
     }
 }
 
-/// Fits the axis of `joint` to `samples` of (encoder change `Δ_k`, observed
-/// motion `M_k`) (see the module docs); `centre` is the hand's centre in
-/// the motions' frame, metres, about which the errors are measured.
+/// Fits the axis of `joint` to `samples` of (encoder change `Δ_k` from the
+/// zero reference, tracked pose `P_k` of the hand in the camera) (see the
+/// module docs); `centre` is the hand's centre in the camera, metres,
+/// about which the errors are measured.
 /// `declared` is the kind the robot reports for the joint.
 ///
 /// # Errors
@@ -177,25 +184,24 @@ pub fn fit_axis(
             reason: format!("hand centre {centre} is not finite"),
         });
     }
-    // Motions about the hand's centre: M' = T(−c) M T(c).
+    // Poses about the hand's centre: P' = T(−c) P, so that P'_k P'_ref⁻¹
+    // is the motion conjugated by T(c).
     let to_c = DAffine3::from_translation(-centre);
-    let from_c = DAffine3::from_translation(centre);
     let mut data = Vec::with_capacity(samples.len());
-    for (k, &(delta, m)) in samples.iter().enumerate() {
+    for (k, &(delta, pose)) in samples.iter().enumerate() {
         if !delta.is_finite() {
             return Err(KinidError::InvalidInput {
                 stage: "axis fit",
                 reason: format!("sample {k}: encoder change {delta} is not finite"),
             });
         }
-        let m =
-            RigidTransform::from_affine_with_tolerance(to_c * m * from_c, 1e-5).map_err(|e| {
-                KinidError::InvalidInput {
-                    stage: "axis fit",
-                    reason: format!("sample {k}: {e}"),
-                }
-            })?;
-        data.push((delta, m));
+        let p = RigidTransform::from_affine_with_tolerance(to_c * pose, 1e-5).map_err(|e| {
+            KinidError::InvalidInput {
+                stage: "axis fit",
+                reason: format!("sample {k}: {e}"),
+            }
+        })?;
+        data.push((delta, p));
     }
     let (lo, hi) = data
         .iter()
@@ -213,13 +219,22 @@ pub fn fit_axis(
         )));
     }
 
-    // 1. Linear fit of the unconstrained twist.
+    // 1. Linear fit of the unconstrained twist, relative to the sample
+    // nearest Δ = 0.
+    let Some(&(d_ref, p_ref0)) = data
+        .iter()
+        .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
+    else {
+        return Err(ill("no samples".into()));
+    };
+    let ref_inv = p_ref0.inverse();
     let (mut sw, mut sv, mut dd) = (DVec3::ZERO, DVec3::ZERO, 0.0);
-    for (delta, m) in &data {
-        let y = m.log();
-        sw += y.omega * *delta;
-        sv += y.v * *delta;
-        dd += delta * delta;
+    for (delta, p) in &data {
+        let y = (*p * ref_inv).log();
+        let d = delta - d_ref;
+        sw += y.omega * d;
+        sv += y.v * d;
+        dd += d * d;
     }
     let (w, v) = (sw / dd, sv / dd);
     let rot_scale = w.length();
@@ -250,34 +265,40 @@ pub fn fit_axis(
         }
         JointKind::Prismatic => (v.length(), 0.0, v.normalize(), DVec3::ZERO),
     };
+    // The reference pose (at Δ = 0) implied by the linear fit.
+    let mut p_ref = twist_of(kind, axis0, point0).scaled(-d_ref).exp()? * p_ref0;
 
-    // 2. Gauss–Newton on the constrained twist, weighted by the residual
-    // variances.
+    // 2. Gauss–Newton over the constrained twist and the reference pose,
+    // weighted by the residual variances: P_k = exp(ξ Δ_k) · P_ref.
     let mut axis = axis0;
     let mut point = point0;
     let mut sigma = (1e-3f64, 1e-3f64);
-    let mut cov = Matrix4::<f64>::identity();
-    let n_par = match kind {
+    let n_axis = match kind {
         JointKind::Revolute => 4,
         JointKind::Prismatic => 2,
     };
+    let n_par = n_axis + 6;
+    let mut cov = DMatrix::<f64>::identity(n_par, n_par);
     for iteration in 0..config.iterations.max(1) {
         let (b1, b2) = axis.any_orthonormal_pair();
-        let params_to = |p: &[f64]| -> (DVec3, DVec3) {
+        let params_to = |p: &[f64]| -> Result<(DVec3, DVec3, RigidTransform), KinidError> {
             let a = (axis + b1 * p[0] + b2 * p[1]).normalize();
-            let q = if n_par == 4 {
+            let q = if n_axis == 4 {
                 point + b1 * p[2] + b2 * p[3]
             } else {
                 DVec3::ZERO
             };
-            (a, q)
+            let r = &p[n_axis..n_axis + 6];
+            let dref = Twist::new(DVec3::new(r[0], r[1], r[2]), DVec3::new(r[3], r[4], r[5]));
+            Ok((a, q, dref.exp()? * p_ref))
         };
         let residuals = |p: &[f64], sigma: (f64, f64)| -> Result<Vec<f64>, KinidError> {
-            let (a, q) = params_to(p);
+            let (a, q, reference) = params_to(p)?;
             let xi = twist_of(kind, a, q);
+            let ref_inv = reference.inverse();
             let mut r = Vec::with_capacity(6 * data.len());
-            for (delta, m) in &data {
-                let e = (xi.scaled(-*delta).exp()? * *m).log();
+            for (delta, pose) in &data {
+                let e = (xi.scaled(-*delta).exp()? * *pose * ref_inv).log();
                 r.extend_from_slice(&[
                     e.omega.x / sigma.0,
                     e.omega.y / sigma.0,
@@ -289,28 +310,25 @@ pub fn fit_axis(
             }
             Ok(r)
         };
-        // Residual variances at the current estimate (unweighted).
-        let r0 = residuals(&[0.0; 4], sigma)?;
-        let n = data.len() as f64;
-        let dof = (6.0 * n - n_par as f64).max(1.0) / 6.0;
-        let (mut sr, mut st) = (0.0, 0.0);
-        for c in r0.chunks_exact(6) {
-            sr += (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) * sigma.0 * sigma.0;
-            st += (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]) * sigma.1 * sigma.1;
+        let zero = vec![0.0; n_par];
+        // Residual variances at the current estimate (unweighted), with the
+        // parameters' degrees of freedom taken out.
+        if iteration < 3 {
+            let r0 = residuals(&zero, (1.0, 1.0))?;
+            let dof = ((6 * data.len()) as f64 - n_par as f64).max(1.0) / 2.0;
+            let (mut sr, mut st) = (0.0, 0.0);
+            for c in r0.chunks_exact(6) {
+                sr += c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+                st += c[3] * c[3] + c[4] * c[4] + c[5] * c[5];
+            }
+            // A floor keeps noise-free data finite: 1e-9 rad, 1e-9 m.
+            sigma = ((sr / dof).sqrt().max(1e-9), (st / dof).sqrt().max(1e-9));
         }
-        // A floor keeps noise-free data finite: 1e-9 rad, 1e-9 m.
-        let new_sigma = (
-            (sr / (3.0 * dof)).sqrt().max(1e-9),
-            (st / (3.0 * dof)).sqrt().max(1e-9),
-        );
-        if iteration == 0 || iteration + 1 < config.iterations {
-            sigma = new_sigma;
-        }
-        let r0 = DVector::from_vec(residuals(&[0.0; 4], sigma)?);
+        let r0 = DVector::from_vec(residuals(&zero, sigma)?);
         let mut jac = DMatrix::<f64>::zeros(r0.len(), n_par);
         for j in 0..n_par {
             let h = 1e-7;
-            let mut p = [0.0; 4];
+            let mut p = zero.clone();
             p[j] = h;
             let rp = DVector::from_vec(residuals(&p, sigma)?);
             p[j] = -h;
@@ -319,39 +337,31 @@ pub fn fit_axis(
         }
         let jtj = jac.transpose() * &jac;
         let jtr = jac.transpose() * &r0;
-        let Some(chol) = jtj.clone().cholesky() else {
+        let Some(chol) = jtj.cholesky() else {
             return Err(ill("the normal equations are singular".into()));
         };
         let step = -chol.solve(&jtr);
-        let mut p = [0.0; 4];
-        p[..n_par].copy_from_slice(step.as_slice());
-        let (a, q) = params_to(&p);
+        let (a, q, reference) = params_to(step.as_slice())?;
         axis = a;
         point = q;
-        let inv = chol.inverse();
-        cov = Matrix4::identity();
-        for i in 0..n_par {
-            for j in 0..n_par {
-                cov[(i, j)] = inv[(i, j)];
-            }
-        }
+        p_ref = reference;
+        cov = chol.inverse();
         if step.norm() < 1e-12 {
             break;
         }
     }
-    let largest =
-        |m: nalgebra::Matrix2<f64>| SymmetricEigen::new(m).eigenvalues.max().max(0.0).sqrt();
-    let axis_std_rad = largest(cov.fixed_view::<2, 2>(0, 0).into_owned());
-    let point_std_m = if n_par == 4 {
-        largest(cov.fixed_view::<2, 2>(2, 2).into_owned())
-    } else {
-        0.0
+    let largest = |m: nalgebra::Matrix2<f64>| {
+        SymmetricEigen::new(m).eigenvalues.max().max(0.0).sqrt()
     };
+    let block = |i: usize| nalgebra::Matrix2::new(cov[(i, i)], cov[(i, i + 1)], cov[(i + 1, i)], cov[(i + 1, i + 1)]);
+    let axis_std_rad = largest(block(0));
+    let point_std_m = if n_axis == 4 { largest(block(2)) } else { 0.0 };
     // Final residuals, unweighted.
     let xi = twist_of(kind, axis, point);
+    let ref_inv = p_ref.inverse();
     let (mut sr, mut st) = (0.0, 0.0);
-    for (delta, m) in &data {
-        let e = (xi.scaled(-*delta).exp()? * *m).log();
+    for (delta, pose) in &data {
+        let e = (xi.scaled(-*delta).exp()? * *pose * ref_inv).log();
         sr += e.omega.length_squared();
         st += e.v.length_squared();
     }
@@ -365,7 +375,7 @@ pub fn fit_axis(
             config.max_point_std_m * 1e3
         )));
     }
-    // Back to the motions' frame; the point closest to its origin.
+    // Back to the camera frame; the point closest to its origin.
     let point = match kind {
         JointKind::Revolute => {
             let q = point + centre;

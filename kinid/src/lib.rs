@@ -17,3 +17,6 @@ mod error;
 pub use error::KinidError;
 pub mod identify;
 pub mod robot;
+pub mod scan;
+pub mod track;
+pub mod sweep;

@@ -32,9 +32,16 @@ fn sweep(
             let noise = Twist::new(w, t).exp().unwrap().to_affine();
             let about_centre =
                 DAffine3::from_translation(centre) * noise * DAffine3::from_translation(-centre);
-            (d, about_centre * motion(d))
+            (d, about_centre * motion(d) * reference())
         })
         .collect()
+}
+
+/// The hand's pose at Δ = 0: not the identity, so that the fit must
+/// estimate it.
+fn reference() -> DAffine3 {
+    DAffine3::from_translation(DVec3::new(0.02, -0.03, 0.7))
+        * DAffine3::from_axis_angle(DVec3::new(1.0, 2.0, 0.5).normalize(), 0.7)
 }
 
 fn revolute(axis: DVec3, point: DVec3) -> impl Fn(f64) -> DAffine3 {
