@@ -221,10 +221,7 @@ pub fn fit_axis(
 
     // 1. Linear fit of the unconstrained twist, relative to the sample
     // nearest Δ = 0.
-    let Some(&(d_ref, p_ref0)) = data
-        .iter()
-        .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
-    else {
+    let Some(&(d_ref, p_ref0)) = data.iter().min_by(|a, b| a.0.abs().total_cmp(&b.0.abs())) else {
         return Err(ill("no samples".into()));
     };
     let ref_inv = p_ref0.inverse();
@@ -350,10 +347,16 @@ pub fn fit_axis(
             break;
         }
     }
-    let largest = |m: nalgebra::Matrix2<f64>| {
-        SymmetricEigen::new(m).eigenvalues.max().max(0.0).sqrt()
+    let largest =
+        |m: nalgebra::Matrix2<f64>| SymmetricEigen::new(m).eigenvalues.max().max(0.0).sqrt();
+    let block = |i: usize| {
+        nalgebra::Matrix2::new(
+            cov[(i, i)],
+            cov[(i, i + 1)],
+            cov[(i + 1, i)],
+            cov[(i + 1, i + 1)],
+        )
     };
-    let block = |i: usize| nalgebra::Matrix2::new(cov[(i, i)], cov[(i, i + 1)], cov[(i + 1, i)], cov[(i + 1, i + 1)]);
     let axis_std_rad = largest(block(0));
     let point_std_m = if n_axis == 4 { largest(block(2)) } else { 0.0 };
     // Final residuals, unweighted.

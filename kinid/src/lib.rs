@@ -18,5 +18,6 @@ pub use error::KinidError;
 pub mod identify;
 pub mod robot;
 pub mod scan;
-pub mod track;
+pub mod servo;
 pub mod sweep;
+pub mod track;

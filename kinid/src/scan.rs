@@ -14,8 +14,8 @@ use std::time::Instant;
 use amb_hw::{Actuators, DepthCamera};
 use amb_icp::{Aligner, IcpConfig, Status, TrackerConfig};
 use amb_surfel::{
-    CloudConfig, FusionConfig, MergeConfig, MergeTrigger, OrganisedCloud, OrientedBox,
-    SurfelModel, fuse,
+    CloudConfig, FusionConfig, MergeConfig, MergeTrigger, OrganisedCloud, OrientedBox, SurfelModel,
+    fuse,
 };
 use glam::Affine3A;
 
@@ -109,13 +109,12 @@ pub(crate) fn turn_joint<R: Actuators + ?Sized>(
 ) -> Result<usize, KinidError> {
     let joints = robot.joints();
     if let Some(name) = name {
-        return joints
-            .iter()
-            .position(|j| j.name == name)
-            .ok_or_else(|| KinidError::UnknownJoint {
+        return joints.iter().position(|j| j.name == name).ok_or_else(|| {
+            KinidError::UnknownJoint {
                 stage: "hand model",
                 joint: name.to_owned(),
-            });
+            }
+        });
     }
     let first = joints.len().saturating_sub(3);
     (first..joints.len())
@@ -163,7 +162,12 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
 
     let mut fusion_cloud = OrganisedCloud::from_frame(&frame, &config.fusion_cloud, Some(crop))?;
     let mut model = SurfelModel::new();
-    fuse(&mut model, &fusion_cloud, Affine3A::IDENTITY, &config.fusion)?;
+    fuse(
+        &mut model,
+        &fusion_cloud,
+        Affine3A::IDENTITY,
+        &config.fusion,
+    )?;
     let crop_in_model = *crop;
     let tracker_config = TrackerConfig {
         icp: config.icp,
@@ -258,4 +262,3 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         compute_s: compute,
     })
 }
-

@@ -150,10 +150,8 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         samples.push((0.0, affine_f64(&r.camera_from_model)));
     }
     for sign in [1.0, -1.0] {
-        let target = (start + sign * max).clamp(
-            info.limits.lower + margin,
-            info.limits.upper - margin,
-        );
+        let target =
+            (start + sign * max).clamp(info.limits.lower + margin, info.limits.upper - margin);
         robot.command(&[checked_target(&info, target, speed)?])?;
         let nominal = ((target - start).abs() / step).ceil() as usize;
         let mut last_frame = None;

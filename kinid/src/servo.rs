@@ -1,0 +1,390 @@
+//! Centring the hand in the image (thesis 4.2.2, Algorithm 1, eq. 4.6–4.7).
+//!
+//! With no kinematic model the image Jacobian `J` (pixels per encoder
+//! unit) is estimated by moving each joint in turn by a small step and
+//! measuring how the hand moves in the image; then
+//! `Δθ = k J⁺ (x_c − x)` (eq. 4.7, `J⁺` the Moore–Penrose pseudo-inverse:
+//! the smallest joint change that moves the hand to the centre) until
+//! `|x_c − x| < ε_hand`. The hand is followed in the colour image by
+//! normalised cross-correlation template matching (`imageproc`; the thesis
+//! used LINE-MOD) of the patch the wave detection found, in a window
+//! around where it is expected, refined to sub-pixel by a parabola through
+//! the scores. `x` is the centre of that patch, so the point brought to the
+//! centre is a fixed point of the hand's appearance.
+
+use amb_hw::{Actuators, DepthCamera, JointKind, RgbdFrame};
+use image::GrayImage;
+use imageproc::template_matching::{MatchTemplateMethod, match_template};
+use nalgebra::{DMatrix, Matrix2, Vector2};
+
+use crate::KinidError;
+use crate::robot::{command_all, settle};
+
+/// Parameters of [`centre_hand`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CentringConfig {
+    /// Gain `k` of eq. 4.7. Default 1 (the Jacobian is re-estimated every
+    /// step, so a full step is safe).
+    pub gain: f64,
+    /// `ε_hand`: the hand counts as centred within this many pixels.
+    /// Default 2 px.
+    pub epsilon_px: f64,
+    /// Most servo steps. Default 4.
+    pub max_steps: usize,
+    /// Largest final distance to the target that still counts as centred
+    /// when `ε_hand` was not reached within `max_steps`, pixels. Default 5.
+    pub accept_px: f64,
+    /// Joint step used to estimate each Jacobian column, rad (revolute).
+    /// Default 2°.
+    pub probe_rad: f64,
+    /// Same for prismatic joints, metres. Default 0.01.
+    pub probe_m: f64,
+    /// Largest change of any joint in one servo step, rad or m (the step
+    /// is scaled down to it). Default 10°.
+    pub max_step: f64,
+    /// Distance kept from every joint limit, rad or m. Default 3°.
+    pub limit_margin: f64,
+    /// The joints to move; default `None`: every joint except the last
+    /// three (the wrist, which turns the hand's appearance rather than
+    /// moving it), or all of them on a robot with fewer than four.
+    pub joints: Option<Vec<String>>,
+    /// Half-width of the template search window around the predicted
+    /// position, pixels. Default 80.
+    pub search_px: u32,
+    /// Lowest normalised cross-correlation of a template match. Default
+    /// 0.8.
+    pub min_score: f32,
+    /// Where the hand should go, pixels; default `None`: the image centre
+    /// `x_c`.
+    pub target_px: Option<[f64; 2]>,
+    /// Speed of every move as a fraction of each joint's maximum. Default
+    /// 0.5.
+    pub speed_fraction: f64,
+}
+
+impl Default for CentringConfig {
+    fn default() -> Self {
+        Self {
+            gain: 1.0,
+            epsilon_px: 2.0,
+            max_steps: 4,
+            accept_px: 5.0,
+            probe_rad: 2f64.to_radians(),
+            probe_m: 0.01,
+            max_step: 10f64.to_radians(),
+            limit_margin: 3f64.to_radians(),
+            joints: None,
+            search_px: 80,
+            min_score: 0.8,
+            target_px: None,
+            speed_fraction: 0.5,
+        }
+    }
+}
+
+/// One servo step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CentringStep {
+    /// The hand's image position before the step, pixels.
+    pub position_px: [f64; 2],
+    /// Its distance to the target, pixels.
+    pub error_px: f64,
+    /// The joint change commanded (the robot's joint order), rad or m.
+    pub delta: Vec<f64>,
+}
+
+/// What [`centre_hand`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Centring {
+    /// The steps made, in order.
+    pub steps: Vec<CentringStep>,
+    /// The hand's final image position, pixels.
+    pub final_px: [f64; 2],
+    /// Its final distance to the target, pixels.
+    pub final_error_px: f64,
+    /// The hand's image box at the final position, `[u0, v0, u1, v1]`
+    /// (the wave box moved with the template).
+    pub bbox: [u32; 4],
+    /// The last image Jacobian, 2 × (moved joints), pixels per encoder
+    /// unit, row-major.
+    pub jacobian: Vec<f64>,
+    /// Names of the moved joints (the Jacobian's columns).
+    pub joints: Vec<String>,
+}
+
+/// A template of the hand and its tracker in the colour image.
+#[derive(Clone, Debug)]
+pub struct HandTemplate {
+    template: GrayImage,
+    /// Offset of the patch's centre from its top-left corner, pixels.
+    half: [f64; 2],
+    last: [f64; 2],
+    search: u32,
+    min_score: f32,
+}
+
+impl HandTemplate {
+    /// The patch `bbox` (`[u0, v0, u1, v1]`, right/bottom exclusive) of
+    /// `frame`'s colour image.
+    ///
+    /// # Errors
+    /// [`KinidError::InvalidInput`] for an empty box or one leaving the
+    /// image.
+    pub fn new(
+        frame: &RgbdFrame,
+        bbox: [u32; 4],
+        search: u32,
+        min_score: f32,
+    ) -> Result<Self, KinidError> {
+        let [u0, v0, u1, v1] = bbox;
+        let (w, h) = frame.colour.dimensions();
+        if !(u0 < u1 && v0 < v1 && u1 <= w && v1 <= h) {
+            return Err(KinidError::InvalidInput {
+                stage: "centring",
+                reason: format!("hand box {bbox:?} is empty or leaves the {w}x{h} image"),
+            });
+        }
+        let gray = image::imageops::grayscale(&frame.colour);
+        let template = image::imageops::crop_imm(&gray, u0, v0, u1 - u0, v1 - v0).to_image();
+        let half = [f64::from(u1 - u0) / 2.0, f64::from(v1 - v0) / 2.0];
+        Ok(Self {
+            template,
+            half,
+            last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
+            search,
+            min_score,
+        })
+    }
+
+    /// The patch centre where it was last found, pixels.
+    pub fn position(&self) -> [f64; 2] {
+        self.last
+    }
+
+    /// The patch's box at its last position.
+    pub fn bbox(&self) -> [u32; 4] {
+        let u0 = (self.last[0] - self.half[0]).round().max(0.0) as u32;
+        let v0 = (self.last[1] - self.half[1]).round().max(0.0) as u32;
+        [
+            u0,
+            v0,
+            u0 + self.template.width(),
+            v0 + self.template.height(),
+        ]
+    }
+
+    /// Finds the patch in `frame` near `predicted` (its expected centre,
+    /// pixels) and returns its centre, sub-pixel.
+    ///
+    /// # Errors
+    /// [`KinidError::TrackingLost`] when the best match scores below
+    /// `min_score` or the window leaves the image entirely.
+    pub fn locate(
+        &mut self,
+        frame: &RgbdFrame,
+        predicted: [f64; 2],
+    ) -> Result<[f64; 2], KinidError> {
+        let gray = image::imageops::grayscale(&frame.colour);
+        let (w, h) = gray.dimensions();
+        let (tw, th) = self.template.dimensions();
+        let lost = |reason: String| KinidError::TrackingLost {
+            stage: "centring",
+            joint: String::new(),
+            reason,
+        };
+        // Window of top-left corners to search, clipped to the image.
+        let cx = predicted[0] - self.half[0];
+        let cy = predicted[1] - self.half[1];
+        let s = f64::from(self.search);
+        let x0 = (cx - s).max(0.0) as u32;
+        let y0 = (cy - s).max(0.0) as u32;
+        let x1 = ((cx + s).max(0.0) as u32 + tw).min(w);
+        let y1 = ((cy + s).max(0.0) as u32 + th).min(h);
+        if x1 < x0 + tw + 2 || y1 < y0 + th + 2 {
+            return Err(lost(format!(
+                "search window at {predicted:?} leaves the image"
+            )));
+        }
+        let window = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
+        let score = match_template(
+            &window,
+            &self.template,
+            MatchTemplateMethod::CrossCorrelationNormalized,
+        );
+        let (sw, sh) = score.dimensions();
+        let (mut best, mut bx, mut by) = (f32::NEG_INFINITY, 0, 0);
+        for (x, y, p) in score.enumerate_pixels() {
+            if p.0[0] > best {
+                (best, bx, by) = (p.0[0], x, y);
+            }
+        }
+        if !(best >= self.min_score) {
+            return Err(lost(format!(
+                "best template score {best:.2} < {:.2}",
+                self.min_score
+            )));
+        }
+        let at = |x: u32, y: u32| f64::from(score.get_pixel(x, y).0[0]);
+        let parabola = |m: f64, c: f64, p: f64| {
+            let d = m - 2.0 * c + p;
+            if d < 0.0 {
+                (0.5 * (m - p) / d).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        };
+        let dx = if bx > 0 && bx + 1 < sw {
+            parabola(at(bx - 1, by), at(bx, by), at(bx + 1, by))
+        } else {
+            0.0
+        };
+        let dy = if by > 0 && by + 1 < sh {
+            parabola(at(bx, by - 1), at(bx, by), at(bx, by + 1))
+        } else {
+            0.0
+        };
+        self.last = [
+            f64::from(x0 + bx) + dx + self.half[0],
+            f64::from(y0 + by) + dy + self.half[1],
+        ];
+        Ok(self.last)
+    }
+}
+
+/// The joints [`CentringConfig::joints`] selects, as indices.
+fn servo_joints<R: Actuators + ?Sized>(
+    robot: &R,
+    config: &CentringConfig,
+) -> Result<Vec<usize>, KinidError> {
+    let joints = robot.joints();
+    match &config.joints {
+        Some(names) => names
+            .iter()
+            .map(|n| {
+                joints
+                    .iter()
+                    .position(|j| &j.name == n)
+                    .ok_or_else(|| KinidError::UnknownJoint {
+                        stage: "centring",
+                        joint: n.clone(),
+                    })
+            })
+            .collect(),
+        None if joints.len() < 4 => Ok((0..joints.len()).collect()),
+        None => Ok((0..joints.len() - 3).collect()),
+    }
+}
+
+/// Centres the hand (Algorithm 1): `bbox` is the hand's image box (from
+/// [`find_hand`](crate::wave::find_hand)) in the robot's current pose. The
+/// robot is left at the centred pose, settled.
+///
+/// # Errors
+/// [`KinidError::CentringFailed`] if the hand is farther than `accept_px`
+/// from the target after `max_steps` (or the Jacobian is singular);
+/// [`KinidError::TrackingLost`] if the template is lost; device errors.
+pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
+    robot: &mut R,
+    bbox: [u32; 4],
+    config: &CentringConfig,
+) -> Result<Centring, KinidError> {
+    let moved = servo_joints(robot, config)?;
+    let infos = robot.joints().to_vec();
+    let frame = settle(robot, 600, "centring")?;
+    let k = frame.intrinsics;
+    let target = config
+        .target_px
+        .unwrap_or([f64::from(k.cx), f64::from(k.cy)]);
+    let mut template = HandTemplate::new(&frame, bbox, config.search_px, config.min_score)?;
+    let mut x = template.locate(&frame, template.position())?;
+    let mut steps = Vec::new();
+    let mut jac = DMatrix::<f64>::zeros(2, moved.len());
+    let err = |x: [f64; 2]| ((target[0] - x[0]).powi(2) + (target[1] - x[1]).powi(2)).sqrt();
+    for _ in 0..config.max_steps {
+        if err(x) < config.epsilon_px {
+            break;
+        }
+        let q = robot.read_positions()?.positions;
+        // BuildJacobian: each joint in turn, a probe step and back.
+        for (c, &j) in moved.iter().enumerate() {
+            let info = &infos[j];
+            let probe = match info.kind {
+                JointKind::Revolute => config.probe_rad,
+                JointKind::Prismatic => config.probe_m,
+            };
+            let up = q[j] + probe <= info.limits.upper - config.limit_margin;
+            let signed = if up { probe } else { -probe };
+            if !(info.limits.contains(q[j] + signed)) {
+                continue;
+            }
+            let mut p = q.clone();
+            p[j] += signed;
+            command_all(robot, &p, config.speed_fraction)?;
+            let f = settle(robot, 600, "centring")?;
+            let xj = template.locate(&f, x)?;
+            jac[(0, c)] = (xj[0] - x[0]) / signed;
+            jac[(1, c)] = (xj[1] - x[1]) / signed;
+            command_all(robot, &q, config.speed_fraction)?;
+            let f = settle(robot, 600, "centring")?;
+            x = template.locate(&f, x)?;
+        }
+        // Δθ = k J⁺ (x_c − x), J⁺ = Jᵀ (J Jᵀ)⁻¹ (slightly damped).
+        let e = Vector2::new(target[0] - x[0], target[1] - x[1]);
+        let jjt: Matrix2<f64> = (&jac * jac.transpose())
+            .fixed_view::<2, 2>(0, 0)
+            .into_owned();
+        let damp = 1e-6 * jjt.trace().max(1e-12);
+        let Some(inv) = (jjt + Matrix2::identity() * damp).try_inverse() else {
+            return Err(KinidError::CentringFailed {
+                steps: steps.len(),
+                error_px: err(x),
+            });
+        };
+        let mut dq = jac.transpose() * (inv * e) * config.gain;
+        let largest = dq.amax();
+        if largest > config.max_step {
+            dq *= config.max_step / largest;
+        }
+        let mut p = q.clone();
+        let mut delta = vec![0.0; q.len()];
+        for (c, &j) in moved.iter().enumerate() {
+            let lim = infos[j].limits;
+            let t = (q[j] + dq[c]).clamp(
+                lim.lower + config.limit_margin,
+                lim.upper - config.limit_margin,
+            );
+            // A joint already inside the margin is not pushed further out.
+            p[j] = if lim.contains(t) { t } else { q[j] };
+            delta[j] = p[j] - q[j];
+        }
+        steps.push(CentringStep {
+            position_px: x,
+            error_px: err(x),
+            delta,
+        });
+        command_all(robot, &p, config.speed_fraction)?;
+        let f = settle(robot, 600, "centring")?;
+        let predicted = [x[0] + e[0] * config.gain, x[1] + e[1] * config.gain];
+        x = template
+            .locate(&f, predicted)
+            .or_else(|_| template.locate(&f, x))?;
+    }
+    let final_error_px = err(x);
+    if final_error_px > config.accept_px.max(config.epsilon_px) {
+        return Err(KinidError::CentringFailed {
+            steps: steps.len(),
+            error_px: final_error_px,
+        });
+    }
+    Ok(Centring {
+        steps,
+        final_px: x,
+        final_error_px,
+        bbox: template.bbox(),
+        jacobian: (0..2)
+            .flat_map(|r| (0..moved.len()).map(move |c| (r, c)))
+            .map(|(r, c)| jac[(r, c)])
+            .collect(),
+        joints: moved.iter().map(|&j| infos[j].name.clone()).collect(),
+    })
+}
