@@ -4,6 +4,7 @@
 //! prints the same JSON object as its last line of stdout (DESIGN.md).
 
 pub mod hand;
+pub mod score;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
