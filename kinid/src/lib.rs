@@ -13,5 +13,7 @@
 //! truth.
 
 mod error;
+pub mod model;
 
 pub use error::KinidError;
+pub use model::{ChainSide, DhRow, IkConfig, IkSolution, KinematicModel, ModelJoint};
