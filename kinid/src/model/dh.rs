@@ -49,7 +49,7 @@ pub const PARALLEL_AXIS_TOLERANCE: f64 = 0.05;
 const LENGTH_EPS: f64 = 1e-12;
 
 /// One row of the Denavit–Hartenberg table of [`KinematicModel::to_dh`]
-/// (see the [module docs](self) for the row transform).
+/// (see the [module docs](crate::model::dh) for the row transform).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DhRow {
     /// The joint this row ends with.
@@ -78,7 +78,7 @@ pub struct DhRow {
 
 impl DhRow {
     /// The constant part of the row, frame i−1 → frame i at the zero
-    /// reference (module docs).
+    /// reference ([module docs](crate::model::dh)).
     pub fn fixed_transform(&self) -> DAffine3 {
         let start = DAffine3::from_rotation_z(self.theta_offset)
             * DAffine3::from_translation(DVec3::new(
@@ -106,7 +106,7 @@ impl DhRow {
 }
 
 /// Forward kinematics from a DH table: `A_1(q₁) · … · A_n(qₙ) · tool`
-/// (module docs), the `camera_from_hand` pose for encoder readings `q`
+/// ([module docs](crate::model::dh)), the `camera_from_hand` pose for encoder readings `q`
 /// (rad or m) in row order.
 ///
 /// # Errors
@@ -141,7 +141,7 @@ fn angle_about(from: DVec3, to: DVec3, about: DVec3) -> f64 {
 impl KinematicModel {
     /// The Denavit–Hartenberg table of the model, one row per joint
     /// (Mooring et al. 1991's conversion of the zero-reference model; see
-    /// the [`dh` module docs](self::DhRow) for the frames and the row
+    /// the [`dh` module docs](crate::model::dh) for the frames and the row
     /// transform). The fixed transform from the last frame to the hand is
     /// [`dh_tool`](Self::dh_tool).
     ///
@@ -264,7 +264,7 @@ impl KinematicModel {
                 row.a = (foot - foot_prev).dot(x).max(0.0);
                 row.alpha = angle_about(u, w, x);
             }
-            frame = frame * row.fixed_transform();
+            frame *= row.fixed_transform();
             rows.push(row);
         }
         let tool = frame.inverse() * self.camera_from_hand_zero;

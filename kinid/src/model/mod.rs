@@ -66,9 +66,9 @@ use nalgebra::Matrix6xX;
 
 use crate::KinidError;
 
-mod dh;
-mod ik;
-mod urdf;
+pub mod dh;
+pub mod ik;
+pub mod urdf;
 
 pub use dh::{DhRow, PARALLEL_AXIS_TOLERANCE, dh_forward};
 pub use ik::{IkConfig, IkSolution, IkTask};

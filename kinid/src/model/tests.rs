@@ -587,7 +587,7 @@ fn dh_forward_equals_product_of_exponentials() {
         // Frame i's z lies on joint i's axis at the zero reference.
         let mut frame = DAffine3::IDENTITY;
         for (row, joint) in rows.iter().zip(&model.joints) {
-            frame = frame * row.fixed_transform();
+            frame *= row.fixed_transform();
             assert!(
                 (frame.matrix3.z_axis - joint.axis).length() < 1e-9,
                 "trial {trial}"
@@ -659,8 +659,9 @@ fn rpy_round_trips_including_gimbal_lock() {
     for pitch in [
         std::f64::consts::FRAC_PI_2,
         -std::f64::consts::FRAC_PI_2,
-        1.5707963,
-        -1.5707964,
+        // Near gimbal lock: cos(pitch) ~ 1e-7 and 1e-13.
+        std::f64::consts::FRAC_PI_2 - 1e-7,
+        -std::f64::consts::FRAC_PI_2 + 1e-13,
     ] {
         rotations.push(rotation_from_rpy(DVec3::new(0.3, pitch, -1.1)));
     }

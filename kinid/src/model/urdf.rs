@@ -29,7 +29,7 @@ use super::KinematicModel;
 
 /// URDF's roll-pitch-yaw of a rotation: `(r, p, y)` (rad) with
 /// `R = Rz(y) · Ry(p) · Rx(r)` (fixed axes x, then y, then z), p ∈ [−π/2, π/2].
-/// At gimbal lock (|p| = π/2, where only r ∓ y is determined) y is set to 0.
+/// At gimbal lock (cos p = 0, where only r ∓ y is determined) y is set to 0.
 /// Accurate to ~1e-15 in the reconstructed matrix for every rotation:
 /// r is computed from `Ry(p)ᵀ Rz(y)ᵀ R` once p and y are known.
 pub fn rpy_from_rotation(r: DMat3) -> DVec3 {
@@ -37,11 +37,9 @@ pub fn rpy_from_rotation(r: DMat3) -> DVec3 {
     let (r00, r10, r20) = (r.x_axis.x, r.x_axis.y, r.x_axis.z);
     let cos_pitch = r00.hypot(r10);
     let pitch = (-r20).atan2(cos_pitch);
-    let yaw = if cos_pitch > 1e-12 {
-        r10.atan2(r00)
-    } else {
-        0.0
-    };
+    // Near gimbal lock yaw is inaccurate (error ~1e-16 / cos p), but roll is
+    // then fitted to it, and the product stays accurate to ~1e-16.
+    let yaw = if cos_pitch > 0.0 { r10.atan2(r00) } else { 0.0 };
     // Rx(roll) = Ry(p)ᵀ Rz(y)ᵀ R.
     let rest =
         DMat3::from_rotation_y(pitch).transpose() * DMat3::from_rotation_z(yaw).transpose() * r;
@@ -87,8 +85,8 @@ fn origin_tag(t: DAffine3) -> String {
 }
 
 impl KinematicModel {
-    /// The model as a URDF robot named `robot_name` (module docs of
-    /// `model::urdf` for the frames): root link `camera` (the camera
+    /// The model as a URDF robot named `robot_name` (see the
+    /// [`urdf` module docs](crate::model::urdf) for the frames): root link `camera` (the camera
     /// optical frame), one link `<joint>_link` and one revolute or
     /// prismatic joint per model joint with the model's joint name, whose
     /// variable is the encoder reading q (rad or m) and whose limits are the
