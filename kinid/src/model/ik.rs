@@ -360,7 +360,7 @@ impl Problem<'_> {
         }
         let mut polished = self.solve_from(&q, Bounds::Limits)?;
         polished.iterations += iterations;
-        Ok(if polished.cost < bounded.cost {
+        Ok(if polished.converged || polished.cost < bounded.cost {
             polished
         } else {
             Attempt {
