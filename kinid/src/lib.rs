@@ -13,8 +13,11 @@
 //! truth.
 
 mod error;
+pub mod model;
 
 pub use error::KinidError;
+pub use model::{ChainSide, DhRow, IkConfig, IkSolution, KinematicModel, ModelJoint};
+
 pub mod identify;
 pub mod robot;
 pub mod scan;
