@@ -17,7 +17,7 @@ use amb_surfel::{
     CloudConfig, FusionConfig, MergeConfig, MergeTrigger, OrganisedCloud, OrientedBox, SurfelModel,
     fuse,
 };
-use glam::Affine3A;
+use glam::{Affine3A, Vec3};
 
 use crate::KinidError;
 use crate::robot::{checked_target, grab, settle};
@@ -261,4 +261,281 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         lost,
         compute_s: compute,
     })
+}
+
+/// Parameters of [`prune_static`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PruneConfig {
+    /// The joint whose motion defines the hand: what does not move when it
+    /// moves is not hand. Default `None`: the robot's last joint.
+    pub joint: Option<String>,
+    /// Test motion each way, rad (or m for a prismatic joint), shrunk to
+    /// stay `limit_margin` inside the limits. Default 12°.
+    pub delta: f64,
+    /// Distance kept from the joint's limits, rad or m. Default 2°.
+    pub limit_margin: f64,
+    /// A surfel whose pixel's depth stays within this of it after the
+    /// motion did not move, metres. Default 2.5 mm (≈ 3σ of the depth
+    /// noise at 0.7 m).
+    pub static_m: f32,
+    /// A surfel whose pixel's depth changed by more than this moved,
+    /// metres. Default 6 mm.
+    pub moved_m: f32,
+    /// Speed of the test motions as a fraction of the joint's maximum.
+    /// Default 0.5.
+    pub speed_fraction: f64,
+}
+
+impl Default for PruneConfig {
+    fn default() -> Self {
+        Self {
+            joint: None,
+            delta: 25f64.to_radians(),
+            limit_margin: 2f64.to_radians(),
+            static_m: 0.0025,
+            moved_m: 0.004,
+            speed_fraction: 0.5,
+        }
+    }
+}
+
+/// What [`prune_static`] removed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PruneReport {
+    /// The joint moved.
+    pub joint: String,
+    /// Surfels visible (and consistent) in the frame before the motion.
+    pub tested: usize,
+    /// Surfels removed as not moving with the joint.
+    pub removed: usize,
+    /// Surfels left.
+    pub kept: usize,
+}
+
+/// Removes from the hand model what does not move with the hand: the
+/// crop box of 4.2.3 also holds the wrist and forearm next to the hand,
+/// which turn with a wrist roll but not with the joints after it, and would
+/// bias the axes of those joints. The robot moves `config.joint` (the last
+/// joint: everything after it is the hand) by `±delta`; each surfel seen
+/// before the motion is tested against the depth at its pixel after it: if
+/// the depth is still where the surfel is, the surfel did not move and is
+/// dropped (when that happens in at least as many of the two motions as
+/// the opposite). The model's pose is measured again at the end, where
+/// the robot stands again.
+///
+/// # Errors
+/// [`KinidError::UnknownJoint`], device errors, and
+/// [`KinidError::TrackingLost`] if the pruned model no longer aligns.
+pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
+    robot: &mut R,
+    hand: &mut HandModel,
+    config: &PruneConfig,
+) -> Result<PruneReport, KinidError> {
+    let joints = robot.joints().to_vec();
+    let index = match &config.joint {
+        Some(name) => joints.iter().position(|j| &j.name == name).ok_or_else(|| {
+            KinidError::UnknownJoint {
+                stage: "hand pruning",
+                joint: name.clone(),
+            }
+        })?,
+        None => joints.len().checked_sub(1).ok_or(KinidError::InvalidInput {
+            stage: "hand pruning",
+            reason: "the robot has no joints".into(),
+        })?,
+    };
+    let info = &joints[index];
+    let q = robot.read_positions()?.positions;
+    let before = settle(robot, 600, "hand pruning")?;
+    let k = before.intrinsics;
+    let pose = hand.camera_from_model;
+    let w = k.width as usize;
+    // Pixel index and camera-frame depth of each surfel at a pose, if it
+    // faces the camera and projects into the image.
+    let place = |pose: Affine3A, p: Vec3, n: Vec3| -> Option<(usize, f32)> {
+        let pc = pose.transform_point3(p);
+        if pose.transform_vector3(n).dot(-pc) <= 0.0 {
+            return None;
+        }
+        let px = k.project(pc).filter(|px| k.contains(*px))?;
+        Some((px.y as usize * w + px.x as usize, pc.z))
+    };
+    let residual = |frame: &amb_hw::RgbdFrame, at: Option<(usize, f32)>| -> Option<f32> {
+        let (i, z0) = at?;
+        let z = *frame.depth.as_slice().get(i)?;
+        amb_hw::is_valid_depth(z).then(|| (z - z0).abs())
+    };
+    let positions = hand.model.positions().to_vec();
+    let normals = hand.model.normals().to_vec();
+    let tested: Vec<bool> = positions
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| residual(&before, place(pose, *p, *n)).is_some_and(|r| r < config.static_m))
+        .collect();
+    // The hand is tracked through each test motion with Tukey's kernel,
+    // so that the surfels that do not follow it (a minority) do not pull
+    // the pose.
+    let tracker_config = TrackerConfig {
+        icp: IcpConfig {
+            kernel: amb_icp::Kernel::Tukey { c: 0.005 },
+            ..IcpConfig::default()
+        },
+        ..TrackerConfig::default()
+    };
+    let mut tracker = HandTracker::new(
+        hand.model.clone(),
+        pose,
+        Some(hand.crop_in_model),
+        tracker_config,
+    )?;
+    let mut votes = vec![(0u32, 0u32); positions.len()];
+    let step = 0.5f64.to_radians();
+    for sign in [1.0, -1.0] {
+        let target = (q[index] + sign * config.delta).clamp(
+            info.limits.lower + config.limit_margin,
+            info.limits.upper - config.limit_margin,
+        );
+        if (target - q[index]).abs() < 0.25 * config.delta {
+            continue;
+        }
+        let speed = (step * 30.0).min(config.speed_fraction * info.limits.max_speed);
+        robot.command(&[checked_target(info, target, speed)?])?;
+        let mut last = None;
+        for _ in 0..2000 {
+            let settled = robot.is_settled()?;
+            let Some(frame) = grab(robot)? else { continue };
+            tracker.track(&frame)?;
+            last = Some(frame);
+            if settled {
+                break;
+            }
+        }
+        let moved_pose = tracker.camera_from_model();
+        if let (Some(after), 0) = (last, tracker.lost_in_row()) {
+            for (i, v) in votes.iter_mut().enumerate() {
+                if !tested[i] {
+                    continue;
+                }
+                let still = residual(&after, place(pose, positions[i], normals[i]));
+                let moved = residual(&after, place(moved_pose, positions[i], normals[i]));
+                match (still, moved) {
+                    (Some(s), Some(m)) if s < config.static_m && m > config.moved_m => v.0 += 1,
+                    (Some(s), Some(m)) if m < config.static_m && s > config.moved_m => v.1 += 1,
+                    (Some(s), None) if s < config.static_m => v.0 += 1,
+                    _ => {}
+                }
+            }
+        }
+        robot.command(&[checked_target(info, q[index], speed)?])?;
+        for _ in 0..2000 {
+            let settled = robot.is_settled()?;
+            let Some(frame) = grab(robot)? else { continue };
+            tracker.track(&frame)?;
+            if settled {
+                break;
+            }
+        }
+    }
+    let seen = tested;
+    let keep: Vec<bool> = votes.iter().map(|&(st, mv)| !(st > 0 && st >= mv)).collect();
+    let removed = keep.iter().filter(|k| !**k).count();
+    let tested = seen.iter().filter(|s| **s).count();
+    hand.model.retain(&keep)?;
+    let frame = settle(robot, 600, "hand pruning")?;
+    let placed = OrientedBox::new(
+        pose * hand.crop_in_model.camera_from_box(),
+        hand.crop_in_model.half_extents(),
+    )?;
+    let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&placed))?;
+    let result = Aligner::new().align(&hand.model, &cloud, pose, &IcpConfig::default())?;
+    if !matches!(result.status, Status::Converged | Status::MaxIterations) {
+        return Err(KinidError::TrackingLost {
+            stage: "hand pruning",
+            joint: info.name.clone(),
+            reason: format!("the pruned model does not align: {:?}", result.status),
+        });
+    }
+    hand.camera_from_model = result.camera_from_model;
+    Ok(PruneReport {
+        joint: info.name.clone(),
+        tested,
+        removed,
+        kept: hand.model.len(),
+    })
+}
+
+/// [`prune_static`] at several positions of the turning joint, so that
+/// every side of the hand is tested: the robot turns `hand.joint` to each
+/// of `offsets` (rad from where it stands, kept inside the scan's turn),
+/// tracking the hand, prunes there, and comes back.
+///
+/// # Errors
+/// As [`prune_static`], and [`KinidError::TrackingLost`] if the hand is
+/// lost while turning.
+pub fn prune_static_around<R: Actuators + DepthCamera + ?Sized>(
+    robot: &mut R,
+    hand: &mut HandModel,
+    offsets: &[f64],
+    config: &PruneConfig,
+) -> Result<Vec<PruneReport>, KinidError> {
+    let joints = robot.joints().to_vec();
+    let index = joints
+        .iter()
+        .position(|j| j.name == hand.joint)
+        .ok_or_else(|| KinidError::UnknownJoint {
+            stage: "hand pruning",
+            joint: hand.joint.clone(),
+        })?;
+    let info = joints[index].clone();
+    let q0 = robot.read_positions()?.positions[index];
+    let home = hand.camera_from_model;
+    let speed = 30f64.to_radians().min(info.limits.max_speed);
+    let mut reports = Vec::new();
+    let mut turn_to = |robot: &mut R, hand: &mut HandModel, target: f64| -> Result<(), KinidError> {
+        let mut tracker = HandTracker::new(
+            hand.model.clone(),
+            hand.camera_from_model,
+            Some(hand.crop_in_model),
+            TrackerConfig::default(),
+        )?;
+        robot.command(&[checked_target(&info, target, speed)?])?;
+        for _ in 0..3000 {
+            let settled = robot.is_settled()?;
+            let Some(frame) = grab(robot)? else { continue };
+            tracker.track(&frame)?;
+            if tracker.lost_in_row() > 10 {
+                return Err(KinidError::TrackingLost {
+                    stage: "hand pruning",
+                    joint: info.name.clone(),
+                    reason: "lost while turning the hand".into(),
+                });
+            }
+            if settled {
+                break;
+            }
+        }
+        hand.camera_from_model = tracker.camera_from_model();
+        Ok(())
+    };
+    for &offset in offsets {
+        let target = (q0 + offset).clamp(hand.turn.0, hand.turn.1);
+        if (target - q0).abs() > 1e-6 {
+            turn_to(robot, hand, target)?;
+        }
+        reports.push(prune_static(robot, hand, config)?);
+        if (target - q0).abs() > 1e-6 {
+            turn_to(robot, hand, q0)?;
+        }
+    }
+    // The zero-reference pose against the pruned model.
+    let frame = settle(robot, 600, "hand pruning")?;
+    let placed = OrientedBox::new(
+        hand.camera_from_model * hand.crop_in_model.camera_from_box(),
+        hand.crop_in_model.half_extents(),
+    )?;
+    let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&placed))?;
+    let start = if reports.is_empty() { home } else { hand.camera_from_model };
+    let result = Aligner::new().align(&hand.model, &cloud, start, &IcpConfig::default())?;
+    hand.camera_from_model = result.camera_from_model;
+    Ok(reports)
 }

@@ -221,6 +221,53 @@ impl SurfelModel {
         }
     }
 
+    /// Keeps the surfels `i` for which `keep[i]` is true, in order (e.g. to
+    /// drop the surfels a motion test found not to belong to the object).
+    ///
+    /// ```
+    /// use amb_surfel::{Surfel, SurfelModel};
+    /// use glam::Vec3;
+    /// let mut m = SurfelModel::new();
+    /// for i in 0..4 {
+    ///     let s = Surfel { position: Vec3::X * i as f32, normal: Vec3::Z, radius: 0.001,
+    ///                      colour: [0; 3], observations: 1, view_cos: 1.0 };
+    ///     m.try_push(s)?;
+    /// }
+    /// m.retain(&[true, false, false, true])?;
+    /// assert_eq!(m.positions(), &[Vec3::ZERO, Vec3::X * 3.0]);
+    /// # Ok::<(), amb_surfel::SurfelError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`SurfelError::InvalidConfig`] if `keep` is not one flag per surfel
+    /// (the model is unchanged then).
+    pub fn retain(&mut self, keep: &[bool]) -> Result<(), SurfelError> {
+        if keep.len() != self.len() {
+            return Err(SurfelError::InvalidConfig {
+                parameter: "keep",
+                value: keep.len() as f64,
+                reason: "must hold one flag per surfel",
+            });
+        }
+        fn pick<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut i = 0;
+            v.retain(|_| {
+                i += 1;
+                keep[i - 1]
+            });
+        }
+        pick(&mut self.positions, keep);
+        pick(&mut self.normals, keep);
+        pick(&mut self.radii, keep);
+        pick(&mut self.colours, keep);
+        pick(&mut self.observations, keep);
+        pick(&mut self.view_cos, keep);
+        pick(&mut self.confidences, keep);
+        pick(&mut self.created_at, keep);
+        pick(&mut self.updated_at, keep);
+        Ok(())
+    }
+
     /// Appends a surfel with confidence = observations, stamped now.
     pub(crate) fn push(&mut self, s: Surfel) {
         let now = self.merge_count;
