@@ -13,5 +13,7 @@
 //! truth.
 
 mod error;
+pub mod flow;
 
 pub use error::KinidError;
+pub use flow::{BlockFlow, FlowConfig, block_flow};
