@@ -14,6 +14,8 @@
 
 mod error;
 pub mod flow;
+pub mod wave;
 
 pub use error::KinidError;
 pub use flow::{BlockFlow, FlowConfig, block_flow};
+pub use wave::{WaveConfig, WaveDetection, detect_wave, find_hand};
