@@ -44,6 +44,8 @@ use std::f64::consts::TAU;
 
 use amb_hw::{Actuators, DepthCamera, HwError, JointInfo, JointKind, JointTarget};
 use image::{GrayImage, Luma};
+use imageproc::distance_transform::Norm;
+use imageproc::morphology::dilate;
 use imageproc::region_labelling::{Connectivity, connected_components};
 
 use crate::KinidError;
@@ -122,10 +124,29 @@ pub struct WaveConfig {
     /// one wave period, `frame_rate_hz / frequency` frames. [`find_hand`]
     /// measures the rate from frame timestamps instead.
     pub frame_rate_hz: f64,
+    /// Frames between the two images of each flow, `g`: the flow at frame
+    /// `t` is from frame `t` to frame `t + g` and the input is
+    /// `θ(t + g) − θ(t)`. The thesis uses consecutive frames (`g = 1`); a
+    /// wrist wave under a 10°/s speed limit moves the hand only about 0.5 px
+    /// a frame, about the matching noise, and a gap of `g` multiplies that
+    /// displacement by `g` at the same noise. It smooths the velocity over
+    /// `g` frames, which attenuates the wave by `sinc(g f / frame rate)`:
+    /// 3% at `g = 8`, 0.5 Hz, 30 Hz. On the simulated BERT the thesis rule
+    /// finds 3 hand blocks at `g = 1`, 24 at `g = 4`, 63 at `g = 8`.
+    pub flow_gap: usize,
     /// Which flow component(s) must match.
     pub rule: MatchRule,
     /// Neighbourhood of the connected regions.
     pub connectivity: BlockConnectivity,
+    /// Bridging of gaps between matching blocks: the grid of matching blocks
+    /// is dilated by this many blocks (L∞) before labelling, so that under
+    /// 8-connectivity blocks with up to `2 · bridge_blocks` non-matching
+    /// blocks between them join one region (which still holds only the
+    /// matching blocks). 0 is strict adjacency. The thesis notes that thin fingers pass in and
+    /// out of blocks, so a hand's matching blocks are patchy: on the
+    /// simulated arm7 the thin tool fingers' blocks are separated from the
+    /// flange's by single non-matching rows.
+    pub bridge_blocks: u8,
     /// Longest wait for the joint to settle, seconds.
     pub settle_timeout_s: f64,
 }
@@ -145,8 +166,10 @@ impl Default for WaveConfig {
             max_episodes: 3,
             limit_margin: 1f64.to_radians(),
             frame_rate_hz: 30.0,
+            flow_gap: 8,
             rule: MatchRule::BothAxes,
             connectivity: BlockConnectivity::Eight,
+            bridge_blocks: 1,
             settle_timeout_s: 10.0,
         }
     }
@@ -236,6 +259,13 @@ impl WaveConfig {
                 "WaveConfig::settle_timeout_s",
                 self.settle_timeout_s,
                 "must be finite and positive",
+            ));
+        }
+        if self.flow_gap == 0 || self.flow_gap as f64 > 0.25 * self.frame_rate_hz / self.frequency {
+            return Err(bad(
+                "WaveConfig::flow_gap",
+                self.flow_gap,
+                "must be in 1..=a quarter of a wave period, in frames",
             ));
         }
         if self.frame_rate_hz / self.frequency < 4.0 {
@@ -470,16 +500,19 @@ fn principal_projection(x: &[f64], y: &[f64]) -> Vec<f64> {
 }
 
 /// The largest connected region of blocks scoring above `λ_hand`, row-major;
-/// ties go to the region with the higher total score.
+/// ties go to the region with the higher total score. Regions are labelled
+/// on the matching grid dilated by [`WaveConfig::bridge_blocks`] and
+/// contain only matching blocks; their size is their number of matching
+/// blocks.
 fn largest_region(correlation: &[f32], bw: u32, bh: u32, config: &WaveConfig) -> Vec<(u32, u32)> {
     let lambda = config.lambda_hand as f32;
-    let grid = GrayImage::from_fn(bw, bh, |x, y| {
-        Luma([if correlation[(y * bw + x) as usize] > lambda {
-            255
-        } else {
-            0
-        }])
-    });
+    let matching = |x: u32, y: u32| correlation[(y * bw + x) as usize] > lambda;
+    let grid = GrayImage::from_fn(bw, bh, |x, y| Luma([if matching(x, y) { 255 } else { 0 }]));
+    let grid = if config.bridge_blocks > 0 {
+        dilate(&grid, Norm::LInf, config.bridge_blocks)
+    } else {
+        grid
+    };
     let connectivity = match config.connectivity {
         BlockConnectivity::Four => Connectivity::Four,
         BlockConnectivity::Eight => Connectivity::Eight,
@@ -489,7 +522,7 @@ fn largest_region(correlation: &[f32], bw: u32, bh: u32, config: &WaveConfig) ->
     let mut size = vec![(0usize, 0f32); regions + 1];
     for (x, y, label) in labels.enumerate_pixels() {
         let l = label[0] as usize;
-        if l > 0 {
+        if l > 0 && matching(x, y) {
             size[l].0 += 1;
             size[l].1 += correlation[(y * bw + x) as usize];
         }
@@ -504,7 +537,7 @@ fn largest_region(correlation: &[f32], bw: u32, bh: u32, config: &WaveConfig) ->
     };
     labels
         .enumerate_pixels()
-        .filter(|(_, _, l)| l[0] as usize == best)
+        .filter(|&(x, y, l)| l[0] as usize == best && matching(x, y))
         .map(|(x, y, _)| (x, y))
         .collect()
 }
@@ -610,20 +643,29 @@ fn record_episode<R: Actuators + DepthCamera>(
 ) -> Result<Recording, KinidError> {
     let mut flows = Vec::new();
     let mut input = Vec::new();
+    let gap = config.flow_gap;
+    // The last `gap` frames (grey) and encoder readings, oldest first.
+    let mut past: std::collections::VecDeque<(GrayImage, f64)> =
+        std::collections::VecDeque::with_capacity(gap + 1);
     let frame = robot.grab()?;
-    let mut prev = luma(&frame.colour);
-    let mut theta = robot.read_positions()?.positions[index];
+    past.push_back((
+        luma(&frame.colour),
+        robot.read_positions()?.positions[index],
+    ));
     let mut record = |robot: &mut R,
                       flows: &mut Vec<BlockFlow>,
                       input: &mut Vec<f64>|
      -> Result<f64, KinidError> {
         let frame = robot.grab()?;
         let next = luma(&frame.colour);
-        flows.push(block_flow(&prev, &next, &config.flow)?);
-        prev = next;
         let now = robot.read_positions()?.positions[index];
-        input.push(now - theta);
-        theta = now;
+        if past.len() == gap {
+            if let Some((old, theta)) = past.pop_front() {
+                flows.push(block_flow(&old, &next, &config.flow)?);
+                input.push(now - theta);
+            }
+        }
+        past.push_back((next, now));
         Ok(frame.timestamp)
     };
 
@@ -902,21 +944,29 @@ mod tests {
     }
 
     #[test]
-    fn connectivity_decides_whether_diagonal_blocks_join() {
-        // Two 2x2 squares touching at a corner, and a separate 3x1 bar.
+    fn connectivity_and_bridging_decide_which_blocks_join() {
+        // Two 2x2 squares touching at a corner, a 3x1 bar one empty row
+        // below the second, and a far 3x1 bar.
         let mut region = rect(1..3, 1..3);
         region.extend(rect(3..5, 3..5));
-        region.extend(rect(8..11, 7..8));
+        region.extend(rect(3..6, 6..7));
+        region.extend(rect(9..12, 9..10));
         let (flows, input) = recording(&region, 4, [0.5, 0.5], &[], 0.1, 7);
-        let eight = detect_wave(&flows, &input, &WaveConfig::default()).unwrap();
-        assert_eq!(eight.blocks.len(), 8);
-        assert_eq!(eight.bbox, [8, 8, 40, 40]);
-        let four = WaveConfig {
-            connectivity: BlockConnectivity::Four,
+        let strict = |connectivity| WaveConfig {
+            connectivity,
+            bridge_blocks: 0,
             ..WaveConfig::default()
         };
-        let four = detect_wave(&flows, &input, &four).unwrap();
+        let eight = detect_wave(&flows, &input, &strict(BlockConnectivity::Eight)).unwrap();
+        assert_eq!(eight.blocks.len(), 8);
+        assert_eq!(eight.bbox, [8, 8, 40, 40]);
+        let four = detect_wave(&flows, &input, &strict(BlockConnectivity::Four)).unwrap();
         assert_eq!(four.blocks.len(), 4);
+        // Bridging (one block: gaps of up to two blocks) joins the near bar,
+        // not the far one three blocks away.
+        let bridged = detect_wave(&flows, &input, &WaveConfig::default()).unwrap();
+        assert_eq!(bridged.blocks.len(), 11);
+        assert_eq!(bridged.bbox, [8, 8, 48, 56]);
     }
 
     #[test]
