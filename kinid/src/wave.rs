@@ -3,11 +3,19 @@
 //! A *detection episode* holds the hand still, plays a sine wave
 //! `γ(t) = A sin(2πft)` (eq. 4.1) through one joint (the wrist in the
 //! thesis), records a short tail, and computes the block-matching optical
-//! flow ([`crate::flow`]) between consecutive frames. Every block's x and y
-//! flow series is compared with delayed copies of the joint's motion by
-//! normalised cross correlation (eq. 4.5); a block matches when both
-//! correlations exceed `λ_hand`, and the hand is the largest connected set of
-//! matching blocks, with its bounding box.
+//! flow ([`crate::flow`]) between frames. Every block's x and y flow series
+//! is compared with delayed copies of the joint's motion by normalised cross
+//! correlation (eq. 4.5); a block matches when both correlations exceed
+//! `λ_hand`, and the hand is the largest connected set of matching blocks,
+//! with its bounding box.
+//!
+//! Two departures from the thesis, both measured on the simulator and both
+//! switchable: the flow spans [`WaveConfig::flow_gap`] = 8 frames rather
+//! than one (under a 10°/s joint the wave moves the hand about 0.5 px a
+//! frame, which the thesis rule barely sees: 5 blocks and IoU 0.06 with
+//! one-frame flow on the simulated BERT, 64 blocks and IoU 0.81 with eight),
+//! and regions bridge one-block gaps ([`WaveConfig::bridge_blocks`]: the
+//! thin fingers of the arm7 tool; IoU 0.43 without, 0.88 with).
 //!
 //! [`find_hand`] runs episodes on a robot; [`detect_wave`] is the pure
 //! detection step on recorded flows, shown here on a synthetic recording: a
@@ -86,6 +94,7 @@ pub enum BlockConnectivity {
 /// assert_eq!(c.flow.block, 8);
 /// assert_eq!((c.min_blocks, c.max_episodes), (3, 3));
 /// assert_eq!(c.rule, amb_kinid::wave::MatchRule::BothAxes);
+/// assert_eq!((c.flow_gap, c.bridge_blocks), (8, 1));
 /// assert!(c.joint.is_none()); // the robot's last joint: the wrist
 /// ```
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -355,12 +364,13 @@ fn best_over_lags(y: &[f64], delayed: &[Vec<f32>]) -> f64 {
 /// Detects the waving hand in recorded flows (thesis 4.2.1, eq. 4.5).
 ///
 /// # Arguments
-/// - `flows`: the flow from frame `t` to frame `t + 1`, for each `t`, all on
-///   one block grid.
+/// - `flows`: the flow from frame `t` to frame `t + g`, for each `t`, all
+///   on one block grid (`g` = 1 in the thesis, [`WaveConfig::flow_gap`] in
+///   [`find_hand`]).
 /// - `input`: the joint's motion over the same frame pairs, any unit (the
 ///   correlation is scale-free): [`find_hand`] passes the encoder change
-///   `θ(t+1) − θ(t)`, the measured angular velocity ω of eq. 4.3 times the
-///   frame interval. The measured rather than the commanded motion, because
+///   `θ(t+g) − θ(t)`, the measured angular velocity ω of eq. 4.3 integrated
+///   over the gap. The measured rather than the commanded motion, because
 ///   it is what the camera sees: it includes servo lag, speed clipping and
 ///   play, and it is exactly aligned with the frames it was read with.
 ///
@@ -659,11 +669,11 @@ fn record_episode<R: Actuators + DepthCamera>(
         let frame = robot.grab()?;
         let next = luma(&frame.colour);
         let now = robot.read_positions()?.positions[index];
-        if past.len() == gap {
-            if let Some((old, theta)) = past.pop_front() {
-                flows.push(block_flow(&old, &next, &config.flow)?);
-                input.push(now - theta);
-            }
+        if past.len() == gap
+            && let Some((old, theta)) = past.pop_front()
+        {
+            flows.push(block_flow(&old, &next, &config.flow)?);
+            input.push(now - theta);
         }
         past.push_back((next, now));
         Ok(frame.timestamp)
@@ -714,8 +724,9 @@ fn record_episode<R: Actuators + DepthCamera>(
 /// enough), holds still for `hold_s`, plays `centre + A sin(2πft)` for
 /// `cycles` periods by commanding a position target every frame at the
 /// joint's `max_speed`, records a `tail_s` tail, then returns the joint to
-/// `θ0` and waits until it settles. The flow between consecutive colour
-/// frames and the encoder change over each frame pair go to
+/// `θ0` and waits until it settles. The flow between colour frames
+/// [`WaveConfig::flow_gap`] apart (computed as the frames arrive, keeping
+/// only the last `gap`) and the encoder change over the same frames go to
 /// [`detect_wave`], with the frame rate measured from the hold frames'
 /// timestamps in place of [`WaveConfig::frame_rate_hz`].
 ///

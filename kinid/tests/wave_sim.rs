@@ -1,5 +1,15 @@
-//! Finding the hand by waving it on the simulator (thesis 4.2.1), scored
-//! against the true hand's projected bounding box.
+//! Finding the hand by waving it on the simulator (thesis 4.2.1), with
+//! noise and the distractor on, scored against ground truth.
+//!
+//! Criterion: the detection's box has IoU ≥ 0.5 with the projected box of
+//! everything the waved joint moves, and contains the centre of the hand
+//! mesh's projected box. The first is what a wave can reveal at all (on
+//! BERT the wrist moves only the hand, so it is the hand's box; on arm7 the
+//! last joint turns the wrist link with the tool, and both wave); 0.5 is
+//! the usual detection threshold, and an 8-px block grid caps the IoU of a
+//! ~90 px box near 0.85. The second is what the next stage needs: centring
+//! (4.2.2) drives the box centre to the image centre, and the hand model
+//! (4.2.3) is cut from the box.
 
 use std::path::Path;
 
@@ -62,7 +72,7 @@ fn moved_box(sim: &Sim, joint: &str) -> [f64; 4] {
         false
     };
     let mut points = Vec::new();
-    for (i, link) in robot.links.iter().enumerate().filter(|(i, _)| below(*i)) {
+    for (_, link) in robot.links.iter().enumerate().filter(|(i, _)| below(*i)) {
         let camera_from_link = camera_from_world * truth.world_from_link(&link.name).unwrap();
         for v in &link.visuals {
             let f = camera_from_link * v.link_from_mesh;
@@ -73,7 +83,6 @@ fn moved_box(sim: &Sim, joint: &str) -> [f64; 4] {
                     .map(|p| f.transform_point3(p.as_dvec3())),
             );
         }
-        let _ = i;
     }
     assert!(!points.is_empty(), "joint {joint} moves no visual");
     project_box(sim, points)
@@ -150,9 +159,13 @@ fn wave_and_score(sim: &mut Sim, label: &str) -> (WaveDetection, f64, f64, bool)
 #[test]
 fn finds_the_hand_on_the_default_rig_in_one_episode() {
     let mut sim = Sim::default_rig().unwrap();
-    let (hand, score, _, contains) = wave_and_score(&mut sim, "bert");
+    let (hand, score, score_hand, contains) = wave_and_score(&mut sim, "bert");
     assert_eq!(hand.episodes, 1);
     assert!(score >= 0.5, "IoU {score}");
+    assert!(
+        score_hand >= 0.5,
+        "IoU with the hand mesh's box {score_hand}"
+    );
     assert!(contains, "the hand's centre is outside the detection");
     assert!(sim.faults().is_empty(), "{:?}", sim.faults());
 }
@@ -166,4 +179,18 @@ fn finds_the_hand_on_the_arm7_rig() {
     assert!(score >= 0.5, "IoU {score}");
     assert!(contains, "the hand's centre is outside the detection");
     assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+}
+
+#[test]
+fn an_unknown_joint_is_refused_before_anything_moves() {
+    let mut sim = Sim::default_rig().unwrap();
+    let config = WaveConfig {
+        joint: Some("r_wrist_twist".into()),
+        ..WaveConfig::default()
+    };
+    assert!(matches!(
+        find_hand(&mut sim, &config),
+        Err(amb_kinid::KinidError::UnknownJoint { .. })
+    ));
+    assert_eq!(sim.time(), 0.0, "no frame was grabbed");
 }
