@@ -13,14 +13,19 @@
 //! truth.
 
 mod error;
-pub mod model;
-
-pub use error::KinidError;
-pub use model::{ChainSide, DhRow, IkConfig, IkSolution, KinematicModel, ModelJoint};
-
+pub mod bootstrap;
+pub mod flow;
 pub mod identify;
+pub mod model;
 pub mod robot;
 pub mod scan;
 pub mod servo;
 pub mod sweep;
 pub mod track;
+pub mod wave;
+
+pub use bootstrap::{Bootstrap, BootstrapConfig, Stage, bootstrap};
+pub use error::KinidError;
+pub use flow::{BlockFlow, FlowConfig, block_flow};
+pub use model::{ChainSide, DhRow, IkConfig, IkSolution, KinematicModel, ModelJoint};
+pub use wave::{WaveConfig, WaveDetection, detect_wave, find_hand};

@@ -491,7 +491,7 @@ pub fn prune_static_around<R: Actuators + DepthCamera + ?Sized>(
     let home = hand.camera_from_model;
     let speed = 30f64.to_radians().min(info.limits.max_speed);
     let mut reports = Vec::new();
-    let mut turn_to = |robot: &mut R, hand: &mut HandModel, target: f64| -> Result<(), KinidError> {
+    let turn_to = |robot: &mut R, hand: &mut HandModel, target: f64| -> Result<(), KinidError> {
         let mut tracker = HandTracker::new(
             hand.model.clone(),
             hand.camera_from_model,
