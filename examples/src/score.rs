@@ -194,7 +194,7 @@ fn inside_convex(mesh: &TriMesh, p: Vec3) -> bool {
 /// Points sampled uniformly by area on `mesh`, about one per `area_per`
 /// square metres (deterministic for a seed), with their triangle's unit
 /// normal (outward for a counter-clockwise mesh).
-fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<(Vec3, Vec3)> {
+pub fn sample_surface(mesh: &TriMesh, area_per: f64, seed: u64) -> Vec<(Vec3, Vec3)> {
     let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     let mut uniform = move || {
         // xorshift64*: enough for sampling positions on triangles.

@@ -15,15 +15,17 @@ use amb_icp::{IcpConfig, Kernel, TrackerConfig};
 use amb_surfel::OrientedBox;
 use glam::{DAffine3, DVec3, Vec3};
 
+use crate::KinidError;
 use crate::identify::{AxisFit, FitConfig, fit_axis};
 use crate::model::{ChainSide, KinematicModel, ModelJoint};
 use crate::robot::settle;
-use crate::scan::{HandModel, PruneConfig, PruneReport, ScanConfig, build_hand_model, prune_static};
+use crate::scan::{
+    HandModel, PruneConfig, PruneReport, ScanConfig, build_hand_model, prune_static,
+};
 use crate::servo::{Centring, CentringConfig, centre_hand};
 use crate::sweep::{Sweep, SweepConfig, affine_f64, sweep_joint};
 use crate::track::HandTracker;
 use crate::wave::{WaveConfig, WaveDetection, find_hand};
-use crate::KinidError;
 
 /// Parameters of every stage of [`bootstrap`].
 #[derive(Clone, Debug)]
@@ -146,13 +148,12 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
         Some(names) => names
             .iter()
             .map(|name| {
-                joints
-                    .iter()
-                    .position(|j| &j.name == name)
-                    .ok_or_else(|| KinidError::UnknownJoint {
+                joints.iter().position(|j| &j.name == name).ok_or_else(|| {
+                    KinidError::UnknownJoint {
                         stage: "bootstrap",
                         joint: name.clone(),
-                    })
+                    }
+                })
             })
             .collect::<Result<_, _>>()?,
     };
@@ -175,14 +176,37 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
             index: k,
             count: selected.len(),
         });
-        let sweep = sweep_joint(robot, &mut tracker, j, &zero, centre_in_model, &config.sweep)?;
-        let fit = fit_with_retry(robot, &mut tracker, &sweep, &zero, centre_in_model, centre_camera, config)?;
+        let sweep = sweep_joint(
+            robot,
+            &mut tracker,
+            j,
+            &zero,
+            centre_in_model,
+            &config.sweep,
+        )?;
+        let fit = fit_with_retry(
+            robot,
+            &mut tracker,
+            &sweep,
+            &zero,
+            centre_in_model,
+            centre_camera,
+            config,
+        )?;
         sweeps.push(sweep);
         fits.push(fit);
     }
 
     progress(&Stage::Model);
-    let model = assemble(&joints, &selected, &sweeps, &fits, &zero, &hand, centre_in_model)?;
+    let model = assemble(
+        &joints,
+        &selected,
+        &sweeps,
+        &fits,
+        &zero,
+        &hand,
+        centre_in_model,
+    )?;
     Ok(Bootstrap {
         detection,
         centring,
@@ -220,10 +244,12 @@ fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
             };
             let again = sweep_joint(robot, tracker, sweep.index, zero, centre_in_model, &smaller)?;
             fit(&again, &config.sweep.fit).map_err(|e2| match e2 {
-                KinidError::IllConditionedAxis { joint, reason } => KinidError::IllConditionedAxis {
-                    joint,
-                    reason: format!("{reason} (and before, over the full range: {e})"),
-                },
+                KinidError::IllConditionedAxis { joint, reason } => {
+                    KinidError::IllConditionedAxis {
+                        joint,
+                        reason: format!("{reason} (and before, over the full range: {e})"),
+                    }
+                }
                 other => other,
             })
         }
@@ -268,8 +294,12 @@ fn assemble(
         .filter(|&k| sweeps[k].moves_camera)
         .map(make)
         .collect();
-    chain.extend((0..selected.len()).filter(|&k| !sweeps[k].moves_camera).map(make));
-    let camera_from_hand =
-        affine_f64(&hand.camera_from_model) * DAffine3::from_translation(centre_in_model.as_dvec3());
+    chain.extend(
+        (0..selected.len())
+            .filter(|&k| !sweeps[k].moves_camera)
+            .map(make),
+    );
+    let camera_from_hand = affine_f64(&hand.camera_from_model)
+        * DAffine3::from_translation(centre_in_model.as_dvec3());
     KinematicModel::new(chain, camera_from_hand)
 }

@@ -12,8 +12,8 @@
 //! ([`amb_hw::Actuators`], [`amb_hw::DepthCamera`]) and never reads ground
 //! truth.
 
-mod error;
 pub mod bootstrap;
+mod error;
 pub mod flow;
 pub mod identify;
 pub mod model;

@@ -35,7 +35,8 @@ pub struct ScanConfig {
     /// Distance kept from the joint's limits, radians. Default 2°.
     pub limit_margin: f64,
     /// Rotation between processed frames, radians; the joint is commanded
-    /// at `step × frame rate`. Default 1°.
+    /// at `step × frame rate` (or its maximum speed, and then only every
+    /// k-th frame is processed). Default 1°.
     pub step: f64,
     /// Camera frame rate assumed for the speed above, Hz. Default 30.
     pub frame_rate_hz: f64,
@@ -156,6 +157,10 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         });
     }
     let speed = config.step * config.frame_rate_hz;
+    // The joint may be slower than asked: then only every `per_step`-th
+    // frame is processed, so that processed frames stay `step` apart.
+    let per_frame = speed.min(info.limits.max_speed) / config.frame_rate_hz;
+    let per_step = ((config.step / per_frame).round() as usize).max(1);
     let frame = settle(robot, 600, "hand model")?;
     let t_start = Instant::now();
     let mut compute = 0.0;
@@ -191,9 +196,14 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         robot.command(&[checked_target(&info, target, speed)?])?;
         let nominal = ((target - from).abs() / config.step).ceil() as usize;
         from = target;
-        for _ in 0..2 * nominal + 60 {
+        let mut count = 0usize;
+        for _ in 0..2 * per_step * nominal + 60 {
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
+            count += 1;
+            if count % per_step != 0 && !settled {
+                continue;
+            }
             let t0 = Instant::now();
             frames += 1;
             match tracker.track(&frame)? {
@@ -282,7 +292,7 @@ pub struct PruneConfig {
     /// metres. Default 6 mm.
     pub moved_m: f32,
     /// Speed of the test motions as a fraction of the joint's maximum.
-    /// Default 0.5.
+    /// Default 1.
     pub speed_fraction: f64,
 }
 
@@ -294,7 +304,7 @@ impl Default for PruneConfig {
             limit_margin: 2f64.to_radians(),
             static_m: 0.0025,
             moved_m: 0.004,
-            speed_fraction: 0.5,
+            speed_fraction: 1.0,
         }
     }
 }
@@ -332,18 +342,22 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
     config: &PruneConfig,
 ) -> Result<PruneReport, KinidError> {
     let joints = robot.joints().to_vec();
-    let index = match &config.joint {
-        Some(name) => joints.iter().position(|j| &j.name == name).ok_or_else(|| {
-            KinidError::UnknownJoint {
-                stage: "hand pruning",
-                joint: name.clone(),
-            }
-        })?,
-        None => joints.len().checked_sub(1).ok_or(KinidError::InvalidInput {
-            stage: "hand pruning",
-            reason: "the robot has no joints".into(),
-        })?,
-    };
+    let index =
+        match &config.joint {
+            Some(name) => joints.iter().position(|j| &j.name == name).ok_or_else(|| {
+                KinidError::UnknownJoint {
+                    stage: "hand pruning",
+                    joint: name.clone(),
+                }
+            })?,
+            None => joints
+                .len()
+                .checked_sub(1)
+                .ok_or(KinidError::InvalidInput {
+                    stage: "hand pruning",
+                    reason: "the robot has no joints".into(),
+                })?,
+        };
     let info = &joints[index];
     let q = robot.read_positions()?.positions;
     let before = settle(robot, 600, "hand pruning")?;
@@ -398,7 +412,7 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
         if (target - q[index]).abs() < 0.25 * config.delta {
             continue;
         }
-        let speed = (step * 30.0).min(config.speed_fraction * info.limits.max_speed);
+        let speed = (step * 30.0).max(config.speed_fraction * info.limits.max_speed);
         robot.command(&[checked_target(info, target, speed)?])?;
         let mut last = None;
         for _ in 0..2000 {
@@ -437,7 +451,10 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
         }
     }
     let seen = tested;
-    let keep: Vec<bool> = votes.iter().map(|&(st, mv)| !(st > 0 && st >= mv)).collect();
+    let keep: Vec<bool> = votes
+        .iter()
+        .map(|&(st, mv)| !(st > 0 && st >= mv))
+        .collect();
     let removed = keep.iter().filter(|k| !**k).count();
     let tested = seen.iter().filter(|s| **s).count();
     hand.model.retain(&keep)?;
@@ -534,7 +551,11 @@ pub fn prune_static_around<R: Actuators + DepthCamera + ?Sized>(
         hand.crop_in_model.half_extents(),
     )?;
     let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&placed))?;
-    let start = if reports.is_empty() { home } else { hand.camera_from_model };
+    let start = if reports.is_empty() {
+        home
+    } else {
+        hand.camera_from_model
+    };
     let result = Aligner::new().align(&hand.model, &cloud, start, &IcpConfig::default())?;
     hand.camera_from_model = result.camera_from_model;
     Ok(reports)

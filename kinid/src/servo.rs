@@ -116,6 +116,7 @@ pub struct Centring {
 #[derive(Clone, Debug)]
 pub struct HandTemplate {
     template: GrayImage,
+    half_template: GrayImage,
     /// Offset of the patch's centre from its top-left corner, pixels.
     half: [f64; 2],
     last: [f64; 2],
@@ -148,6 +149,7 @@ impl HandTemplate {
         let template = image::imageops::crop_imm(&gray, u0, v0, u1 - u0, v1 - v0).to_image();
         let half = [f64::from(u1 - u0) / 2.0, f64::from(v1 - v0) / 2.0];
         Ok(Self {
+            half_template: half_size(&template),
             template,
             half,
             last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
@@ -205,12 +207,37 @@ impl HandTemplate {
                 "search window at {predicted:?} leaves the image"
             )));
         }
+        // Coarse to fine: the whole window at half resolution, then the
+        // full resolution within ±2 px of the coarse best (the cost of
+        // normalised cross-correlation grows with window × template area:
+        // a quarter of each at half resolution).
         let window = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
+        let coarse = match_template(
+            &half_size(&window),
+            &self.half_template,
+            MatchTemplateMethod::CrossCorrelationNormalized,
+        );
+        let (mut cbx, mut cby, mut cbest) = (0u32, 0u32, f32::NEG_INFINITY);
+        for (x, y, p) in coarse.enumerate_pixels() {
+            if p.0[0] > cbest {
+                (cbest, cbx, cby) = (p.0[0], x, y);
+            }
+        }
+        let (ww, wh) = window.dimensions();
+        let fx0 = (2 * cbx).saturating_sub(3);
+        let fy0 = (2 * cby).saturating_sub(3);
+        let fx1 = (2 * cbx + 4 + tw).min(ww);
+        let fy1 = (2 * cby + 4 + th).min(wh);
+        if fx1 < fx0 + tw || fy1 < fy0 + th {
+            return Err(lost("refinement window leaves the image".into()));
+        }
+        let fine = image::imageops::crop_imm(&window, fx0, fy0, fx1 - fx0, fy1 - fy0).to_image();
         let score = match_template(
-            &window,
+            &fine,
             &self.template,
             MatchTemplateMethod::CrossCorrelationNormalized,
         );
+        let (x0, y0) = (x0 + fx0, y0 + fy0);
         let (sw, sh) = score.dimensions();
         let (mut best, mut bx, mut by) = (f32::NEG_INFINITY, 0, 0);
         for (x, y, p) in score.enumerate_pixels() {
@@ -249,6 +276,24 @@ impl HandTemplate {
         ];
         Ok(self.last)
     }
+}
+
+/// `image` at half resolution (2×2 box average).
+fn half_size(image: &GrayImage) -> GrayImage {
+    let (w, h) = (image.width() / 2, image.height() / 2);
+    GrayImage::from_fn(w.max(1), h.max(1), |x, y| {
+        let p = |dx: u32, dy: u32| {
+            u16::from(
+                image
+                    .get_pixel(
+                        (2 * x + dx).min(image.width() - 1),
+                        (2 * y + dy).min(image.height() - 1),
+                    )
+                    .0[0],
+            )
+        };
+        image::Luma([((p(0, 0) + p(1, 0) + p(0, 1) + p(1, 1) + 2) / 4) as u8])
+    })
 }
 
 /// The joints [`CentringConfig::joints`] selects, as indices.

@@ -21,7 +21,7 @@ use crate::track::HandTracker;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SweepConfig {
     /// Largest excursion from the zero reference of a revolute joint,
-    /// radians. Default 20°.
+    /// radians. Default 15°.
     pub max_angle: f64,
     /// Largest excursion of a prismatic joint, metres. Default 0.05 m.
     pub max_travel: f64,
@@ -30,7 +30,7 @@ pub struct SweepConfig {
     /// Distance kept from a prismatic joint's limits, metres. Default 5 mm.
     pub limit_margin_m: f64,
     /// Motion per frame of a revolute joint, radians (the commanded speed
-    /// is this times the frame rate). Default 0.5°.
+    /// is this times the frame rate). Default 1/3° (10°/s at 30 Hz).
     pub step_rad: f64,
     /// Motion per frame of a prismatic joint, metres. Default 1 mm.
     pub step_m: f64,
@@ -53,11 +53,11 @@ pub struct SweepConfig {
 impl Default for SweepConfig {
     fn default() -> Self {
         Self {
-            max_angle: 20f64.to_radians(),
+            max_angle: 15f64.to_radians(),
             max_travel: 0.05,
             limit_margin_rad: 2f64.to_radians(),
             limit_margin_m: 0.005,
-            step_rad: 0.5f64.to_radians(),
+            step_rad: (1.0f64 / 3.0).to_radians(),
             step_m: 0.001,
             frame_rate_hz: 30.0,
             image_margin_px: 40.0,

@@ -143,6 +143,11 @@ pub struct WaveConfig {
     /// 3% at `g = 8`, 0.5 Hz, 30 Hz. On the simulated BERT the thesis rule
     /// finds 3 hand blocks at `g = 1`, 24 at `g = 4`, 63 at `g = 8`.
     pub flow_gap: usize,
+    /// Flow is computed on every `flow_stride`-th frame only (each still
+    /// spanning `flow_gap` frames), so the flow series runs at the frame
+    /// rate divided by the stride. Default 2: 15 Hz is 30 samples per
+    /// 0.5 Hz period, and half the flow computations (≈ 12 ms each).
+    pub flow_stride: usize,
     /// Which flow component(s) must match.
     pub rule: MatchRule,
     /// Neighbourhood of the connected regions.
@@ -176,6 +181,7 @@ impl Default for WaveConfig {
             limit_margin: 1f64.to_radians(),
             frame_rate_hz: 30.0,
             flow_gap: 8,
+            flow_stride: 2,
             rule: MatchRule::BothAxes,
             connectivity: BlockConnectivity::Eight,
             bridge_blocks: 1,
@@ -662,6 +668,8 @@ fn record_episode<R: Actuators + DepthCamera + ?Sized>(
         luma(&frame.colour),
         robot.read_positions()?.positions[index],
     ));
+    let stride = config.flow_stride.max(1);
+    let mut count = 0usize;
     let mut record = |robot: &mut R,
                       flows: &mut Vec<BlockFlow>,
                       input: &mut Vec<f64>|
@@ -669,8 +677,10 @@ fn record_episode<R: Actuators + DepthCamera + ?Sized>(
         let frame = robot.grab()?;
         let next = luma(&frame.colour);
         let now = robot.read_positions()?.positions[index];
+        count += 1;
         if past.len() == gap
             && let Some((old, theta)) = past.pop_front()
+            && count % stride == 0
         {
             flows.push(block_flow(&old, &next, &config.flow)?);
             input.push(now - theta);
@@ -711,7 +721,7 @@ fn record_episode<R: Actuators + DepthCamera + ?Sized>(
     Ok(Recording {
         flows,
         input,
-        frame_rate_hz: rate,
+        frame_rate_hz: rate / stride as f64,
     })
 }
 
@@ -790,8 +800,11 @@ pub fn find_hand<R: Actuators + DepthCamera + ?Sized>(
         let back = move_and_settle(robot, &joint, theta0, config);
         let recording = recording?;
         back?;
+        // The series runs at the strided rate; the gap in its samples.
         let detect_config = WaveConfig {
             frame_rate_hz: recording.frame_rate_hz,
+            flow_gap: config.flow_gap.div_ceil(config.flow_stride.max(1)),
+            flow_stride: 1,
             joint: Some(joint.name.clone()),
             ..config.clone()
         };
