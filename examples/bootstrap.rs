@@ -14,9 +14,10 @@
 //! model the way the thesis did (4.3):
 //!
 //! - **grid**: the hand is sent by inverse kinematics to a 3×3×3 grid of
-//!   positions ±5 cm around its zero-reference position (orientation
-//!   kept), where the measured (ICP) pose is compared with the model's
-//!   prediction from the encoder readings (Fig. 4.14), and 10 frames of the
+//!   positions 2.5 cm apart (±2.5 cm across, 0–5 cm towards the camera from
+//!   its zero-reference position, orientation kept), where the measured (ICP) pose is compared with the model's
+//!   prediction from the encoder readings (Fig. 4.14; each joint kept
+//!   within the range its sweep explored), and 10 frames of the
 //!   still hand give the tracking precision (Table 4.1);
 //! - **centring**: from 6 start poses (the centring joints moved by ±4°,
 //!   seeded), the hand is found and centred again (Fig. 4.11).
@@ -128,6 +129,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })).collect::<Vec<_>>(),
         "main_centring_steps": result.centring.steps.len(),
         "hand_model_rms_mm": hand_score.rms_visible_mm,
+        "hand_model_rms_all_mm": hand_score.rms_all_mm,
+        "hand_model_surfel_rms_mm": hand_score.surfel_rms_mm,
+        "hand_model_visible_fraction": hand_score.visible_fraction,
         "hand_model_surfels": result.hand.model.len(),
         "hand_model_pruned": result.prune.removed,
         "axis_dir_err_deg_max": axes.iter().map(|a| a.dir_err_deg).fold(0.0, f64::max),
@@ -150,6 +154,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "compute_s": compute_s,
         "sim_s": sim.time(),
         "faults": sim.faults().len(),
+        "fault_list": sim.faults().iter().map(|f| format!("{:.2} s: {:?}", f.time, f.kind)).collect::<Vec<_>>(),
     });
     std::fs::write(out.join("report.md"), report(&metrics, &axes))?;
     write_metrics(&out, &metrics)?;
@@ -341,14 +346,26 @@ fn validate_grid(
     let to_model = |q: &[f64]| index.iter().map(|&i| q[i]).collect::<Vec<f64>>();
     let zero_model = to_model(&result.zero);
     let home = model.forward(&zero_model)?;
+    // IK may move each joint only over the range its sweep covered: the
+    // robot knows nothing of its own shape, but it has been there.
+    let mut explored = model.clone();
+    for j in &mut explored.joints {
+        if let Some(s) = result.sweeps.iter().find(|s| s.joint == j.name) {
+            j.limits.lower = j.limits.lower.max(j.zero + s.reached.1);
+            j.limits.upper = j.limits.upper.min(j.zero + s.reached.0);
+        }
+    }
+    let explored = amb_kinid::KinematicModel::new(explored.joints, explored.camera_from_hand_zero)?;
     let centre = result.centre_in_model.as_dvec3();
     let model_from_hand = DAffine3::from_translation(centre);
     let mut points = Vec::new();
     let mut unreachable = 0;
-    let mut q_model = zero_model.clone();
-    let d = 0.05;
+    // Like Fig. 4.12: a 3x3x3 grid 2.5 cm apart, from the zero-reference
+    // hand position towards the camera (a hand held out in front of the
+    // robot usually cannot go much farther away).
+    let d = 0.025;
     let mut offsets = Vec::new();
-    for (iz, z) in [-d, 0.0, d].iter().enumerate() {
+    for (iz, z) in [-2.0 * d, -d, 0.0].iter().enumerate() {
         for (iy, y) in [-d, 0.0, d].iter().enumerate() {
             let xs = if (iz * 3 + iy) % 2 == 0 {
                 [-d, 0.0, d]
@@ -366,11 +383,12 @@ fn validate_grid(
     for offset in offsets {
         bar.inc(1);
         let target = DAffine3::from_translation(offset) * home;
-        let Ok(sol) = model.ik(target, &q_model, &IkConfig::default()) else {
+        // From the zero reference each time: the solution nearest it keeps
+        // the arm in the region the sweeps showed to be free.
+        let Ok(sol) = explored.ik(target, &zero_model, &IkConfig::default()) else {
             unreachable += 1;
             continue;
         };
-        q_model = sol.q.clone();
         let mut q_robot = result.zero.clone();
         for (k, &i) in index.iter().enumerate() {
             q_robot[i] = sol.q[k];
@@ -511,11 +529,19 @@ fn centring_trials(
             })
         };
         let start_px = px_err(sim);
-        let centring = amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring)?;
+        // A failed centring is a result of the trial, not an error of the run.
+        let steps = match amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring) {
+            Ok(c) => c.steps.len(),
+            Err(amb_kinid::KinidError::CentringFailed { steps, error_px }) => {
+                eprintln!("centring trial failed: {error_px:.1} px after {steps} steps");
+                steps
+            }
+            Err(e) => return Err(e.into()),
+        };
         trials.push(CentringTrial {
             start_px,
             final_px: px_err(sim),
-            steps: centring.steps.len(),
+            steps,
             episodes: detection.episodes,
         });
     }
@@ -525,7 +551,7 @@ fn centring_trials(
     Ok(trials)
 }
 
-/// Median valid depth inside an image box, metres.
+/// 10th-percentile valid depth inside an image box, metres.
 fn box_depth(depth: &amb_hw::DepthImage, k: &Intrinsics, bbox: [u32; 4]) -> Option<f32> {
     let [u0, v0, u1, v1] = bbox;
     let mut z: Vec<f32> = (v0..v1.min(k.height))
@@ -537,8 +563,13 @@ fn box_depth(depth: &amb_hw::DepthImage, k: &Intrinsics, bbox: [u32; 4]) -> Opti
         return None;
     }
     z.sort_by(f32::total_cmp);
-    Some(z[z.len() / 2])
+    // The hand is the nearest thing in its box; the median can be the
+    // background behind a thin tool.
+    Some(z[z.len() / 10])
 }
+
+/// One error component of a grid point.
+type Component = fn(&GridPoint) -> f64;
 
 /// Histograms of the grid errors per axis (Fig. 4.14) as a PNG.
 fn plot_errors(path: &Path, grid: &Grid) -> Result<(), Box<dyn std::error::Error>> {
@@ -558,13 +589,13 @@ fn plot_errors(path: &Path, grid: &Grid) -> Result<(), Box<dyn std::error::Error
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
         let panels = root.split_evenly((2, 3));
-        let series: [(&str, Box<dyn Fn(&GridPoint) -> f64>); 6] = [
-            ("x error (mm)", Box::new(|p: &GridPoint| p.pos.x)),
-            ("y error (mm)", Box::new(|p: &GridPoint| p.pos.y)),
-            ("z error (mm)", Box::new(|p: &GridPoint| p.pos.z)),
-            ("θx error (deg)", Box::new(|p: &GridPoint| p.rot.x)),
-            ("θy error (deg)", Box::new(|p: &GridPoint| p.rot.y)),
-            ("θz error (deg)", Box::new(|p: &GridPoint| p.rot.z)),
+        let series: [(&str, Component); 6] = [
+            ("x error (mm)", |p: &GridPoint| p.pos.x),
+            ("y error (mm)", |p: &GridPoint| p.pos.y),
+            ("z error (mm)", |p: &GridPoint| p.pos.z),
+            ("θx error (deg)", |p: &GridPoint| p.rot.x),
+            ("θy error (deg)", |p: &GridPoint| p.rot.y),
+            ("θz error (deg)", |p: &GridPoint| p.rot.z),
         ];
         for (panel, (title, f)) in panels.iter().zip(series.iter()) {
             let values: Vec<f64> = grid.points.iter().map(|p| f(p).abs()).collect();

@@ -748,7 +748,10 @@ fn align_with(
         let delta = Affine3A::from_translation(c + t)
             * Affine3A::from_quat(Quat::from_scaled_axis(omega))
             * Affine3A::from_translation(-c);
-        pose = delta * pose;
+        // Re-orthonormalised each iteration: f32 products drift from a
+        // rotation by ~1e-7 per step, which a tracker would accumulate
+        // over thousands of frames.
+        pose = rigid(delta * pose);
         // The step's length in standard deviations of the estimate: with
         // H = JᵀWJ and the residual RMS σ, the covariance is σ²H⁻¹, so the
         // Mahalanobis length of the step x is √(xᵀHx) / σ.
@@ -790,6 +793,13 @@ fn align_with(
         information: fin.information(),
         conditioning: fin.conditioning(),
     })
+}
+
+/// The rigid transform nearest `a` (its rotation block re-orthonormalised
+/// through a unit quaternion).
+fn rigid(a: Affine3A) -> Affine3A {
+    let q = Quat::from_mat3a(&a.matrix3).normalize();
+    Affine3A::from_rotation_translation(q, a.translation.into())
 }
 
 #[cfg(test)]

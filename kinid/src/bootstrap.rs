@@ -46,6 +46,13 @@ pub struct BootstrapConfig {
     pub tracker: TrackerConfig,
     /// The joints to identify; default `None`: all of them.
     pub joints: Option<Vec<String>>,
+    /// Margin added on every side of the hand's image box before it
+    /// becomes the 3D box, pixels. The wave box is made of 8x8 blocks
+    /// whose flow followed the wave: thin parts (fingertips) whose blocks
+    /// did not can fall outside it, but a margin also takes in more of the
+    /// wrist (on BERT 16 px made the wrist-pitch axis unidentifiable).
+    /// Default 0.
+    pub box_margin_px: u32,
 }
 
 impl Default for BootstrapConfig {
@@ -64,6 +71,7 @@ impl Default for BootstrapConfig {
                 ..TrackerConfig::default()
             },
             joints: None,
+            box_margin_px: 0,
         }
     }
 }
@@ -135,7 +143,16 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
 
     progress(&Stage::HandModel);
     let frame = settle(robot, 600, "hand model")?;
-    let crop = OrientedBox::from_image_box(&frame.depth, &frame.intrinsics, centring.bbox)?;
+    let k = frame.intrinsics;
+    let m = config.box_margin_px;
+    let [u0, v0, u1, v1] = centring.bbox;
+    let padded = [
+        u0.saturating_sub(m),
+        v0.saturating_sub(m),
+        (u1 + m).min(k.width),
+        (v1 + m).min(k.height),
+    ];
+    let crop = OrientedBox::from_image_box(&frame.depth, &k, padded)?;
     let mut hand = build_hand_model(robot, &crop, &config.scan)?;
     progress(&Stage::Prune);
     let prune = prune_static(robot, &mut hand, &config.prune)?;

@@ -341,58 +341,75 @@ pub fn block_flow(
     // Reused for every block row: the SAD of every block of the row at
     // every displacement, displacement-major (`sums[k * cols + j]`), and the
     // surface of one block.
-    let mut sums = vec![0u32; side * side * cols];
-    let mut surface = vec![0u32; side * side];
-
-    for by in first..=last_y {
-        let y0 = by * bs;
-        // One displacement at a time over the whole block row: contiguous
-        // rows, each block's piece summed in one instruction (`psadbw` on
-        // x86). Measured 2x faster than searching block by block.
-        for dy in 0..side {
-            for dx in 0..side {
-                let k = dy * side + dx;
-                let acc = &mut sums[k * cols..(k + 1) * cols];
-                acc.fill(0);
-                for row in 0..bs {
-                    let a0 = (y0 + row) * stride + x_lo;
-                    let b0 = (y0 + row + dy - r) * stride + x_lo + dx - r;
-                    add_row_sads(&pa[a0..a0 + span], &pb[b0..b0 + span], bs, acc);
+    // Block rows are independent: two threads (the machines amb targets
+    // have at least two cores) take half of them each, with their own
+    // buffers, writing disjoint rows of the result.
+    let row_len = blocks_x as usize;
+    let rows = |range: std::ops::Range<usize>, flow: &mut [[f32; 2]], valid: &mut [bool]| {
+        let mut sums = vec![0u32; side * side * cols];
+        let mut surface = vec![0u32; side * side];
+        let base = range.start;
+        for by in range {
+            let y0 = by * bs;
+            // One displacement at a time over the whole block row: contiguous
+            // rows, each block's piece summed in one instruction (`psadbw` on
+            // x86). Measured 2x faster than searching block by block.
+            for dy in 0..side {
+                for dx in 0..side {
+                    let k = dy * side + dx;
+                    let acc = &mut sums[k * cols..(k + 1) * cols];
+                    acc.fill(0);
+                    for row in 0..bs {
+                        let a0 = (y0 + row) * stride + x_lo;
+                        let b0 = (y0 + row + dy - r) * stride + x_lo + dx - r;
+                        add_row_sads(&pa[a0..a0 + span], &pb[b0..b0 + span], bs, acc);
+                    }
                 }
             }
-        }
-        for j in 0..cols {
-            for (k, s) in surface.iter_mut().enumerate() {
-                *s = sums[k * cols + j];
-            }
-            let surface = surface.as_slice();
-            // Smallest SAD; ties go to the smaller displacement.
-            let mut best = (u32::MAX, 0usize, usize::MAX);
-            let mut total = 0u64;
-            for (k, &s) in surface.iter().enumerate() {
-                total += s as u64;
-                let (ix, iy) = (k % side, k / side);
-                let d2 = ix.abs_diff(r).pow(2) + iy.abs_diff(r).pow(2);
-                if s < best.0 || (s == best.0 && d2 < best.2) {
-                    best = (s, k, d2);
+            for j in 0..cols {
+                for (k, s) in surface.iter_mut().enumerate() {
+                    *s = sums[k * cols + j];
                 }
+                let surface = surface.as_slice();
+                // Smallest SAD; ties go to the smaller displacement.
+                let mut best = (u32::MAX, 0usize, usize::MAX);
+                let mut total = 0u64;
+                for (k, &s) in surface.iter().enumerate() {
+                    total += s as u64;
+                    let (ix, iy) = (k % side, k / side);
+                    let d2 = ix.abs_diff(r).pow(2) + iy.abs_diff(r).pow(2);
+                    if s < best.0 || (s == best.0 && d2 < best.2) {
+                        best = (s, k, d2);
+                    }
+                }
+                let mean = total as f32 / surface.len() as f32;
+                if mean - (best.0 as f32) < min_gap {
+                    continue;
+                }
+                let (ix, iy) = (best.1 % side, best.1 / side);
+                let mut f = [ix as f32 - r as f32, iy as f32 - r as f32];
+                if best.0 > 0 {
+                    // (An exact match is an integer displacement.)
+                    let [ox, oy] = refine(surface, side, ix, iy, config.sub_pixel);
+                    f = [f[0] + ox, f[1] + oy];
+                }
+                let i = (by - base) * row_len + first + j;
+                flow[i] = f;
+                valid[i] = true;
             }
-            let mean = total as f32 / surface.len() as f32;
-            if mean - (best.0 as f32) < min_gap {
-                continue;
-            }
-            let (ix, iy) = (best.1 % side, best.1 / side);
-            let mut f = [ix as f32 - r as f32, iy as f32 - r as f32];
-            if best.0 > 0 {
-                // (An exact match is an integer displacement.)
-                let [ox, oy] = refine(surface, side, ix, iy, config.sub_pixel);
-                f = [f[0] + ox, f[1] + oy];
-            }
-            let i = by * blocks_x as usize + first + j;
-            flow[i] = f;
-            valid[i] = true;
         }
-    }
+    };
+    let mid = first + (last_y + 1 - first) / 2;
+    let (flow_a, flow_b) = flow.split_at_mut(mid * row_len);
+    let (valid_a, valid_b) = valid.split_at_mut(mid * row_len);
+    std::thread::scope(|scope| {
+        scope.spawn(|| rows(mid..last_y + 1, flow_b, valid_b));
+        rows(
+            first..mid,
+            &mut flow_a[first * row_len..],
+            &mut valid_a[first * row_len..],
+        );
+    });
     Ok(BlockFlow {
         blocks_x,
         blocks_y,

@@ -71,10 +71,10 @@ pub fn settle<R: Actuators + DepthCamera + ?Sized>(
 ) -> Result<RgbdFrame, KinidError> {
     for _ in 0..max_frames {
         let settled = robot.is_settled()?;
-        if let Some(frame) = grab(robot)? {
-            if settled {
-                return Ok(frame);
-            }
+        if let Some(frame) = grab(robot)?
+            && settled
+        {
+            return Ok(frame);
         }
     }
     Err(KinidError::NotSettled {

@@ -201,7 +201,7 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             count += 1;
-            if count % per_step != 0 && !settled {
+            if !count.is_multiple_of(per_step) && !settled {
                 continue;
             }
             let t0 = Instant::now();

@@ -46,6 +46,9 @@ pub struct SweepConfig {
     /// Fraction of changed pixels beyond which the joint moves the camera.
     /// Default 0.5.
     pub camera_motion_fraction: f64,
+    /// Only every k-th frame is tracked and sampled (the joint moves
+    /// `k × step` between samples). Default 2.
+    pub track_every: usize,
     /// The axis fit.
     pub fit: FitConfig,
 }
@@ -64,6 +67,7 @@ impl Default for SweepConfig {
             max_lost_in_row: 3,
             depth_change_m: 0.05,
             camera_motion_fraction: 0.5,
+            track_every: 2,
             fit: FitConfig::default(),
         }
     }
@@ -141,11 +145,12 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         JointKind::Prismatic => (config.max_travel, config.limit_margin_m, config.step_m),
     };
     let speed = step * config.frame_rate_hz;
+    let every = config.track_every.max(1);
     let start = q0[index];
     let zero_frame = settle(robot, 600, "sweep")?;
     let intrinsics = zero_frame.intrinsics;
     let mut samples = Vec::new();
-    let (mut lost, mut frames, mut changed, mut reached) = (0, 0, 0.0f64, (0.0, 0.0));
+    let (mut lost, mut frames, mut changed, mut reached) = (0, 0usize, 0.0f64, (0.0, 0.0));
     if let Some(r) = tracker.track(&zero_frame)? {
         samples.push((0.0, affine_f64(&r.camera_from_model)));
     }
@@ -159,6 +164,9 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             frames += 1;
+            if !frames.is_multiple_of(every) && !settled {
+                continue;
+            }
             let q = robot.read_positions()?.positions[index];
             let stop = match tracker.track(&frame)? {
                 Some(r) => {
@@ -210,6 +218,9 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             frames += 1;
+            if !frames.is_multiple_of(every) && !settled {
+                continue;
+            }
             let q = robot.read_positions()?.positions[index];
             match tracker.track(&frame)? {
                 Some(r) => samples.push((q - start, affine_f64(&r.camera_from_model))),

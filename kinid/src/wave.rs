@@ -680,7 +680,7 @@ fn record_episode<R: Actuators + DepthCamera + ?Sized>(
         count += 1;
         if past.len() == gap
             && let Some((old, theta)) = past.pop_front()
-            && count % stride == 0
+            && count.is_multiple_of(stride)
         {
             flows.push(block_flow(&old, &next, &config.flow)?);
             input.push(now - theta);
