@@ -53,6 +53,12 @@ pub struct BootstrapConfig {
     /// wrist (on BERT 16 px made the wrist-pitch axis unidentifiable).
     /// Default 0.
     pub box_margin_px: u32,
+    /// The 3D box reaches as deep as the returns in the image box stay
+    /// connected, with gaps below this, metres
+    /// ([`OrientedBox::from_image_box_connected`]): the thesis's rule (no
+    /// deeper than the box's diagonal) cut off the fingers of BERT's hand,
+    /// which points away from the camera. Default 0.03.
+    pub box_depth_gap_m: f32,
 }
 
 impl Default for BootstrapConfig {
@@ -72,6 +78,7 @@ impl Default for BootstrapConfig {
             },
             joints: None,
             box_margin_px: 0,
+            box_depth_gap_m: 0.03,
         }
     }
 }
@@ -152,7 +159,8 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
         (u1 + m).min(k.width),
         (v1 + m).min(k.height),
     ];
-    let crop = OrientedBox::from_image_box(&frame.depth, &k, padded)?;
+    let crop =
+        OrientedBox::from_image_box_connected(&frame.depth, &k, padded, config.box_depth_gap_m)?;
     let mut hand = build_hand_model(robot, &crop, &config.scan)?;
     progress(&Stage::Prune);
     let prune = prune_static(robot, &mut hand, &config.prune)?;

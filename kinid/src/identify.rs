@@ -81,6 +81,10 @@ pub struct FitConfig {
     pub max_point_std_m: f64,
     /// Gauss–Newton iterations. Default 8.
     pub iterations: usize,
+    /// A sample whose rotation or translation residual exceeds this many
+    /// times the median is an outlier (a tracking glitch) and is dropped
+    /// before a second fit. Default 4.
+    pub outlier_factor: f64,
 }
 
 impl Default for FitConfig {
@@ -93,6 +97,7 @@ impl Default for FitConfig {
             max_axis_std_rad: 0.5f64.to_radians(),
             max_point_std_m: 0.003,
             iterations: 8,
+            outlier_factor: 4.0,
         }
     }
 }
@@ -130,6 +135,8 @@ pub struct AxisFit {
     pub rms_translation_m: f64,
     /// Samples used.
     pub samples: usize,
+    /// Samples dropped as outliers before the final fit.
+    pub outliers: usize,
     /// Encoder span covered, rad or m.
     pub span: f64,
 }
@@ -167,6 +174,54 @@ pub fn fit_axis(
     centre: DVec3,
     config: &FitConfig,
 ) -> Result<AxisFit, KinidError> {
+    let (mut fit, residuals) = fit_core(joint, declared, samples, centre, config)?;
+    // Samples whose residual is far beyond the others' (a tracking glitch
+    // on one frame) are dropped and the axis fitted again: more than
+    // `outlier_factor` times the median rotation or translation residual.
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    // (Floors of 1 µrad and 1 µm: noise-free data has no outliers.)
+    let mr = median(residuals.iter().map(|r| r.0).collect()).max(1e-6);
+    let mt = median(residuals.iter().map(|r| r.1).collect()).max(1e-6);
+    let keep: Vec<(f64, DAffine3)> = samples
+        .iter()
+        .zip(&residuals)
+        .filter(|(_, r)| r.0 <= config.outlier_factor * mr && r.1 <= config.outlier_factor * mt)
+        .map(|(s, _)| *s)
+        .collect();
+    if keep.len() < samples.len() && keep.len() >= config.min_samples {
+        let outliers = samples.len() - keep.len();
+        fit = fit_core(joint, declared, &keep, centre, config)?.0;
+        fit.outliers = outliers;
+    }
+    if fit.axis_std_rad > config.max_axis_std_rad || fit.point_std_m > config.max_point_std_m {
+        return Err(KinidError::IllConditionedAxis {
+            joint: joint.to_owned(),
+            reason: format!(
+                "1-σ uncertainty {:.3}° / {:.2} mm exceeds {:.3}° / {:.2} mm",
+                fit.axis_std_rad.to_degrees(),
+                fit.point_std_m * 1e3,
+                config.max_axis_std_rad.to_degrees(),
+                config.max_point_std_m * 1e3
+            ),
+        });
+    }
+    Ok(fit)
+}
+
+/// One fit (steps 1 and 2 of the module docs) without the uncertainty
+/// test, with each sample's residual rotation (rad) and translation at the
+/// hand's centre (m).
+#[allow(clippy::type_complexity)]
+fn fit_core(
+    joint: &str,
+    declared: JointKind,
+    samples: &[(f64, DAffine3)],
+    centre: DVec3,
+    config: &FitConfig,
+) -> Result<(AxisFit, Vec<(f64, f64)>), KinidError> {
     let ill = |reason: String| KinidError::IllConditionedAxis {
         joint: joint.to_owned(),
         reason,
@@ -363,21 +418,14 @@ pub fn fit_axis(
     let xi = twist_of(kind, axis, point);
     let ref_inv = p_ref.inverse();
     let (mut sr, mut st) = (0.0, 0.0);
+    let mut residuals = Vec::with_capacity(data.len());
     for (delta, pose) in &data {
         let e = (xi.scaled(-*delta).exp()? * *pose * ref_inv).log();
         sr += e.omega.length_squared();
         st += e.v.length_squared();
+        residuals.push((e.omega.length(), e.v.length()));
     }
     let n = data.len() as f64;
-    if axis_std_rad > config.max_axis_std_rad || point_std_m > config.max_point_std_m {
-        return Err(ill(format!(
-            "1-σ uncertainty {:.3}° / {:.2} mm exceeds {:.3}° / {:.2} mm",
-            axis_std_rad.to_degrees(),
-            point_std_m * 1e3,
-            config.max_axis_std_rad.to_degrees(),
-            config.max_point_std_m * 1e3
-        )));
-    }
     // Back to the camera frame; the point closest to its origin.
     let point = match kind {
         JointKind::Revolute => {
@@ -386,18 +434,22 @@ pub fn fit_axis(
         }
         JointKind::Prismatic => DVec3::ZERO,
     };
-    Ok(AxisFit {
-        joint: joint.to_owned(),
-        kind,
-        axis,
-        point,
-        axis_std_rad,
-        point_std_m,
-        scale,
-        pitch,
-        rms_rotation_rad: (sr / n).sqrt(),
-        rms_translation_m: (st / n).sqrt(),
-        samples: data.len(),
-        span,
-    })
+    Ok((
+        AxisFit {
+            joint: joint.to_owned(),
+            kind,
+            axis,
+            point,
+            axis_std_rad,
+            point_std_m,
+            scale,
+            pitch,
+            rms_rotation_rad: (sr / n).sqrt(),
+            rms_translation_m: (st / n).sqrt(),
+            samples: data.len(),
+            outliers: 0,
+            span,
+        },
+        residuals,
+    ))
 }

@@ -228,3 +228,48 @@ fn bad_sweeps_are_typed_errors_naming_the_joint() {
     let err = fit_axis("elbow", JointKind::Revolute, &s, c, &FitConfig::default()).unwrap_err();
     assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
 }
+
+#[test]
+fn a_glitch_in_the_tracking_is_dropped_as_an_outlier() {
+    let axis = DVec3::new(0.1, 0.95, 0.3).normalize();
+    let point = DVec3::new(0.0, 0.1, 0.75);
+    let centre = DVec3::new(0.0, 0.05, 0.7);
+    let deltas: Vec<f64> = (0..=40)
+        .map(|k| (-10.0 + 0.5 * k as f64).to_radians())
+        .collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+    let mut s = sweep(
+        revolute(axis, point),
+        &deltas,
+        centre,
+        (0.03f64.to_radians(), 3e-5),
+        &mut rng,
+    );
+    // Three frames where the tracker slipped by 1.5° about the camera.
+    for k in [7, 19, 30] {
+        s[k].1 = DAffine3::from_axis_angle(DVec3::X, 1.5f64.to_radians()) * s[k].1;
+    }
+    let fit = fit_axis("j", JointKind::Revolute, &s, centre, &FitConfig::default()).unwrap();
+    assert_eq!(fit.outliers, 3);
+    assert!(
+        fit.axis.angle_between(axis).to_degrees() < 0.1,
+        "{}°",
+        fit.axis.angle_between(axis).to_degrees()
+    );
+    // Without the second fit the glitches tilt the axis or, as here, make
+    // it too uncertain to be accepted.
+    let plain = fit_axis(
+        "j",
+        JointKind::Revolute,
+        &s,
+        centre,
+        &FitConfig {
+            outlier_factor: f64::INFINITY,
+            ..FitConfig::default()
+        },
+    );
+    match plain {
+        Ok(p) => assert!(p.axis.angle_between(axis) > 2.0 * fit.axis.angle_between(axis)),
+        Err(e) => assert!(matches!(e, KinidError::IllConditionedAxis { .. }), "{e}"),
+    }
+}

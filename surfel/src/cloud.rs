@@ -186,6 +186,86 @@ impl OrientedBox {
         let l = (intrinsics.fx * intrinsics.fy).sqrt();
         let diag_px = (((u1 - u0) as f32).powi(2) + ((v1 - v0) as f32).powi(2)).sqrt();
         let z_far = z_near + diag_px * z_near / l;
+        Self::frustum(intrinsics, rect, z_near, z_far)
+    }
+
+    /// [`OrientedBox::from_image_box`] with the depth range extended to
+    /// everything connected in depth to the nearest return: the returns in
+    /// the rectangle, sorted by depth, are followed from the nearest while
+    /// consecutive depths differ by less than `max_gap` (metres); the box
+    /// reaches `max_gap / 2` beyond the last one, and never less far than
+    /// the thesis's diagonal rule. An object seen end-on (a hand pointing
+    /// away from the camera) is deeper than its image is wide; the
+    /// background behind it is a gap away.
+    ///
+    /// ```
+    /// use amb_hw::{DepthImage, Intrinsics};
+    /// use amb_surfel::OrientedBox;
+    /// let k = Intrinsics { width: 64, height: 48, fx: 50.0, fy: 50.0, cx: 31.5, cy: 23.5 };
+    /// // A 4x4-pixel rod pointing away from the camera from 1.0 to 1.5 m
+    /// // (depth rising along the image rows), a wall at 3 m.
+    /// let depth: Vec<f32> = (0..64 * 48)
+    ///     .map(|i| {
+    ///         let (u, v) = (i % 64, i / 64);
+    ///         if (30..34).contains(&u) && (14..34).contains(&v) { 1.0 + 0.025 * (v - 14) as f32 } else { 3.0 }
+    ///     })
+    ///     .collect();
+    /// let depth = DepthImage::from_vec(64, 48, depth)?;
+    /// let b = OrientedBox::from_image_box_connected(&depth, &k, [28, 12, 36, 36], 0.05)?;
+    /// assert!(b.contains(k.unproject(glam::Vec2::new(31.0, 33.0), 1.475)));
+    /// assert!(!b.contains(k.unproject(glam::Vec2::new(29.0, 20.0), 3.0)));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`OrientedBox::from_image_box`]; [`SurfelError::InvalidConfig`]
+    /// for a `max_gap` that is not finite and positive.
+    pub fn from_image_box_connected(
+        depth: &amb_hw::DepthImage,
+        intrinsics: &Intrinsics,
+        rect: [u32; 4],
+        max_gap: f32,
+    ) -> Result<Self, SurfelError> {
+        if !(max_gap.is_finite() && max_gap > 0.0) {
+            return Err(SurfelError::InvalidConfig {
+                parameter: "max_gap",
+                value: f64::from(max_gap),
+                reason: "must be finite and positive (metres)",
+            });
+        }
+        let thesis = Self::from_image_box(depth, intrinsics, rect)?;
+        let [u0, v0, u1, v1] = rect;
+        let w = depth.width();
+        let z = depth.as_slice();
+        let mut zs: Vec<f32> = (v0..v1)
+            .flat_map(|v| (u0..u1).map(move |u| z[(v * w + u) as usize]))
+            .filter(|&d| is_valid_depth(d))
+            .collect();
+        zs.sort_by(f32::total_cmp);
+        let mut end = zs[0];
+        for &d in &zs[1..] {
+            if d - end >= max_gap {
+                break;
+            }
+            end = d;
+        }
+        let c = thesis.camera_from_box.translation.z;
+        let (near, far) = (
+            c - thesis.half_extents.z,
+            (c + thesis.half_extents.z).max(end + 0.5 * max_gap),
+        );
+        Self::frustum(intrinsics, rect, near, far)
+    }
+
+    /// The axis-aligned box around the viewing frustum of `rect` between
+    /// depths `z_near` and `z_far`.
+    fn frustum(
+        intrinsics: &Intrinsics,
+        rect: [u32; 4],
+        z_near: f32,
+        z_far: f32,
+    ) -> Result<Self, SurfelError> {
+        let [u0, v0, u1, v1] = rect;
         // Pixel edges are half a pixel beyond the centres.
         let (x_lo, x_hi) = (
             (u0 as f32 - 0.5 - intrinsics.cx) / intrinsics.fx,
