@@ -15,7 +15,7 @@
 //!
 //! - **grid**: the hand is sent by inverse kinematics to a 3×3×3 grid of
 //!   positions 2.5 cm apart (±2.5 cm across, 0–5 cm towards the camera from
-//!   its zero-reference position, orientation kept), where the measured (ICP) pose is compared with the model's
+//!   its zero-reference position; position-only IK), where the measured (ICP) pose is compared with the model's
 //!   prediction from the encoder readings (Fig. 4.14; each joint kept
 //!   within the range its sweep explored), and 10 frames of the
 //!   still hand give the tracking precision (Table 4.1);
@@ -377,6 +377,14 @@ fn validate_grid(
             }
         }
     }
+    // Positions, as in Fig. 4.12: the orientation is left free (holding it
+    // as well needs more than the explored ranges for most points); each
+    // measurement is compared with the model's prediction at the reached
+    // configuration, whatever its orientation.
+    let ik_config = IkConfig {
+        task: amb_kinid::model::IkTask::PositionOnly,
+        ..IkConfig::default()
+    };
     let bar = progress(offsets.len() as u64, "grid");
     let mut aligner = Aligner::new();
     let icp = IcpConfig::default();
@@ -385,7 +393,7 @@ fn validate_grid(
         let target = DAffine3::from_translation(offset) * home;
         // From the zero reference each time: the solution nearest it keeps
         // the arm in the region the sweeps showed to be free.
-        let Ok(sol) = explored.ik(target, &zero_model, &IkConfig::default()) else {
+        let Ok(sol) = explored.ik(target, &zero_model, &ik_config) else {
             unreachable += 1;
             continue;
         };

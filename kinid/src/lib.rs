@@ -11,6 +11,44 @@
 //! Everything here talks to the robot through the `amb-hw` traits
 //! ([`amb_hw::Actuators`], [`amb_hw::DepthCamera`]) and never reads ground
 //! truth.
+//!
+//! ```no_run
+//! // The whole of Chapter 4 on the simulator (about 25 s in release; the
+//! // `bootstrap` example also validates and scores the result).
+//! use amb_kinid::{bootstrap, BootstrapConfig};
+//! let mut robot = amb_sim::Sim::default_rig()?;
+//! let result = bootstrap(&mut robot, &BootstrapConfig::default(), &mut |stage| eprintln!("{stage:?}"))?;
+//! std::fs::write("model.urdf", result.model.to_urdf("my_robot"))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! The model it returns is a zero-reference chain of joint axes in the
+//! camera frame; forward kinematics is a product of exponentials:
+//!
+//! ```
+//! use amb_hw::{JointKind, JointLimits};
+//! use amb_kinid::{ChainSide, KinematicModel, ModelJoint};
+//! use glam::{DAffine3, DVec3};
+//! let limits = JointLimits { lower: -1.0, upper: 1.0, max_speed: 1.0 };
+//! // An elbow about the camera's y axis through (0, 0, 0.5), and the hand
+//! // 0.2 m beyond it.
+//! let elbow = ModelJoint {
+//!     name: "elbow".into(), kind: JointKind::Revolute, axis: DVec3::Y,
+//!     point: DVec3::new(0.0, 0.0, 0.5), side: ChainSide::Hand, zero: 0.0, limits,
+//!     axis_std_rad: 0.0, point_std_m: 0.0,
+//! };
+//! let model = KinematicModel::new(vec![elbow], DAffine3::from_translation(DVec3::new(0.0, 0.0, 0.7)))?;
+//! let hand = model.forward(&[std::f64::consts::FRAC_PI_2])?;
+//! assert!((hand.translation - DVec3::new(0.2, 0.0, 0.5)).length() < 1e-12);
+//! # Ok::<(), amb_kinid::KinidError>(())
+//! ```
+//!
+//! Stages, each usable on its own: [`wave::find_hand`] (4.2.1),
+//! [`servo::centre_hand`] (4.2.2), [`scan::build_hand_model`] and
+//! [`scan::prune_static`] (4.2.3), [`sweep::sweep_joint`] and
+//! [`identify::fit_axis`] (4.2.4), [`KinematicModel`] (4.2.4.3) with
+//! [`KinematicModel::ik`], [`KinematicModel::to_dh`],
+//! [`KinematicModel::to_urdf`]. docs/CHAPTER4.md is the guide.
 
 pub mod bootstrap;
 mod error;

@@ -280,7 +280,8 @@ pub struct PruneConfig {
     /// moves is not hand. Default `None`: the robot's last joint.
     pub joint: Option<String>,
     /// Test motion each way, rad (or m for a prismatic joint), shrunk to
-    /// stay `limit_margin` inside the limits. Default 12°.
+    /// stay `limit_margin` inside the limits. Default 40°: surfels within
+    /// r of the axis move by about r·δ, and must move more than `moved_m`.
     pub delta: f64,
     /// Distance kept from the joint's limits, rad or m. Default 2°.
     pub limit_margin: f64,
@@ -300,7 +301,7 @@ impl Default for PruneConfig {
     fn default() -> Self {
         Self {
             joint: None,
-            delta: 25f64.to_radians(),
+            delta: 40f64.to_radians(),
             limit_margin: 2f64.to_radians(),
             static_m: 0.0025,
             moved_m: 0.004,

@@ -14,7 +14,7 @@
 
 use amb_hw::{Actuators, DepthCamera, JointKind, RgbdFrame};
 use image::GrayImage;
-use imageproc::template_matching::{MatchTemplateMethod, match_template};
+use imageproc::template_matching::{MatchTemplateMethod, match_template, match_template_with_mask};
 use nalgebra::{DMatrix, Matrix2, Vector2};
 
 use crate::KinidError;
@@ -117,6 +117,9 @@ pub struct Centring {
 pub struct HandTemplate {
     template: GrayImage,
     half_template: GrayImage,
+    /// The hand's pixels in the template (none if too few had depth).
+    mask: Option<GrayImage>,
+    half_mask: Option<GrayImage>,
     /// Offset of the patch's centre from its top-left corner, pixels.
     half: [f64; 2],
     last: [f64; 2],
@@ -148,8 +151,31 @@ impl HandTemplate {
         let gray = image::imageops::grayscale(&frame.colour);
         let template = image::imageops::crop_imm(&gray, u0, v0, u1 - u0, v1 - v0).to_image();
         let half = [f64::from(u1 - u0) / 2.0, f64::from(v1 - v0) / 2.0];
+        // Only the hand's pixels count in the match: those connected in
+        // depth to the nearest return of the box (what is behind it does
+        // not move with it; a thin tool's box is mostly background).
+        let zs: Vec<f32> = (v0..v1)
+            .flat_map(|v| (u0..u1).map(move |u| (u, v)))
+            .filter_map(|(u, v)| frame.depth.get(u, v))
+            .filter(|z| amb_hw::is_valid_depth(*z))
+            .collect();
+        let far = near_segment_end(zs, 0.03);
+        let mask = GrayImage::from_fn(u1 - u0, v1 - v0, |x, y| {
+            let z = frame.depth.get(u0 + x, v0 + y).unwrap_or(f32::NAN);
+            image::Luma([
+                if far.is_some_and(|f| amb_hw::is_valid_depth(z) && z <= f) {
+                    255
+                } else {
+                    0
+                },
+            ])
+        });
+        let masked = mask.pixels().filter(|p| p.0[0] > 0).count();
+        let mask = (masked * 5 >= mask.len()).then_some(mask);
         Ok(Self {
             half_template: half_size(&template),
+            half_mask: mask.as_ref().map(half_size),
+            mask,
             template,
             half,
             last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
@@ -212,10 +238,16 @@ impl HandTemplate {
         // normalised cross-correlation grows with window × template area:
         // a quarter of each at half resolution).
         let window = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
-        let coarse = match_template(
+        let method = MatchTemplateMethod::CrossCorrelationNormalized;
+        let matcher = |image: &GrayImage, template: &GrayImage, mask: Option<&GrayImage>| match mask
+        {
+            Some(m) => match_template_with_mask(image, template, method, m),
+            None => match_template(image, template, method),
+        };
+        let coarse = matcher(
             &half_size(&window),
             &self.half_template,
-            MatchTemplateMethod::CrossCorrelationNormalized,
+            self.half_mask.as_ref(),
         );
         let (mut cbx, mut cby, mut cbest) = (0u32, 0u32, f32::NEG_INFINITY);
         for (x, y, p) in coarse.enumerate_pixels() {
@@ -232,11 +264,7 @@ impl HandTemplate {
             return Err(lost("refinement window leaves the image".into()));
         }
         let fine = image::imageops::crop_imm(&window, fx0, fy0, fx1 - fx0, fy1 - fy0).to_image();
-        let score = match_template(
-            &fine,
-            &self.template,
-            MatchTemplateMethod::CrossCorrelationNormalized,
-        );
+        let score = matcher(&fine, &self.template, self.mask.as_ref());
         let (x0, y0) = (x0 + fx0, y0 + fy0);
         let (sw, sh) = score.dimensions();
         let (mut best, mut bx, mut by) = (f32::NEG_INFINITY, 0, 0);
@@ -276,6 +304,20 @@ impl HandTemplate {
         ];
         Ok(self.last)
     }
+}
+
+/// The end of the run of depths connected to the nearest one by steps
+/// smaller than `max_gap` (metres), or `None` without depths.
+fn near_segment_end(mut zs: Vec<f32>, max_gap: f32) -> Option<f32> {
+    zs.sort_by(f32::total_cmp);
+    let mut end = *zs.first()?;
+    for &z in &zs[1..] {
+        if z - end >= max_gap {
+            break;
+        }
+        end = z;
+    }
+    Some(end)
 }
 
 /// `image` at half resolution (2×2 box average).
@@ -401,6 +443,15 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             // A joint already inside the margin is not pushed further out.
             p[j] = if lim.contains(t) { t } else { q[j] };
             delta[j] = p[j] - q[j];
+        }
+        if std::env::var("AMB_DEBUG").is_ok() {
+            eprintln!(
+                "step err {:.1} x {:?} J {:?} dq {:?}",
+                err(x),
+                x,
+                jac.as_slice(),
+                dq.as_slice()
+            );
         }
         steps.push(CentringStep {
             position_px: x,

@@ -1,0 +1,69 @@
+//! The bootstrap on the simulator (noise and distractor on), reduced to
+//! one joint to keep the test short: the hand is found, centred, modelled,
+//! and the elbow's axis identified within 0.2° and 1 mm of the truth,
+//! with no fault.
+
+use amb_hw::{Actuators, DepthCamera};
+use amb_kinid::{BootstrapConfig, Stage, bootstrap};
+use amb_sim::Sim;
+
+#[test]
+fn the_elbow_axis_is_identified_on_the_default_rig() {
+    let mut sim = Sim::default_rig().unwrap();
+    let config = BootstrapConfig {
+        joints: Some(vec!["r_elbow".into()]),
+        ..BootstrapConfig::default()
+    };
+    let mut stages = Vec::new();
+    let result = bootstrap(&mut sim, &config, &mut |s| stages.push(s.clone())).unwrap();
+    assert_eq!(stages.first(), Some(&Stage::FindHand));
+    assert_eq!(stages.last(), Some(&Stage::Model));
+    assert_eq!(result.detection.episodes, 1);
+    assert!(
+        result.centring.final_error_px <= 5.0,
+        "{}",
+        result.centring.final_error_px
+    );
+    assert!(
+        result.hand.model.len() > 5000,
+        "{} surfels",
+        result.hand.model.len()
+    );
+
+    // The true elbow axis at the zero reference, in the camera.
+    let truth = sim.ground_truth();
+    let robot = truth.robot();
+    let ji = robot.joint_index("r_elbow").unwrap();
+    let joint = &robot.joints[ji];
+    let camera_from_joint = truth.world_from_camera().inverse()
+        * truth
+            .world_from_link(&robot.links[joint.parent].name)
+            .unwrap()
+        * joint.parent_from_joint;
+    let dir = camera_from_joint.transform_vector3(joint.axis).normalize();
+    let point = camera_from_joint.translation;
+    let fit = &result.fits[0];
+    assert!(
+        fit.axis.angle_between(dir).to_degrees() < 0.2,
+        "{}°",
+        fit.axis.angle_between(dir).to_degrees()
+    );
+    let r = point - fit.point;
+    let dist = (r - fit.axis * r.dot(fit.axis)).length();
+    assert!(dist < 1e-3, "{dist} m");
+    // The model: one hand-side joint, and its FK at the zero reference is
+    // the measured hand pose.
+    let m = &result.model;
+    assert_eq!(m.joints.len(), 1);
+    assert_eq!(m.joints[0].side, amb_kinid::ChainSide::Hand);
+    let q0 = vec![result.zero[sim.joint_index("r_elbow").unwrap()]];
+    let hand = m.forward(&q0).unwrap();
+    assert!((hand.translation - m.camera_from_hand_zero.translation).length() < 1e-12);
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+    // The robot is back where it started.
+    let q = sim.read_positions().unwrap().positions;
+    for (a, b) in q.iter().zip(&result.zero) {
+        assert!((a - b).abs() < 1e-3);
+    }
+    let _ = sim.grab().unwrap();
+}
