@@ -444,26 +444,40 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             p[j] = if lim.contains(t) { t } else { q[j] };
             delta[j] = p[j] - q[j];
         }
-        if std::env::var("AMB_DEBUG").is_ok() {
-            eprintln!(
-                "step err {:.1} x {:?} J {:?} dq {:?}",
-                err(x),
-                x,
-                jac.as_slice(),
-                dq.as_slice()
-            );
-        }
         steps.push(CentringStep {
             position_px: x,
             error_px: err(x),
             delta,
         });
-        command_all(robot, &p, config.speed_fraction)?;
-        let f = settle(robot, 600, "centring")?;
-        let predicted = [x[0] + e[0] * config.gain, x[1] + e[1] * config.gain];
-        x = template
-            .locate(&f, predicted)
-            .or_else(|_| template.locate(&f, x))?;
+        // The step, halved up to twice if it moved the hand away from the
+        // target (the image motion is linear in the joints only nearby; a
+        // far start can overshoot or lose the template).
+        let before = err(x);
+        let mut fraction = 1.0;
+        loop {
+            let target: Vec<f64> = q
+                .iter()
+                .zip(&p)
+                .map(|(a, b)| a + fraction * (b - a))
+                .collect();
+            command_all(robot, &target, config.speed_fraction)?;
+            let f = settle(robot, 600, "centring")?;
+            let predicted = [
+                x[0] + e[0] * config.gain * fraction,
+                x[1] + e[1] * config.gain * fraction,
+            ];
+            let found = template
+                .locate(&f, predicted)
+                .or_else(|_| template.locate(&f, x));
+            match found {
+                Ok(new) if err(new) < before || fraction < 0.3 => {
+                    x = new;
+                    break;
+                }
+                Err(e) if fraction < 0.3 => return Err(e),
+                _ => fraction *= 0.5,
+            }
+        }
     }
     let final_error_px = err(x);
     if final_error_px > config.accept_px.max(config.epsilon_px) {
