@@ -201,6 +201,9 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
             index: k,
             count: selected.len(),
         });
+        // Every sweep starts and ends at the zero reference, where the hand
+        // is at its measured pose: a slip in one sweep cannot carry over.
+        tracker.reset(hand.camera_from_model);
         let sweep = sweep_joint(
             robot,
             &mut tracker,
@@ -214,8 +217,8 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
             &mut tracker,
             &sweep,
             &zero,
-            centre_in_model,
-            centre_camera,
+            (centre_in_model, centre_camera),
+            hand.camera_from_model,
             config,
         )?;
         sweeps.push(sweep);
@@ -245,23 +248,27 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
     })
 }
 
-/// The axis fit of a sweep; when tracking was lost during it and the fit
-/// fails, the joint is swept again over half the range before giving up
-/// ("retry over a smaller range, then fail").
+/// The axis fit of a sweep; when the fit fails, the joint is swept again
+/// over half the range, from the zero-reference pose `hand_pose`, before
+/// giving up ("retry over a smaller range, then fail"). `centre` is the
+/// hand's centre in the model and in the camera.
 fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
     robot: &mut R,
     tracker: &mut HandTracker,
     sweep: &Sweep,
     zero: &[f64],
-    centre_in_model: Vec3,
-    centre_camera: DVec3,
+    (centre_in_model, centre_camera): (Vec3, DVec3),
+    hand_pose: glam::Affine3A,
     config: &BootstrapConfig,
 ) -> Result<AxisFit, KinidError> {
     let kind = robot.joints()[sweep.index].kind;
     let fit = |s: &Sweep, c: &FitConfig| fit_axis(&s.joint, kind, &s.samples, centre_camera, c);
     match fit(sweep, &config.sweep.fit) {
         Ok(f) => Ok(f),
-        Err(e) if sweep.lost > 0 => {
+        // Lost frames or a slip of the tracker (a motion that is not one
+        // rotation per encoder unit): again, from the zero-reference pose.
+        Err(e @ KinidError::IllConditionedAxis { .. }) => {
+            tracker.reset(hand_pose);
             let smaller = SweepConfig {
                 max_angle: 0.5 * config.sweep.max_angle,
                 max_travel: 0.5 * config.sweep.max_travel,
