@@ -182,6 +182,11 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
             })
             .collect::<Result<_, _>>()?,
     };
+    // The chain is assembled in the robot's joint order, whatever order
+    // the names were given in; each joint once.
+    let mut selected = selected;
+    selected.sort_unstable();
+    selected.dedup();
     let zero = robot.read_positions()?.positions;
     let mut tracker = HandTracker::new(
         hand.model.clone(),
@@ -212,10 +217,10 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
             centre_in_model,
             &config.sweep,
         )?;
-        let fit = fit_with_retry(
+        let (sweep, fit) = fit_with_retry(
             robot,
             &mut tracker,
-            &sweep,
+            sweep,
             &zero,
             (centre_in_model, centre_camera),
             hand.camera_from_model,
@@ -255,16 +260,16 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
 fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
     robot: &mut R,
     tracker: &mut HandTracker,
-    sweep: &Sweep,
+    sweep: Sweep,
     zero: &[f64],
     (centre_in_model, centre_camera): (Vec3, DVec3),
     hand_pose: glam::Affine3A,
     config: &BootstrapConfig,
-) -> Result<AxisFit, KinidError> {
+) -> Result<(Sweep, AxisFit), KinidError> {
     let kind = robot.joints()[sweep.index].kind;
     let fit = |s: &Sweep, c: &FitConfig| fit_axis(&s.joint, kind, &s.samples, centre_camera, c);
-    match fit(sweep, &config.sweep.fit) {
-        Ok(f) => Ok(f),
+    match fit(&sweep, &config.sweep.fit) {
+        Ok(f) => Ok((sweep, f)),
         // Lost frames or a slip of the tracker (a motion that is not one
         // rotation per encoder unit): again, from the zero-reference pose.
         Err(e @ KinidError::IllConditionedAxis { .. }) => {
@@ -274,8 +279,14 @@ fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
                 max_travel: 0.5 * config.sweep.max_travel,
                 ..config.sweep
             };
-            let again = sweep_joint(robot, tracker, sweep.index, zero, centre_in_model, &smaller)?;
-            fit(&again, &config.sweep.fit).map_err(|e2| match e2 {
+            let mut again =
+                sweep_joint(robot, tracker, sweep.index, zero, centre_in_model, &smaller)?;
+            // The wider sweep says more about whether the scene moved.
+            if sweep.changed_fraction > again.changed_fraction {
+                again.changed_fraction = sweep.changed_fraction;
+                again.moves_camera = sweep.moves_camera;
+            }
+            let f = fit(&again, &config.sweep.fit).map_err(|e2| match e2 {
                 KinidError::IllConditionedAxis { joint, reason } => {
                     KinidError::IllConditionedAxis {
                         joint,
@@ -283,7 +294,8 @@ fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
                     }
                 }
                 other => other,
-            })
+            })?;
+            Ok((again, f))
         }
         Err(e) => Err(e),
     }

@@ -16,8 +16,8 @@
 //!    Δ = 0, `ξ̂ = Σ log(P_k P_0⁻¹) Δ_k / Σ Δ_k²`, with no constraint, gives
 //!    the screw of the whole sweep: its rotation per encoder unit `|ω̂|`
 //!    (≈ 1 for a revolute joint with the right gear ratio, ≈ 0 for a
-//!    prismatic one) and its pitch classify the joint (eq. 4.13–4.17 in
-//!    least-squares form).
+//!    prismatic one) classifies the joint (eq. 4.13–4.17 in least-squares
+//!    form); its pitch is reported ([`AxisFit::pitch`]), not tested.
 //! 2. Gauss–Newton on `Σ_k ‖log(exp(−ξ Δ_k) P_k P_ref⁻¹)‖²_W` over the
 //!    constrained twist (2 parameters of direction, 2 of position) and the
 //!    reference pose (6), with `W` the inverse residual variances of
@@ -193,8 +193,12 @@ pub fn fit_axis(
         .collect();
     if keep.len() < samples.len() && keep.len() >= config.min_samples {
         let outliers = samples.len() - keep.len();
-        fit = fit_core(joint, declared, &keep, centre, config)?.0;
-        fit.outliers = outliers;
+        // A refit that fails (e.g. the span shrank below the minimum)
+        // leaves the first fit.
+        if let Ok((refit, _)) = fit_core(joint, declared, &keep, centre, config) {
+            fit = refit;
+            fit.outliers = outliers;
+        }
     }
     if fit.axis_std_rad > config.max_axis_std_rad || fit.point_std_m > config.max_point_std_m {
         return Err(KinidError::IllConditionedAxis {

@@ -30,6 +30,24 @@ pub fn checked_target(
     Ok(JointTarget::new(&joint.name, position, speed))
 }
 
+/// `[lower + margin, upper − margin]` of `joint`, or
+/// [`KinidError::InvalidInput`] naming the joint if its range is narrower
+/// than twice the margin (`f64::clamp` would panic on it).
+pub fn inner_range(joint: &JointInfo, margin: f64) -> Result<(f64, f64), KinidError> {
+    let (lo, hi) = (joint.limits.lower + margin, joint.limits.upper - margin);
+    if lo <= hi {
+        Ok((lo, hi))
+    } else {
+        Err(KinidError::InvalidInput {
+            stage: "joint range",
+            reason: format!(
+                "joint {:?}: range [{}, {}] is narrower than twice the margin {margin}",
+                joint.name, joint.limits.lower, joint.limits.upper
+            ),
+        })
+    }
+}
+
 /// Commands every joint to `positions` (the robot's joint order), each at
 /// `speed_fraction` of its maximum speed, after checking all of them.
 ///
@@ -92,5 +110,47 @@ pub fn grab<R: DepthCamera + ?Sized>(robot: &mut R) -> Result<Option<RgbdFrame>,
         Ok(f) => Ok(Some(f)),
         Err(amb_hw::HwError::Timeout { .. }) => Ok(None),
         Err(e) => Err(e.into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use amb_hw::{JointKind, JointLimits};
+
+    fn joint(lower: f64, upper: f64) -> JointInfo {
+        JointInfo {
+            name: "j".into(),
+            kind: JointKind::Revolute,
+            limits: JointLimits {
+                lower,
+                upper,
+                max_speed: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn targets_outside_the_range_are_refused_and_nothing_is_clamped() {
+        let j = joint(-1.0, 1.0);
+        assert!(checked_target(&j, 1.0, 0.5).is_ok());
+        assert!(matches!(
+            checked_target(&j, 1.0 + 1e-9, 0.5),
+            Err(KinidError::LimitViolation { .. })
+        ));
+        assert!(matches!(
+            checked_target(&j, f64::NAN, 0.5),
+            Err(KinidError::LimitViolation { .. })
+        ));
+        // Speeds are capped at the joint's maximum; a bad speed means the maximum.
+        assert_eq!(checked_target(&j, 0.0, 5.0).unwrap().speed, 1.0);
+        assert_eq!(checked_target(&j, 0.0, f64::NAN).unwrap().speed, 1.0);
+    }
+
+    #[test]
+    fn a_range_narrower_than_twice_the_margin_is_an_error_not_a_panic() {
+        assert_eq!(inner_range(&joint(-1.0, 1.0), 0.25).unwrap(), (-0.75, 0.75));
+        let err = inner_range(&joint(0.0, 0.01), 0.035).unwrap_err();
+        assert!(err.to_string().contains("narrower"), "{err}");
     }
 }

@@ -156,6 +156,16 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             ),
         });
     }
+    if !(config.step > 0.0 && config.frame_rate_hz > 0.0 && info.limits.max_speed > 0.0) {
+        return Err(KinidError::InvalidConfig {
+            field: "ScanConfig::step/frame_rate_hz",
+            value: format!(
+                "step {}, rate {}, joint speed {}",
+                config.step, config.frame_rate_hz, info.limits.max_speed
+            ),
+            reason: "must all be positive",
+        });
+    }
     let speed = config.step * config.frame_rate_hz;
     // The joint may be slower than asked: then only every `per_step`-th
     // frame is processed, so that processed frames stay `step` apart.
@@ -197,7 +207,11 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         let nominal = ((target - from).abs() / config.step).ceil() as usize;
         from = target;
         let mut count = 0usize;
-        for _ in 0..2 * per_step * nominal + 60 {
+        for _ in 0..per_step
+            .saturating_mul(nominal)
+            .saturating_mul(2)
+            .saturating_add(60)
+        {
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             count += 1;
@@ -290,7 +304,7 @@ pub struct PruneConfig {
     /// noise at 0.7 m).
     pub static_m: f32,
     /// A surfel whose pixel's depth changed by more than this moved,
-    /// metres. Default 6 mm.
+    /// metres. Default 4 mm.
     pub moved_m: f32,
     /// Speed of the test motions as a fraction of the joint's maximum.
     /// Default 1.
@@ -373,7 +387,8 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
             return None;
         }
         let px = k.project(pc).filter(|px| k.contains(*px))?;
-        Some((px.y as usize * w + px.x as usize, pc.z))
+        let (u, v) = (px.x.round() as usize, px.y.round() as usize);
+        (u < w && v < k.height as usize).then_some((v * w + u, pc.z))
     };
     let residual = |frame: &amb_hw::RgbdFrame, at: Option<(usize, f32)>| -> Option<f32> {
         let (i, z0) = at?;
@@ -404,16 +419,13 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
         tracker_config,
     )?;
     let mut votes = vec![(0u32, 0u32); positions.len()];
-    let step = 0.5f64.to_radians();
     for sign in [1.0, -1.0] {
-        let target = (q[index] + sign * config.delta).clamp(
-            info.limits.lower + config.limit_margin,
-            info.limits.upper - config.limit_margin,
-        );
+        let range = crate::robot::inner_range(info, config.limit_margin)?;
+        let target = (q[index] + sign * config.delta).clamp(range.0, range.1);
         if (target - q[index]).abs() < 0.25 * config.delta {
             continue;
         }
-        let speed = (step * 30.0).max(config.speed_fraction * info.limits.max_speed);
+        let speed = config.speed_fraction * info.limits.max_speed;
         robot.command(&[checked_target(info, target, speed)?])?;
         let mut last = None;
         for _ in 0..2000 {

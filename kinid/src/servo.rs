@@ -402,6 +402,9 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             let up = q[j] + probe <= info.limits.upper - config.limit_margin;
             let signed = if up { probe } else { -probe };
             if !(info.limits.contains(q[j] + signed)) {
+                // Not probed at this pose: the column is zero, not stale.
+                jac[(0, c)] = 0.0;
+                jac[(1, c)] = 0.0;
                 continue;
             }
             let mut p = q.clone();
@@ -436,10 +439,8 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         let mut delta = vec![0.0; q.len()];
         for (c, &j) in moved.iter().enumerate() {
             let lim = infos[j].limits;
-            let t = (q[j] + dq[c]).clamp(
-                lim.lower + config.limit_margin,
-                lim.upper - config.limit_margin,
-            );
+            let (lo, hi) = crate::robot::inner_range(&infos[j], config.limit_margin)?;
+            let t = (q[j] + dq[c]).clamp(lo, hi);
             // A joint already inside the margin is not pushed further out.
             p[j] = if lim.contains(t) { t } else { q[j] };
             delta[j] = p[j] - q[j];

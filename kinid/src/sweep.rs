@@ -108,8 +108,9 @@ fn changed_fraction(a: &DepthImage, b: &DepthImage, threshold: f32) -> f64 {
             }
         }
     }
+    // No pixel with depth in both frames says nothing about the scene.
     if both == 0 {
-        1.0
+        0.0
     } else {
         changed as f64 / both as f64
     }
@@ -144,6 +145,27 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         JointKind::Revolute => (config.max_angle, config.limit_margin_rad, config.step_rad),
         JointKind::Prismatic => (config.max_travel, config.limit_margin_m, config.step_m),
     };
+    if q0.len() != robot.joints().len() {
+        return Err(KinidError::InvalidInput {
+            stage: "sweep",
+            reason: format!(
+                "{} zero-reference positions for {} joints",
+                q0.len(),
+                robot.joints().len()
+            ),
+        });
+    }
+    if !(step > 0.0 && config.frame_rate_hz > 0.0 && info.limits.max_speed > 0.0) {
+        return Err(KinidError::InvalidConfig {
+            field: "SweepConfig::step_rad/step_m/frame_rate_hz",
+            value: format!(
+                "step {step}, rate {}, joint speed {}",
+                config.frame_rate_hz, info.limits.max_speed
+            ),
+            reason: "must all be positive",
+        });
+    }
+    let range = crate::robot::inner_range(&info, margin)?;
     let speed = step * config.frame_rate_hz;
     let every = config.track_every.max(1);
     let start = q0[index];
@@ -155,12 +177,11 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         samples.push((0.0, affine_f64(&r.camera_from_model)));
     }
     for sign in [1.0, -1.0] {
-        let target =
-            (start + sign * max).clamp(info.limits.lower + margin, info.limits.upper - margin);
+        let target = (start + sign * max).clamp(range.0, range.1);
         robot.command(&[checked_target(&info, target, speed)?])?;
         let nominal = ((target - start).abs() / step).ceil() as usize;
         let mut last_frame = None;
-        for _ in 0..2 * nominal + 60 {
+        for _ in 0..nominal.saturating_mul(2).saturating_add(60) {
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             frames += 1;
@@ -231,16 +252,14 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             }
         }
     }
-    if tracker.lost_in_row() > 0 {
-        // Back at the zero reference the hand is where it was: try there.
-        let frame = settle(robot, 600, "sweep")?;
-        if tracker.track(&frame)?.is_none() {
-            return Err(KinidError::TrackingLost {
-                stage: "sweep",
-                joint: info.name.clone(),
-                reason: "the hand was not found again back at the zero reference".into(),
-            });
-        }
+    // Back at the zero reference, settled; the hand is where it was.
+    let frame = settle(robot, 600, "sweep")?;
+    if tracker.lost_in_row() > 0 && tracker.track(&frame)?.is_none() {
+        return Err(KinidError::TrackingLost {
+            stage: "sweep",
+            joint: info.name.clone(),
+            reason: "the hand was not found again back at the zero reference".into(),
+        });
     }
     Ok(Sweep {
         joint: info.name,

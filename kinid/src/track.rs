@@ -67,10 +67,11 @@ impl HandTracker {
     }
 
     /// Places the model at `camera_from_model` (e.g. a pose predicted by a
-    /// kinematic model) and forgets the velocity.
+    /// kinematic model), forgets the velocity and the lost-frame count.
     pub fn reset(&mut self, camera_from_model: Affine3A) {
         self.last = camera_from_model;
         self.velocity = None;
+        self.lost_in_row = 0;
         self.tracker.set_camera_from_model(camera_from_model);
     }
 
