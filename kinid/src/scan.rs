@@ -257,26 +257,19 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
     }
     let pose = tracker.camera_from_model();
     // The zero-reference pose, measured against the finished model.
-    let frame = settle(robot, 600, "hand model")?;
     let t0 = Instant::now();
-    let placed = OrientedBox::new(
-        pose * crop_in_model.camera_from_box(),
-        crop_in_model.half_extents(),
+    let camera_from_model = align_at_rest(
+        robot,
+        (&model, &crop_in_model),
+        pose,
+        (&config.cloud, &config.icp),
+        ("hand model", &info.name),
     )?;
-    let cloud = OrganisedCloud::from_frame(&frame, &config.cloud, Some(&placed))?;
-    let result = Aligner::new().align(&model, &cloud, pose, &config.icp)?;
-    if !matches!(result.status, Status::Converged | Status::MaxIterations) {
-        return Err(KinidError::TrackingLost {
-            stage: "hand model",
-            joint: info.name.clone(),
-            reason: format!("final alignment: {:?}", result.status),
-        });
-    }
     compute += t0.elapsed().as_secs_f64();
     Ok(HandModel {
         model,
         crop_in_model,
-        camera_from_model: result.camera_from_model,
+        camera_from_model,
         joint: info.name,
         turn: (lo, hi),
         frames,
@@ -471,21 +464,13 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
     let removed = keep.iter().filter(|k| !**k).count();
     let tested = seen.iter().filter(|s| **s).count();
     hand.model.retain(&keep)?;
-    let frame = settle(robot, 600, "hand pruning")?;
-    let placed = OrientedBox::new(
-        pose * hand.crop_in_model.camera_from_box(),
-        hand.crop_in_model.half_extents(),
+    hand.camera_from_model = align_at_rest(
+        robot,
+        (&hand.model, &hand.crop_in_model),
+        pose,
+        (&CloudConfig::default(), &IcpConfig::default()),
+        ("hand pruning", &info.name),
     )?;
-    let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&placed))?;
-    let result = Aligner::new().align(&hand.model, &cloud, pose, &IcpConfig::default())?;
-    if !matches!(result.status, Status::Converged | Status::MaxIterations) {
-        return Err(KinidError::TrackingLost {
-            stage: "hand pruning",
-            joint: info.name.clone(),
-            reason: format!("the pruned model does not align: {:?}", result.status),
-        });
-    }
-    hand.camera_from_model = result.camera_from_model;
     Ok(PruneReport {
         joint: info.name.clone(),
         tested,
@@ -494,82 +479,34 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
     })
 }
 
-/// [`prune_static`] at several positions of the turning joint, so that
-/// every side of the hand is tested: the robot turns `hand.joint` to each
-/// of `offsets` (rad from where it stands, kept inside the scan's turn),
-/// tracking the hand, prunes there, and comes back.
+/// Measures the model's pose in a settled frame by ICP from `pose`, inside
+/// the crop box placed there: the zero-reference pose after the scan and
+/// after pruning.
 ///
 /// # Errors
-/// As [`prune_static`], and [`KinidError::TrackingLost`] if the hand is
-/// lost while turning.
-pub fn prune_static_around<R: Actuators + DepthCamera + ?Sized>(
+/// [`KinidError::TrackingLost`] naming `stage` and `joint` if ICP neither
+/// converges nor runs to its cap; device, surfel and ICP errors.
+fn align_at_rest<R: Actuators + DepthCamera + ?Sized>(
     robot: &mut R,
-    hand: &mut HandModel,
-    offsets: &[f64],
-    config: &PruneConfig,
-) -> Result<Vec<PruneReport>, KinidError> {
-    let joints = robot.joints().to_vec();
-    let index = joints
-        .iter()
-        .position(|j| j.name == hand.joint)
-        .ok_or_else(|| KinidError::UnknownJoint {
-            stage: "hand pruning",
-            joint: hand.joint.clone(),
-        })?;
-    let info = joints[index].clone();
-    let q0 = robot.read_positions()?.positions[index];
-    let home = hand.camera_from_model;
-    let speed = 30f64.to_radians().min(info.limits.max_speed);
-    let mut reports = Vec::new();
-    let turn_to = |robot: &mut R, hand: &mut HandModel, target: f64| -> Result<(), KinidError> {
-        let mut tracker = HandTracker::new(
-            hand.model.clone(),
-            hand.camera_from_model,
-            Some(hand.crop_in_model),
-            TrackerConfig::default(),
-        )?;
-        robot.command(&[checked_target(&info, target, speed)?])?;
-        for _ in 0..3000 {
-            let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
-            tracker.track(&frame)?;
-            if tracker.lost_in_row() > 10 {
-                return Err(KinidError::TrackingLost {
-                    stage: "hand pruning",
-                    joint: info.name.clone(),
-                    reason: "lost while turning the hand".into(),
-                });
-            }
-            if settled {
-                break;
-            }
-        }
-        hand.camera_from_model = tracker.camera_from_model();
-        Ok(())
-    };
-    for &offset in offsets {
-        let target = (q0 + offset).clamp(hand.turn.0, hand.turn.1);
-        if (target - q0).abs() > 1e-6 {
-            turn_to(robot, hand, target)?;
-        }
-        reports.push(prune_static(robot, hand, config)?);
-        if (target - q0).abs() > 1e-6 {
-            turn_to(robot, hand, q0)?;
-        }
-    }
-    // The zero-reference pose against the pruned model.
-    let frame = settle(robot, 600, "hand pruning")?;
+    hand: (&SurfelModel, &OrientedBox),
+    pose: Affine3A,
+    (cloud, icp): (&CloudConfig, &IcpConfig),
+    (stage, joint): (&'static str, &str),
+) -> Result<Affine3A, KinidError> {
+    let (model, crop_in_model) = hand;
+    let frame = settle(robot, 600, stage)?;
     let placed = OrientedBox::new(
-        hand.camera_from_model * hand.crop_in_model.camera_from_box(),
-        hand.crop_in_model.half_extents(),
+        pose * crop_in_model.camera_from_box(),
+        crop_in_model.half_extents(),
     )?;
-    let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&placed))?;
-    let start = if reports.is_empty() {
-        home
-    } else {
-        hand.camera_from_model
-    };
-    let result = Aligner::new().align(&hand.model, &cloud, start, &IcpConfig::default())?;
-    hand.camera_from_model = result.camera_from_model;
-    Ok(reports)
+    let cloud = OrganisedCloud::from_frame(&frame, cloud, Some(&placed))?;
+    let result = Aligner::new().align(model, &cloud, pose, icp)?;
+    if !matches!(result.status, Status::Converged | Status::MaxIterations) {
+        return Err(KinidError::TrackingLost {
+            stage,
+            joint: joint.to_owned(),
+            reason: format!("alignment at rest: {:?}", result.status),
+        });
+    }
+    Ok(result.camera_from_model)
 }

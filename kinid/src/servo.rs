@@ -159,7 +159,7 @@ impl HandTemplate {
             .filter_map(|(u, v)| frame.depth.get(u, v))
             .filter(|z| amb_hw::is_valid_depth(*z))
             .collect();
-        let far = near_segment_end(zs, 0.03);
+        let far = amb_surfel::connected_depth_end(zs, 0.03);
         let mask = GrayImage::from_fn(u1 - u0, v1 - v0, |x, y| {
             let z = frame.depth.get(u0 + x, v0 + y).unwrap_or(f32::NAN);
             image::Luma([
@@ -304,20 +304,6 @@ impl HandTemplate {
         ];
         Ok(self.last)
     }
-}
-
-/// The end of the run of depths connected to the nearest one by steps
-/// smaller than `max_gap` (metres), or `None` without depths.
-fn near_segment_end(mut zs: Vec<f32>, max_gap: f32) -> Option<f32> {
-    zs.sort_by(f32::total_cmp);
-    let mut end = *zs.first()?;
-    for &z in &zs[1..] {
-        if z - end >= max_gap {
-            break;
-        }
-        end = z;
-    }
-    Some(end)
 }
 
 /// `image` at half resolution (2×2 box average).

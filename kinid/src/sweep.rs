@@ -234,8 +234,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         }
         // Back to the zero reference, tracking (and sampling) on the way.
         robot.command(&[checked_target(&info, start, speed)?])?;
-        let nominal = ((target - start).abs() / step).ceil() as usize;
-        for _ in 0..2 * nominal + 60 {
+        for _ in 0..nominal.saturating_mul(2).saturating_add(60) {
             let settled = robot.is_settled()?;
             let Some(frame) = grab(robot)? else { continue };
             frames += 1;

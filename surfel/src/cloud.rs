@@ -237,18 +237,11 @@ impl OrientedBox {
         let [u0, v0, u1, v1] = rect;
         let w = depth.width();
         let z = depth.as_slice();
-        let mut zs: Vec<f32> = (v0..v1)
+        let zs: Vec<f32> = (v0..v1)
             .flat_map(|v| (u0..u1).map(move |u| z[(v * w + u) as usize]))
             .filter(|&d| is_valid_depth(d))
             .collect();
-        zs.sort_by(f32::total_cmp);
-        let mut end = zs[0];
-        for &d in &zs[1..] {
-            if d - end >= max_gap {
-                break;
-            }
-            end = d;
-        }
+        let end = connected_depth_end(zs, max_gap).unwrap_or(f32::NEG_INFINITY);
         let c = thesis.camera_from_box.translation.z;
         let (near, far) = (
             c - thesis.half_extents.z,
@@ -1043,4 +1036,28 @@ pub fn erode_mask(mask: &[bool], width: usize, height: usize, r: usize) -> Vec<b
     let mut out = vec![false; mask.len()];
     pass(&rows, &mut out, height, width, 1, width);
     out
+}
+
+/// The far end of the run of depths connected to the nearest one: `depths`
+/// sorted, followed from the smallest while consecutive values differ by
+/// less than `max_gap` (metres); `None` for no depths. What
+/// [`OrientedBox::from_image_box_connected`] uses to find how deep an
+/// object in front of its background reaches.
+///
+/// ```
+/// // A hand from 0.60 to 0.66 m, the wall at 1.9 m.
+/// let end = amb_surfel::connected_depth_end(vec![1.9, 0.60, 0.62, 0.64, 0.66, 1.9], 0.03);
+/// assert_eq!(end, Some(0.66));
+/// assert_eq!(amb_surfel::connected_depth_end(vec![], 0.03), None);
+/// ```
+pub fn connected_depth_end(mut depths: Vec<f32>, max_gap: f32) -> Option<f32> {
+    depths.sort_by(f32::total_cmp);
+    let mut end = *depths.first()?;
+    for &d in &depths[1..] {
+        if d - end >= max_gap {
+            break;
+        }
+        end = d;
+    }
+    Some(end)
 }

@@ -68,7 +68,9 @@ pub mod ply;
 pub mod surfel;
 
 pub use association::{Association, Associator, Match, associate, nearest_neighbours};
-pub use cloud::{CloudConfig, OrganisedCloud, OrientedBox, erode_mask, surfel_radius};
+pub use cloud::{
+    CloudConfig, OrganisedCloud, OrientedBox, connected_depth_end, erode_mask, surfel_radius,
+};
 pub use error::SurfelError;
 pub use fusion::{
     ConfidenceRules, FusionConfig, FusionReport, FusionRules, MergeConfig, MergeTrigger, fuse,
