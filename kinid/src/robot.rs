@@ -89,7 +89,7 @@ pub fn settle<R: Actuators + DepthCamera + ?Sized>(
 ) -> Result<RgbdFrame, KinidError> {
     for _ in 0..max_frames {
         let settled = robot.is_settled()?;
-        if let Some(frame) = grab(robot)?
+        if let Some(frame) = next_frame(robot, settled)?
             && settled
         {
             return Ok(frame);
@@ -109,6 +109,25 @@ pub fn grab<R: DepthCamera + ?Sized>(robot: &mut R) -> Result<Option<RgbdFrame>,
     match robot.grab() {
         Ok(f) => Ok(Some(f)),
         Err(amb_hw::HwError::Timeout { .. }) => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// The next frame if it is `wanted`; otherwise the frame is let go by
+/// ([`DepthCamera::skip`], which costs a simulator no rendering) and the
+/// answer is `None`, as it is for a dropped frame.
+///
+/// # Errors
+/// Device errors other than a timeout.
+pub fn next_frame<R: DepthCamera + ?Sized>(
+    robot: &mut R,
+    wanted: bool,
+) -> Result<Option<RgbdFrame>, KinidError> {
+    if wanted {
+        return grab(robot);
+    }
+    match robot.skip() {
+        Ok(()) | Err(amb_hw::HwError::Timeout { .. }) => Ok(None),
         Err(e) => Err(e.into()),
     }
 }
@@ -145,6 +164,62 @@ mod tests {
         // Speeds are capped at the joint's maximum; a bad speed means the maximum.
         assert_eq!(checked_target(&j, 0.0, 5.0).unwrap().speed, 1.0);
         assert_eq!(checked_target(&j, 0.0, f64::NAN).unwrap().speed, 1.0);
+    }
+
+    /// A camera that counts grabs and skips and fails as told.
+    struct Counting {
+        grabs: usize,
+        skips: usize,
+        fail: Option<amb_hw::HwError>,
+    }
+
+    impl DepthCamera for Counting {
+        fn intrinsics(&self) -> amb_hw::Intrinsics {
+            amb_hw::Intrinsics::kinect_v1()
+        }
+        fn grab(&mut self) -> Result<RgbdFrame, amb_hw::HwError> {
+            self.grabs += 1;
+            if let Some(e) = self.fail.take() {
+                return Err(e);
+            }
+            Ok(RgbdFrame {
+                depth: amb_hw::DepthImage::new(4, 3),
+                colour: amb_hw::image::RgbImage::new(4, 3),
+                intrinsics: self.intrinsics(),
+                timestamp: 0.0,
+                sequence: self.grabs as u64,
+            })
+        }
+        fn skip(&mut self) -> Result<(), amb_hw::HwError> {
+            self.skips += 1;
+            self.fail.take().map_or(Ok(()), Err)
+        }
+    }
+
+    #[test]
+    fn frames_not_wanted_are_skipped_and_timeouts_are_no_frame() {
+        let mut cam = Counting {
+            grabs: 0,
+            skips: 0,
+            fail: None,
+        };
+        assert!(next_frame(&mut cam, true).unwrap().is_some());
+        assert!(next_frame(&mut cam, false).unwrap().is_none());
+        assert_eq!((cam.grabs, cam.skips), (1, 1));
+        for wanted in [true, false] {
+            cam.fail = Some(amb_hw::HwError::Timeout {
+                device: "cam".into(),
+                after_s: 0.03,
+            });
+            assert!(next_frame(&mut cam, wanted).unwrap().is_none());
+            cam.fail = Some(amb_hw::HwError::Disconnected {
+                device: "cam".into(),
+            });
+            assert!(matches!(
+                next_frame(&mut cam, wanted),
+                Err(KinidError::Hw(amb_hw::HwError::Disconnected { .. }))
+            ));
+        }
     }
 
     #[test]

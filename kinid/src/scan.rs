@@ -20,7 +20,7 @@ use amb_surfel::{
 use glam::{Affine3A, Vec3};
 
 use crate::KinidError;
-use crate::robot::{checked_target, grab, settle};
+use crate::robot::{checked_target, next_frame, settle};
 use crate::track::HandTracker;
 
 /// Parameters of [`build_hand_model`].
@@ -213,11 +213,11 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             .saturating_add(60)
         {
             let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
             count += 1;
-            if !count.is_multiple_of(per_step) && !settled {
+            let wanted = count.is_multiple_of(per_step) || settled;
+            let Some(frame) = next_frame(robot, wanted)? else {
                 continue;
-            }
+            };
             let t0 = Instant::now();
             frames += 1;
             match tracker.track(&frame)? {
@@ -302,6 +302,9 @@ pub struct PruneConfig {
     /// Speed of the test motions as a fraction of the joint's maximum.
     /// Default 1.
     pub speed_fraction: f64,
+    /// Track every n-th frame of the test motions (the others are let go
+    /// by); the last frame of each motion is always tracked. Default 2.
+    pub track_every: usize,
 }
 
 impl Default for PruneConfig {
@@ -313,6 +316,7 @@ impl Default for PruneConfig {
             static_m: 0.0025,
             moved_m: 0.004,
             speed_fraction: 1.0,
+            track_every: 2,
         }
     }
 }
@@ -412,6 +416,7 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
         tracker_config,
     )?;
     let mut votes = vec![(0u32, 0u32); positions.len()];
+    let every = config.track_every.max(1);
     for sign in [1.0, -1.0] {
         let range = crate::robot::inner_range(info, config.limit_margin)?;
         let target = (q[index] + sign * config.delta).clamp(range.0, range.1);
@@ -421,9 +426,12 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
         let speed = config.speed_fraction * info.limits.max_speed;
         robot.command(&[checked_target(info, target, speed)?])?;
         let mut last = None;
-        for _ in 0..2000 {
+        for count in 1..=2000usize {
             let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
+            let wanted = settled || count.is_multiple_of(every);
+            let Some(frame) = next_frame(robot, wanted)? else {
+                continue;
+            };
             tracker.track(&frame)?;
             last = Some(frame);
             if settled {
@@ -447,9 +455,12 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
             }
         }
         robot.command(&[checked_target(info, q[index], speed)?])?;
-        for _ in 0..2000 {
+        for count in 1..=2000usize {
             let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
+            let wanted = settled || count.is_multiple_of(every);
+            let Some(frame) = next_frame(robot, wanted)? else {
+                continue;
+            };
             tracker.track(&frame)?;
             if settled {
                 break;

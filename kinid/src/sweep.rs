@@ -14,7 +14,7 @@ use glam::{DAffine3, Vec3};
 
 use crate::KinidError;
 use crate::identify::FitConfig;
-use crate::robot::{checked_target, grab, settle};
+use crate::robot::{checked_target, next_frame, settle};
 use crate::track::HandTracker;
 
 /// Parameters of [`sweep_joint`].
@@ -183,11 +183,11 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         let mut last_frame = None;
         for _ in 0..nominal.saturating_mul(2).saturating_add(60) {
             let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
             frames += 1;
-            if !frames.is_multiple_of(every) && !settled {
+            let wanted = frames.is_multiple_of(every) || settled;
+            let Some(frame) = next_frame(robot, wanted)? else {
                 continue;
-            }
+            };
             let q = robot.read_positions()?.positions[index];
             let stop = match tracker.track(&frame)? {
                 Some(r) => {
@@ -236,11 +236,11 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         robot.command(&[checked_target(&info, start, speed)?])?;
         for _ in 0..nominal.saturating_mul(2).saturating_add(60) {
             let settled = robot.is_settled()?;
-            let Some(frame) = grab(robot)? else { continue };
             frames += 1;
-            if !frames.is_multiple_of(every) && !settled {
+            let wanted = frames.is_multiple_of(every) || settled;
+            let Some(frame) = next_frame(robot, wanted)? else {
                 continue;
-            }
+            };
             let q = robot.read_positions()?.positions[index];
             match tracker.track(&frame)? {
                 Some(r) => samples.push((q - start, affine_f64(&r.camera_from_model))),

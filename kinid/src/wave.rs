@@ -630,7 +630,7 @@ fn move_and_settle<R: Actuators + DepthCamera + ?Sized>(
         if robot.is_settled()? {
             return Ok(());
         }
-        robot.grab()?;
+        robot.skip()?;
     }
     if robot.is_settled()? {
         return Ok(());
@@ -660,43 +660,64 @@ fn record_episode<R: Actuators + DepthCamera + ?Sized>(
     let mut flows = Vec::new();
     let mut input = Vec::new();
     let gap = config.flow_gap;
-    // The last `gap` frames (grey) and encoder readings, oldest first.
-    let mut past: std::collections::VecDeque<(GrayImage, f64)> =
-        std::collections::VecDeque::with_capacity(gap + 1);
-    let frame = robot.grab()?;
-    past.push_back((
-        luma(&frame.colour),
-        robot.read_positions()?.positions[index],
-    ));
     let stride = config.flow_stride.max(1);
+    // Frame k is the newer end of a flow when k is a multiple of the stride
+    // (and k ≥ gap), and the older end of one when k + gap is; the frames
+    // that are neither are let go by without being looked at.
+    let older_end = |k: usize| (k + gap).is_multiple_of(stride);
+    // Older ends still to be used (frame index, grey, encoder), oldest first.
+    let mut past: std::collections::VecDeque<(usize, GrayImage, f64)> =
+        std::collections::VecDeque::with_capacity(gap / stride + 2);
+    let frame = robot.grab()?;
+    if older_end(0) {
+        past.push_back((
+            0,
+            luma(&frame.colour),
+            robot.read_positions()?.positions[index],
+        ));
+    }
     let mut count = 0usize;
+    // Advances one frame; the timestamp of the frame if it was grabbed.
     let mut record = |robot: &mut R,
                       flows: &mut Vec<BlockFlow>,
                       input: &mut Vec<f64>|
-     -> Result<f64, KinidError> {
+     -> Result<Option<(usize, f64)>, KinidError> {
+        count += 1;
+        let k = count;
+        let newer_end = k >= gap && k.is_multiple_of(stride);
+        if !newer_end && !older_end(k) {
+            robot.skip()?;
+            return Ok(None);
+        }
         let frame = robot.grab()?;
         let next = luma(&frame.colour);
         let now = robot.read_positions()?.positions[index];
-        count += 1;
-        if past.len() == gap
-            && let Some((old, theta)) = past.pop_front()
-            && count.is_multiple_of(stride)
+        while past.front().is_some_and(|(i, ..)| i + gap < k) {
+            past.pop_front();
+        }
+        if newer_end
+            && past.front().is_some_and(|(i, ..)| i + gap == k)
+            && let Some((_, old, theta)) = past.pop_front()
         {
             flows.push(block_flow(&old, &next, &config.flow)?);
             input.push(now - theta);
         }
-        past.push_back((next, now));
-        Ok(frame.timestamp)
+        if older_end(k) {
+            past.push_back((k, next, now));
+        }
+        Ok(Some((k, frame.timestamp)))
     };
 
     // Hold still; the hold frames also measure the frame rate.
     let t_start = frame.timestamp;
-    let hold = ((config.hold_s * config.frame_rate_hz).round() as usize).max(2);
-    let mut t_last = t_start;
+    let hold = ((config.hold_s * config.frame_rate_hz).round() as usize).max(2 * stride);
+    let (mut k_last, mut t_last) = (0, t_start);
     for _ in 0..hold {
-        t_last = record(robot, &mut flows, &mut input)?;
+        if let Some((k, t)) = record(robot, &mut flows, &mut input)? {
+            (k_last, t_last) = (k, t);
+        }
     }
-    let measured = hold as f64 / (t_last - t_start);
+    let measured = k_last as f64 / (t_last - t_start);
     let rate = if measured.is_finite() && measured > 0.0 {
         measured
     } else {

@@ -229,7 +229,8 @@ pub struct RgbdFrame {
     pub intrinsics: Intrinsics,
     /// Capture time in seconds since the device started.
     pub timestamp: f64,
-    /// Frame counter of the device, increasing by one per delivered frame.
+    /// Frame counter of the device, increasing by one per frame it produced,
+    /// including frames let go by with [`crate::DepthCamera::skip`].
     pub sequence: u64,
 }
 

@@ -57,6 +57,19 @@ pub trait DepthCamera: Send {
     /// [`HwError::Timeout`] when no frame arrives in time (a dropped frame),
     /// [`HwError::Disconnected`] or [`HwError::DeviceFault`] otherwise.
     fn grab(&mut self) -> Result<RgbdFrame, HwError>;
+
+    /// Waits for the next frame and lets it go without delivering it, for
+    /// code that needs only every n-th frame or is waiting for motion to end.
+    /// The default grabs and drops the frame (a streaming camera sends it
+    /// anyway); an implementation that has to produce each frame, such as a
+    /// simulator that renders it, may skip that work. Time advances by one
+    /// frame either way.
+    ///
+    /// # Errors
+    /// As [`DepthCamera::grab`].
+    fn skip(&mut self) -> Result<(), HwError> {
+        self.grab().map(drop)
+    }
 }
 
 /// A colour camera with discrete zoom levels (thesis 7.3: the pan-tilt-zoom

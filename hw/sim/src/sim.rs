@@ -553,6 +553,16 @@ impl World {
         }
     }
 
+    /// Moves the injected occluder on by one frame, rendered or not.
+    fn advance_occluder(&mut self) {
+        if let Some(o) = &mut self.occluder {
+            o.elapsed += 1;
+            if o.elapsed > o.frames {
+                self.occluder = None;
+            }
+        }
+    }
+
     fn render(&mut self) -> (DepthImage, RgbImage) {
         let world_from_camera = self.world_from_camera();
         let camera_from_world = world_from_camera.inverse();
@@ -598,11 +608,8 @@ impl World {
                 Vec3::new(0.5, 0.2, 0.2),
                 3000,
             ));
-            o.elapsed += 1;
-            if o.elapsed > o.frames {
-                self.occluder = None;
-            }
         }
+        self.advance_occluder();
         let draw: Vec<DrawItem<'_>> = items
             .iter()
             .map(|(m, pose, colour, seed)| DrawItem {
@@ -730,6 +737,30 @@ impl DepthCamera for Sim {
             timestamp: w.time,
             sequence: w.sequence,
         })
+    }
+
+    /// Advances one frame without rendering it: time, motion, the occluder,
+    /// the sequence number and a pending dropped frame behave as for
+    /// [`DepthCamera::grab`]. A pending freeze takes the grab path, so that
+    /// the frame it repeats is the one a grab would have kept.
+    fn skip(&mut self) -> Result<(), HwError> {
+        let mut w = self.lock();
+        if w.freeze_frames > 0 {
+            drop(w);
+            return self.grab().map(drop);
+        }
+        w.step();
+        if w.drop_frames > 0 {
+            w.drop_frames -= 1;
+            let after_s = w.dt();
+            return Err(HwError::Timeout {
+                device: "simulated depth camera".into(),
+                after_s,
+            });
+        }
+        w.advance_occluder();
+        w.sequence += 1;
+        Ok(())
     }
 }
 

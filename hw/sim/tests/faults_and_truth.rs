@@ -18,6 +18,25 @@ fn dropped_frames_time_out_and_time_still_advances() {
 }
 
 #[test]
+fn skipped_frames_advance_time_motion_and_pending_drops() {
+    let mut sim = common::quiet_default();
+    sim.inject(Injection::DroppedFrames { frames: 1 }).unwrap();
+    assert!(matches!(sim.skip(), Err(HwError::Timeout { .. })));
+    let elbow = sim.joint_index("r_elbow").unwrap();
+    sim.command(&[amb_hw::JointTarget::new("r_elbow", 0.1, 0.1)])
+        .unwrap();
+    for _ in 0..9 {
+        sim.skip().unwrap();
+    }
+    let f = sim.grab().unwrap();
+    assert_eq!(f.sequence, 10, "a skipped frame counts in the sequence");
+    assert!((f.timestamp - 11.0 / 30.0).abs() < 1e-9);
+    // The servo moved 10 frames at 0.1 rad/s (the first grab found it at rest).
+    let q = sim.ground_truth().joint_positions()[elbow];
+    assert!((q - 10.0 * 0.1 / 30.0).abs() < 1e-9, "elbow at {q}");
+}
+
+#[test]
 fn frozen_camera_repeats_images_with_new_timestamps() {
     let mut sim = Sim::default_rig().unwrap(); // noise on: live frames differ
     sim.inject(Injection::FrozenCamera { frames: 2 }).unwrap();
