@@ -139,7 +139,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "axes": axes.iter().map(|a| serde_json::json!({
             "joint": a.joint, "side": a.side, "dir_err_deg": a.dir_err_deg, "pos_err_mm": a.pos_err_mm,
             "dir_std_deg": a.dir_std_deg, "pos_std_mm": a.pos_std_mm, "samples": a.samples,
-            "span_deg": a.span_deg, "lost": a.lost,
+            "span_deg": a.span_deg, "lost": a.lost, "hidden": a.hidden,
         })).collect::<Vec<_>>(),
         "grid_points": grid.points.len(),
         "grid_unreachable": grid.unreachable,
@@ -172,6 +172,7 @@ struct AxisScore {
     samples: usize,
     span_deg: f64,
     lost: usize,
+    hidden: usize,
 }
 
 /// The true axis of every swept joint in the camera frame at the zero
@@ -239,6 +240,7 @@ fn score_axes(sim: &Sim, result: &Bootstrap) -> Result<Vec<AxisScore>, Box<dyn s
             samples: fit.samples,
             span_deg: fit.span.to_degrees(),
             lost: sweep.lost,
+            hidden: sweep.hidden,
         });
         if moves_camera != sweep.moves_camera {
             eprintln!(

@@ -1,9 +1,24 @@
 //! Sweeping one joint while tracking the hand (thesis 4.2.4): the joint
 //! moves from the zero reference towards `+max_angle`, back through it to
 //! `−max_angle` and back again, every frame tracked, until the range,
-//! the joint's limits (less a margin), the image border or a loss of
-//! tracking stops it in that direction. Every tracked frame is a sample
-//! for [`fit_axis`](crate::identify::fit_axis).
+//! the joint's limits (less a margin), the image border, a loss of
+//! tracking or a partly hidden hand stops it in that direction. Every
+//! tracked frame of a well-seen hand is a sample for
+//! [`fit_axis`](crate::identify::fit_axis).
+//!
+//! A *partly hidden hand* is one whose ICP conditioning (the ratio of the
+//! smallest to the largest eigenvalue of the normalised `JᵀWJ`,
+//! [`amb_icp::IcpResult::conditioning`]) falls below
+//! [`SweepConfig::min_conditioning_ratio`] of its value at the zero
+//! reference: another link passing in front of the hand, or the hand
+//! turning edge-on. Such frames are not noisier so much as biased: on the
+//! simulated 7-DOF arm, where the hand passes behind the arm's upright link
+//! 8° into a sweep of `joint3`, the conditioning drops to 0.3 of its zero
+//! value and the tracked pose slides by 0.5° and 1 mm along the weak
+//! direction for the rest of the sweep, against 0.05° before; the axis
+//! fitted with those frames was 0.35° off, without them it is within the
+//! target. The hand coming close to another link is also where a sweep
+//! should stop for safety.
 //!
 //! Whether the joint moves the camera (a neck) or the hand is read from
 //! the image: a camera joint changes the depth of most of the scene, a
@@ -49,6 +64,11 @@ pub struct SweepConfig {
     /// Only every k-th frame is tracked and sampled (the joint moves
     /// `k × step` between samples). Default 2.
     pub track_every: usize,
+    /// A direction stops when the tracker's conditioning falls below this
+    /// fraction of its value at the zero reference (the hand partly
+    /// hidden, see the module docs); such frames are not sampled, on the
+    /// way out or back. `0` disables. Default 0.6.
+    pub min_conditioning_ratio: f64,
     /// The axis fit.
     pub fit: FitConfig,
 }
@@ -68,6 +88,7 @@ impl Default for SweepConfig {
             depth_change_m: 0.05,
             camera_motion_fraction: 0.5,
             track_every: 2,
+            min_conditioning_ratio: 0.6,
             fit: FitConfig::default(),
         }
     }
@@ -87,6 +108,9 @@ pub struct Sweep {
     pub reached: (f64, f64),
     /// Frames lost by the tracker.
     pub lost: usize,
+    /// Tracked frames not sampled because the hand was partly hidden
+    /// ([`SweepConfig::min_conditioning_ratio`]).
+    pub hidden: usize,
     /// Largest fraction of the scene (valid pixels in both frames) whose
     /// depth changed by more than `depth_change_m` between the zero
     /// reference and an end of the sweep.
@@ -173,8 +197,12 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
     let intrinsics = zero_frame.intrinsics;
     let mut samples = Vec::new();
     let (mut lost, mut frames, mut changed, mut reached) = (0, 0usize, 0.0f64, (0.0, 0.0));
+    let mut hidden = 0usize;
+    // Conditioning below this: the hand is partly hidden.
+    let mut min_conditioning = 0.0;
     if let Some(r) = tracker.track(&zero_frame)? {
         samples.push((0.0, affine_f64(&r.camera_from_model)));
+        min_conditioning = config.min_conditioning_ratio * r.conditioning;
     }
     for sign in [1.0, -1.0] {
         let target = (start + sign * max).clamp(range.0, range.1);
@@ -190,6 +218,10 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             };
             let q = robot.read_positions()?.positions[index];
             let stop = match tracker.track(&frame)? {
+                Some(r) if r.conditioning < min_conditioning => {
+                    hidden += 1;
+                    true
+                }
                 Some(r) => {
                     let centre = r.camera_from_model.transform_point3(centre_in_model);
                     let inside = intrinsics.project(centre).is_some_and(|px| {
@@ -243,6 +275,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             };
             let q = robot.read_positions()?.positions[index];
             match tracker.track(&frame)? {
+                Some(r) if r.conditioning < min_conditioning => hidden += 1,
                 Some(r) => samples.push((q - start, affine_f64(&r.camera_from_model))),
                 None => lost += 1,
             }
@@ -266,6 +299,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         samples,
         reached,
         lost,
+        hidden,
         changed_fraction: changed,
         moves_camera: changed > config.camera_motion_fraction,
         frames,

@@ -1,6 +1,6 @@
 //! The bootstrap on the simulator (noise and distractor on), reduced to
-//! one joint to keep the test short: the hand is found, centred, modelled,
-//! and the elbow's axis identified within 0.2° and 1 mm of the truth,
+//! one joint to keep the tests short: the hand is found, centred, modelled,
+//! and the joint's axis identified within 0.2° and 1 mm of the truth,
 //! with no fault.
 
 use amb_hw::{Actuators, DepthCamera};
@@ -66,4 +66,52 @@ fn the_elbow_axis_is_identified_on_the_default_rig() {
         assert!((a - b).abs() < 1e-3);
     }
     let _ = sim.grab().unwrap();
+}
+
+/// The true axis (direction, a point) of `name` at the current pose, in
+/// the camera frame.
+fn true_axis(sim: &Sim, name: &str) -> (glam::DVec3, glam::DVec3) {
+    let truth = sim.ground_truth();
+    let robot = truth.robot();
+    let joint = &robot.joints[robot.joint_index(name).unwrap()];
+    let camera_from_joint = truth.world_from_camera().inverse()
+        * truth
+            .world_from_link(&robot.links[joint.parent].name)
+            .unwrap()
+        * joint.parent_from_joint;
+    (
+        camera_from_joint.transform_vector3(joint.axis).normalize(),
+        camera_from_joint.translation,
+    )
+}
+
+#[test]
+fn a_sweep_stops_where_the_hand_passes_behind_a_link_and_the_axis_stays_good() {
+    // On the 7-DOF arm, 8° into joint3's positive sweep the gripper passes
+    // behind the arm's upright link; the frames after that are biased
+    // (0.35° of axis error when they were used).
+    let rig =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../hw/sim/assets/arm7/rig.toml");
+    let mut sim = Sim::from_rig_file(&rig).unwrap();
+    let config = BootstrapConfig {
+        joints: Some(vec!["joint3".into()]),
+        ..BootstrapConfig::default()
+    };
+    let result = bootstrap(&mut sim, &config, &mut |_| {}).unwrap();
+    let sweep = &result.sweeps[0];
+    assert!(sweep.hidden > 0, "no frame was seen as hidden");
+    assert!(
+        sweep.reached.0.to_degrees() < 12.0,
+        "the sweep went on to {:.1}°",
+        sweep.reached.0.to_degrees()
+    );
+    assert!(sweep.reached.1.to_degrees() < -14.0, "{:?}", sweep.reached);
+    let (dir, point) = true_axis(&sim, "joint3");
+    let fit = &result.fits[0];
+    let err = fit.axis.angle_between(dir).to_degrees();
+    assert!(err < 0.2, "{err}°");
+    let r = point - fit.point;
+    let dist = (r - fit.axis * r.dot(fit.axis)).length();
+    assert!(dist < 1e-3, "{dist} m");
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
 }
