@@ -126,6 +126,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "centring_steps_max": centring.iter().map(|c| c.steps).max().unwrap_or(0),
         "centring_trials": centring.iter().map(|c| serde_json::json!({
             "start_px": c.start_px, "final_px": c.final_px, "steps": c.steps, "episodes": c.episodes,
+            "servo_final_px": c.servo_px, "servo_steps_px": c.servo_steps_px,
         })).collect::<Vec<_>>(),
         "main_centring_steps": result.centring.steps.len(),
         "hand_model_rms_mm": hand_score.rms_visible_mm,
@@ -472,6 +473,10 @@ fn validate_grid(
 struct CentringTrial {
     start_px: f64,
     final_px: f64,
+    /// The servo's own final error (template position), pixels.
+    servo_px: f64,
+    /// The servo's error before each step, pixels.
+    servo_steps_px: Vec<f64>,
     steps: usize,
     episodes: usize,
 }
@@ -540,17 +545,24 @@ fn centring_trials(
         };
         let start_px = px_err(sim);
         // A failed centring is a result of the trial, not an error of the run.
-        let steps = match amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring) {
-            Ok(c) => c.steps.len(),
-            Err(amb_kinid::KinidError::CentringFailed { steps, error_px }) => {
-                eprintln!("centring trial failed: {error_px:.1} px after {steps} steps");
-                steps
-            }
-            Err(e) => return Err(e.into()),
-        };
+        let (steps, servo_px, servo_steps_px) =
+            match amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring) {
+                Ok(c) => (
+                    c.steps.len(),
+                    c.final_error_px,
+                    c.steps.iter().map(|s| s.error_px).collect(),
+                ),
+                Err(amb_kinid::KinidError::CentringFailed { steps, error_px }) => {
+                    eprintln!("centring trial failed: {error_px:.1} px after {steps} steps");
+                    (steps, error_px, Vec::new())
+                }
+                Err(e) => return Err(e.into()),
+            };
         trials.push(CentringTrial {
             start_px,
             final_px: px_err(sim),
+            servo_px,
+            servo_steps_px,
             steps,
             episodes: detection.episodes,
         });
