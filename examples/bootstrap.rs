@@ -35,7 +35,7 @@ use std::time::Instant;
 
 use amb_examples::score::score_model;
 use amb_examples::{Args, median, progress, rig_from_args, write_metrics};
-use amb_hw::{Actuators, DepthCamera, Intrinsics};
+use amb_hw::{Actuators, DepthCamera};
 use amb_icp::{Aligner, IcpConfig, Status};
 use amb_kinid::robot::{command_all, settle};
 use amb_kinid::{Bootstrap, BootstrapConfig, IkConfig, Stage, bootstrap};
@@ -483,9 +483,10 @@ struct CentringTrial {
 
 /// Centring from 6 start poses (4.3.1, Fig. 4.11): the centring joints
 /// moved by ±4° (seeded signs), then the hand found by waving and centred.
-/// The error is that of a fixed point of the hand (the one under the
-/// centre of the wave's box, found with the true pose and the depth at
-/// the start) projected with the true pose after centring.
+/// The error is that of the point of the hand the servo follows (the hand
+/// pixel nearest the middle of the wave's box, with its measured depth,
+/// fixed to the hand with the true pose at the start) projected with the
+/// true pose after centring.
 fn centring_trials(
     sim: &mut Sim,
     result: &Bootstrap,
@@ -524,9 +525,17 @@ fn centring_trials(
         let detection = amb_kinid::find_hand(sim, &config.wave)?;
         let frame = settle(sim, 900, "centring trial")?;
         let k = frame.intrinsics;
-        let [u0, v0, u1, v1] = detection.bbox;
-        let c = Vec2::new((u0 + u1) as f32 / 2.0, (v0 + v1) as f32 / 2.0);
-        let z = box_depth(&frame.depth, &k, detection.bbox).ok_or("no depth in the hand box")?;
+        // The point the servo will follow (a pixel of the hand), and the
+        // depth there.
+        let start = amb_kinid::servo::HandTemplate::new(
+            &frame,
+            detection.bbox,
+            config.centring.search_px,
+            config.centring.min_score,
+        )?
+        .position();
+        let c = Vec2::new(start[0] as f32, start[1] as f32);
+        let z = pixel_depth(&frame.depth, c).ok_or("no depth at the followed point")?;
         let point_camera = k.unproject(c, z).as_dvec3();
         let truth = sim.ground_truth();
         let in_hand = truth
@@ -573,21 +582,20 @@ fn centring_trials(
     Ok(trials)
 }
 
-/// 10th-percentile valid depth inside an image box, metres.
-fn box_depth(depth: &amb_hw::DepthImage, k: &Intrinsics, bbox: [u32; 4]) -> Option<f32> {
-    let [u0, v0, u1, v1] = bbox;
-    let mut z: Vec<f32> = (v0..v1.min(k.height))
-        .flat_map(|v| (u0..u1.min(k.width)).map(move |u| (u, v)))
-        .filter_map(|(u, v)| depth.get(u, v))
+/// Median valid depth in the 3×3 pixels around `px`, metres.
+fn pixel_depth(depth: &amb_hw::DepthImage, px: Vec2) -> Option<f32> {
+    let (u, v) = (px.x.floor() as i64, px.y.floor() as i64);
+    let mut z: Vec<f32> = (-1..=1)
+        .flat_map(|dv| (-1..=1).map(move |du| (u + du, v + dv)))
+        .filter(|&(x, y)| x >= 0 && y >= 0)
+        .filter_map(|(x, y)| depth.get(x as u32, y as u32))
         .filter(|z| amb_hw::is_valid_depth(*z))
         .collect();
     if z.is_empty() {
         return None;
     }
     z.sort_by(f32::total_cmp);
-    // The hand is the nearest thing in its box; the median can be the
-    // background behind a thin tool.
-    Some(z[z.len() / 10])
+    Some(z[z.len() / 2])
 }
 
 /// One error component of a grid point.

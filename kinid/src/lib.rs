@@ -54,6 +54,7 @@ pub mod bootstrap;
 mod error;
 pub mod flow;
 pub mod identify;
+pub mod lk;
 pub mod model;
 pub mod robot;
 pub mod scan;
@@ -61,6 +62,7 @@ pub mod servo;
 pub mod sweep;
 pub mod track;
 pub mod wave;
+pub mod zncc;
 
 pub use bootstrap::{Bootstrap, BootstrapConfig, Stage, bootstrap};
 pub use error::KinidError;

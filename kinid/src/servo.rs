@@ -5,19 +5,33 @@
 //! measuring how the hand moves in the image; then
 //! `Δθ = k J⁺ (x_c − x)` (eq. 4.7, `J⁺` the Moore–Penrose pseudo-inverse:
 //! the smallest joint change that moves the hand to the centre) until
-//! `|x_c − x| < ε_hand`. The hand is followed in the colour image by
-//! normalised cross-correlation template matching (`imageproc`; the thesis
-//! used LINE-MOD) of the patch the wave detection found, in a window
-//! around where it is expected, refined to sub-pixel by a parabola through
-//! the scores. `x` is the centre of that patch, so the point brought to the
-//! centre is a fixed point of the hand's appearance.
+//! `|x_c − x| < ε_hand`.
+//!
+//! The hand is followed in the colour image (the thesis used LINE-MOD) by
+//! a template: the patch the wave detection found, masked to the pixels
+//! connected in depth to the hand. The followed point `x` is the hand
+//! pixel nearest the patch's middle, so what the servo brings to the
+//! target is a point of the hand's surface. Each search is
+//! 1. zero-mean normalised cross-correlation ([`crate::zncc`]: `imageproc`
+//!    only has the non-zero-mean form, which scores any texture of similar
+//!    brightness above 0.9) over a window around where the hand is
+//!    expected, at half then full resolution, with a parabola through the
+//!    scores for sub-pixel position; then
+//! 2. an affine Lucas–Kanade refinement ([`crate::lk`]), which follows the
+//!    point through the rotation and scaling of the hand's image that a
+//!    large step brings (it halved the true final error on BERT).
+//!
+//! After every step the template is taken again where the hand now is
+//! ([`HandTemplate::recapture`]); a probe that loses the hand leaves its
+//! joint out of that step's Jacobian.
 
 use amb_hw::{Actuators, DepthCamera, JointKind, RgbdFrame};
 use image::GrayImage;
-use imageproc::template_matching::{MatchTemplateMethod, match_template, match_template_with_mask};
 use nalgebra::{DMatrix, Matrix2, Vector2};
 
 use crate::KinidError;
+use crate::lk::AffineTemplate;
+use crate::zncc::ZnccTemplate;
 use crate::robot::{command_all, settle};
 
 /// Parameters of [`centre_hand`].
@@ -51,8 +65,10 @@ pub struct CentringConfig {
     /// Half-width of the template search window around the predicted
     /// position, pixels. Default 80.
     pub search_px: u32,
-    /// Lowest normalised cross-correlation of a template match. Default
-    /// 0.8.
+    /// Lowest zero-mean normalised cross-correlation of a template match
+    /// (and of its affine refinement). Default 0.45: the hand's own
+    /// appearance changes as it moves (down to 0.55 after a 90 px step on
+    /// the simulated 7-DOF arm); unrelated texture scores near 0.
     pub min_score: f32,
     /// Where the hand should go, pixels; default `None`: the image centre
     /// `x_c`.
@@ -75,7 +91,7 @@ impl Default for CentringConfig {
             limit_margin: 3f64.to_radians(),
             joints: None,
             search_px: 80,
-            min_score: 0.8,
+            min_score: 0.45,
             target_px: None,
             speed_fraction: 0.5,
         }
@@ -96,6 +112,10 @@ pub struct CentringStep {
 /// What [`centre_hand`] did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Centring {
+    /// The followed point's image position at the start, pixels: the pixel
+    /// of the hand (connected in depth to the box's nearest return) nearest
+    /// the middle of the wave's box.
+    pub start_px: [f64; 2],
     /// The steps made, in order.
     pub steps: Vec<CentringStep>,
     /// The hand's final image position, pixels.
@@ -112,24 +132,113 @@ pub struct Centring {
     pub joints: Vec<String>,
 }
 
+/// Fewest hand pixels for a depth-masked template.
+const MIN_MASK_PIXELS: usize = 64;
+
 /// A template of the hand and its tracker in the colour image.
 #[derive(Clone, Debug)]
 pub struct HandTemplate {
-    template: GrayImage,
-    half_template: GrayImage,
-    /// The hand's pixels in the template (none if too few had depth).
-    mask: Option<GrayImage>,
-    half_mask: Option<GrayImage>,
-    /// Offset of the patch's centre from its top-left corner, pixels.
+    parts: Parts,
+    /// Offset of the followed point from the patch's top-left corner,
+    /// pixels.
     half: [f64; 2],
     last: [f64; 2],
     search: u32,
     min_score: f32,
+    /// Linear part of the last affine warp of the template.
+    linear: [[f64; 2]; 2],
+}
+
+/// What a template is matched with, taken from one frame.
+#[derive(Clone, Debug)]
+struct Parts {
+    template: GrayImage,
+    /// Zero-mean NCC of the masked template at full and half resolution.
+    zncc: ZnccTemplate,
+    half_zncc: ZnccTemplate,
+    /// The template for affine refinement (none if it has too little
+    /// texture).
+    affine: Option<AffineTemplate>,
+}
+
+impl Parts {
+    /// The patch `bbox` of `frame` (inside the image), masked to the
+    /// hand's pixels: those connected in depth to the nearest return of
+    /// the box (what is behind it does not move with it; a thin tool's box
+    /// is mostly background). `centre` is the followed point in the patch;
+    /// `None` chooses the hand pixel nearest the patch's middle (the middle
+    /// itself without a mask). Returns the parts and the centre.
+    fn capture(
+        frame: &RgbdFrame,
+        bbox: [u32; 4],
+        centre: Option<[f64; 2]>,
+    ) -> Result<(Self, [f64; 2]), KinidError> {
+        let [u0, v0, u1, v1] = bbox;
+        let gray = image::imageops::grayscale(&frame.colour);
+        let template = image::imageops::crop_imm(&gray, u0, v0, u1 - u0, v1 - v0).to_image();
+        let zs: Vec<f32> = (v0..v1)
+            .flat_map(|v| (u0..u1).map(move |u| (u, v)))
+            .filter_map(|(u, v)| frame.depth.get(u, v))
+            .filter(|z| amb_hw::is_valid_depth(*z))
+            .collect();
+        let far = amb_surfel::connected_depth_end(zs, 0.03);
+        let mask = GrayImage::from_fn(u1 - u0, v1 - v0, |x, y| {
+            let z = frame.depth.get(u0 + x, v0 + y).unwrap_or(f32::NAN);
+            image::Luma([
+                if far.is_some_and(|f| amb_hw::is_valid_depth(z) && z <= f) {
+                    255
+                } else {
+                    0
+                },
+            ])
+        });
+        // However few the hand's pixels, the mask stays: without it a thin
+        // tool's template is mostly the static background, which it then
+        // matches where it was. Only a box with almost no depth goes
+        // unmasked.
+        let masked = mask.pixels().filter(|p| p.0[0] > 0).count();
+        let mask = (masked >= MIN_MASK_PIXELS).then_some(mask);
+        let middle = [f64::from(u1 - u0) / 2.0, f64::from(v1 - v0) / 2.0];
+        let centre = centre.unwrap_or_else(|| {
+            // A point on the hand, so that it is a point of the hand's
+            // surface that the servo brings to the target.
+            mask.as_ref()
+                .and_then(|m| {
+                    m.enumerate_pixels()
+                        .filter(|(_, _, p)| p.0[0] > 0)
+                        .map(|(x, y, _)| [f64::from(x) + 0.5, f64::from(y) + 0.5])
+                        .min_by(|a, b| {
+                            let d = |p: &[f64; 2]| (p[0] - middle[0]).hypot(p[1] - middle[1]);
+                            d(a).total_cmp(&d(b))
+                        })
+                })
+                .unwrap_or(middle)
+        });
+        let affine = AffineTemplate::new(&template, mask.as_ref(), centre);
+        let untextured = || KinidError::InvalidInput {
+            stage: "centring",
+            reason: format!("the hand box {bbox:?} has no texture to follow"),
+        };
+        let zncc = ZnccTemplate::new(&template, mask.as_ref()).ok_or_else(untextured)?;
+        let half_mask = mask.as_ref().map(half_size);
+        let half_zncc = ZnccTemplate::new(&half_size(&template), half_mask.as_ref())
+            .ok_or_else(untextured)?;
+        Ok((
+            Self {
+                template,
+                zncc,
+                half_zncc,
+                affine,
+            },
+            centre,
+        ))
+    }
 }
 
 impl HandTemplate {
     /// The patch `bbox` (`[u0, v0, u1, v1]`, right/bottom exclusive) of
-    /// `frame`'s colour image.
+    /// `frame`'s colour image. The point it follows is the hand pixel
+    /// nearest the box's middle (see [`Centring::start_px`]).
     ///
     /// # Errors
     /// [`KinidError::InvalidInput`] for an empty box or one leaving the
@@ -148,40 +257,45 @@ impl HandTemplate {
                 reason: format!("hand box {bbox:?} is empty or leaves the {w}x{h} image"),
             });
         }
-        let gray = image::imageops::grayscale(&frame.colour);
-        let template = image::imageops::crop_imm(&gray, u0, v0, u1 - u0, v1 - v0).to_image();
-        let half = [f64::from(u1 - u0) / 2.0, f64::from(v1 - v0) / 2.0];
-        // Only the hand's pixels count in the match: those connected in
-        // depth to the nearest return of the box (what is behind it does
-        // not move with it; a thin tool's box is mostly background).
-        let zs: Vec<f32> = (v0..v1)
-            .flat_map(|v| (u0..u1).map(move |u| (u, v)))
-            .filter_map(|(u, v)| frame.depth.get(u, v))
-            .filter(|z| amb_hw::is_valid_depth(*z))
-            .collect();
-        let far = amb_surfel::connected_depth_end(zs, 0.03);
-        let mask = GrayImage::from_fn(u1 - u0, v1 - v0, |x, y| {
-            let z = frame.depth.get(u0 + x, v0 + y).unwrap_or(f32::NAN);
-            image::Luma([
-                if far.is_some_and(|f| amb_hw::is_valid_depth(z) && z <= f) {
-                    255
-                } else {
-                    0
-                },
-            ])
-        });
-        let masked = mask.pixels().filter(|p| p.0[0] > 0).count();
-        let mask = (masked * 5 >= mask.len()).then_some(mask);
+        let (parts, half) = Parts::capture(frame, bbox, None)?;
         Ok(Self {
-            half_template: half_size(&template),
-            half_mask: mask.as_ref().map(half_size),
-            mask,
-            template,
+            parts,
+            linear: [[1.0, 0.0], [0.0, 1.0]],
             half,
             last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
             search,
             min_score,
         })
+    }
+
+    /// Takes the template again from `frame`, a patch of the same size
+    /// around where the hand was last found: the point followed stays the
+    /// same (to the accuracy of the last match), its appearance becomes the
+    /// current one. The centring servo does this after every step, since
+    /// the hand's image changes as the arm moves (zero-mean NCC of the
+    /// first template fell to 0.6 after a 60 px move on the simulated
+    /// 7-DOF arm).
+    ///
+    /// # Errors
+    /// [`KinidError::InvalidInput`] when the patch would leave the image
+    /// or has no texture; the template is then unchanged.
+    pub fn recapture(&mut self, frame: &RgbdFrame) -> Result<(), KinidError> {
+        let (tw, th) = self.parts.template.dimensions();
+        let (w, h) = frame.colour.dimensions();
+        let u0 = (self.last[0] - f64::from(tw) / 2.0).round();
+        let v0 = (self.last[1] - f64::from(th) / 2.0).round();
+        if !(u0 >= 0.0 && v0 >= 0.0 && u0 + f64::from(tw) <= f64::from(w) && v0 + f64::from(th) <= f64::from(h)) {
+            return Err(KinidError::InvalidInput {
+                stage: "centring",
+                reason: format!("the hand's patch at {:?} leaves the image", self.last),
+            });
+        }
+        let (u0, v0) = (u0 as u32, v0 as u32);
+        let half = [self.last[0] - f64::from(u0), self.last[1] - f64::from(v0)];
+        (self.parts, _) = Parts::capture(frame, [u0, v0, u0 + tw, v0 + th], Some(half))?;
+        self.half = half;
+        self.linear = [[1.0, 0.0], [0.0, 1.0]];
+        Ok(())
     }
 
     /// The patch centre where it was last found, pixels.
@@ -196,8 +310,8 @@ impl HandTemplate {
         [
             u0,
             v0,
-            u0 + self.template.width(),
-            v0 + self.template.height(),
+            u0 + self.parts.template.width(),
+            v0 + self.parts.template.height(),
         ]
     }
 
@@ -214,7 +328,7 @@ impl HandTemplate {
     ) -> Result<[f64; 2], KinidError> {
         let gray = image::imageops::grayscale(&frame.colour);
         let (w, h) = gray.dimensions();
-        let (tw, th) = self.template.dimensions();
+        let (tw, th) = self.parts.template.dimensions();
         let lost = |reason: String| KinidError::TrackingLost {
             stage: "centring",
             joint: String::new(),
@@ -238,21 +352,15 @@ impl HandTemplate {
         // normalised cross-correlation grows with window × template area:
         // a quarter of each at half resolution).
         let window = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
-        let method = MatchTemplateMethod::CrossCorrelationNormalized;
-        let matcher = |image: &GrayImage, template: &GrayImage, mask: Option<&GrayImage>| match mask
-        {
-            Some(m) => match_template_with_mask(image, template, method, m),
-            None => match_template(image, template, method),
-        };
-        let coarse = matcher(
-            &half_size(&window),
-            &self.half_template,
-            self.half_mask.as_ref(),
-        );
+        let (coarse, cw) = self
+            .parts
+            .half_zncc
+            .scores(&half_size(&window))
+            .ok_or_else(|| lost("search window smaller than the template".into()))?;
         let (mut cbx, mut cby, mut cbest) = (0u32, 0u32, f32::NEG_INFINITY);
-        for (x, y, p) in coarse.enumerate_pixels() {
-            if p.0[0] > cbest {
-                (cbest, cbx, cby) = (p.0[0], x, y);
+        for (i, &p) in coarse.iter().enumerate() {
+            if p > cbest {
+                (cbest, cbx, cby) = (p, i as u32 % cw, i as u32 / cw);
             }
         }
         let (ww, wh) = window.dimensions();
@@ -264,13 +372,17 @@ impl HandTemplate {
             return Err(lost("refinement window leaves the image".into()));
         }
         let fine = image::imageops::crop_imm(&window, fx0, fy0, fx1 - fx0, fy1 - fy0).to_image();
-        let score = matcher(&fine, &self.template, self.mask.as_ref());
+        let (scores, sw) = self
+            .parts
+            .zncc
+            .scores(&fine)
+            .ok_or_else(|| lost("refinement window smaller than the template".into()))?;
+        let sh = scores.len() as u32 / sw;
         let (x0, y0) = (x0 + fx0, y0 + fy0);
-        let (sw, sh) = score.dimensions();
         let (mut best, mut bx, mut by) = (f32::NEG_INFINITY, 0, 0);
-        for (x, y, p) in score.enumerate_pixels() {
-            if p.0[0] > best {
-                (best, bx, by) = (p.0[0], x, y);
+        for (i, &p) in scores.iter().enumerate() {
+            if p > best {
+                (best, bx, by) = (p, i as u32 % sw, i as u32 / sw);
             }
         }
         if !(best >= self.min_score) {
@@ -279,7 +391,7 @@ impl HandTemplate {
                 self.min_score
             )));
         }
-        let at = |x: u32, y: u32| f64::from(score.get_pixel(x, y).0[0]);
+        let at = |x: u32, y: u32| f64::from(scores[(y * sw + x) as usize]);
         let parabola = |m: f64, c: f64, p: f64| {
             let d = m - 2.0 * c + p;
             if d < 0.0 {
@@ -298,10 +410,29 @@ impl HandTemplate {
         } else {
             0.0
         };
-        self.last = [
+        let found = [
             f64::from(x0 + bx) + dx + self.half[0],
             f64::from(y0 + by) + dy + self.half[1],
         ];
+        // Affine refinement: where the template's centre point went, not
+        // where the unwarped template fits best.
+        let reach = 0.25 * f64::from(tw.min(th));
+        let refined = self
+            .parts
+            .affine
+            .as_ref()
+            .and_then(|a| a.align(&gray, self.linear, found, 40))
+            .filter(|fit| {
+                fit.ncc >= f64::from(self.min_score)
+                    && (fit.centre[0] - found[0]).hypot(fit.centre[1] - found[1]) < reach
+            });
+        self.last = match refined {
+            Some(fit) => {
+                self.linear = fit.linear;
+                fit.centre
+            }
+            None => found,
+        };
         Ok(self.last)
     }
 }
@@ -370,6 +501,7 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         .unwrap_or([f64::from(k.cx), f64::from(k.cy)]);
     let mut template = HandTemplate::new(&frame, bbox, config.search_px, config.min_score)?;
     let mut x = template.locate(&frame, template.position())?;
+    let start_px = x;
     let mut steps = Vec::new();
     let mut jac = DMatrix::<f64>::zeros(2, moved.len());
     let err = |x: [f64; 2]| ((target[0] - x[0]).powi(2) + (target[1] - x[1]).powi(2)).sqrt();
@@ -397,9 +529,19 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             p[j] += signed;
             command_all(robot, &p, config.speed_fraction)?;
             let f = settle(robot, 600, "centring")?;
-            let xj = template.locate(&f, x)?;
-            jac[(0, c)] = (xj[0] - x[0]) / signed;
-            jac[(1, c)] = (xj[1] - x[1]) / signed;
+            // A probe that loses the hand (it turned away or was hidden)
+            // leaves that joint out of this step.
+            let mut probe_template = template.clone();
+            match probe_template.locate(&f, x) {
+                Ok(xj) => {
+                    jac[(0, c)] = (xj[0] - x[0]) / signed;
+                    jac[(1, c)] = (xj[1] - x[1]) / signed;
+                }
+                Err(_) => {
+                    jac[(0, c)] = 0.0;
+                    jac[(1, c)] = 0.0;
+                }
+            }
             command_all(robot, &q, config.speed_fraction)?;
             let f = settle(robot, 600, "centring")?;
             x = template.locate(&f, x)?;
@@ -459,6 +601,9 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             match found {
                 Ok(new) if err(new) < before || fraction < 0.3 => {
                     x = new;
+                    // The hand's current appearance from here on; where the
+                    // patch would leave the image the old one serves.
+                    let _kept_old = template.recapture(&f).is_err();
                     break;
                 }
                 Err(e) if fraction < 0.3 => return Err(e),
@@ -474,6 +619,7 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         });
     }
     Ok(Centring {
+        start_px,
         steps,
         final_px: x,
         final_error_px,
