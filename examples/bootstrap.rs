@@ -148,6 +148,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "grid_pos_err_mm_max": pos_errs.iter().copied().fold(0.0, f64::max),
         "grid_rot_err_deg_max": rot_errs.iter().copied().fold(0.0, f64::max),
         "grid_true_pos_err_mm_max": grid.points.iter().map(|p| p.true_pos_err_mm).fold(0.0, f64::max),
+        "grid_true_rot_err_deg_max": grid.points.iter().map(|p| p.true_rot_err_deg).fold(0.0, f64::max),
+        "grid": grid.points.iter().map(|p| serde_json::json!({
+            "pos_err_mm": p.pos.to_array(), "rot_err_deg": p.rot.to_array(),
+            "true_pos_err_mm": p.true_pos_err_mm, "true_rot_err_deg": p.true_rot_err_deg,
+        })).collect::<Vec<_>>(),
         "grid_ik_target_err_mm_max": grid.points.iter().map(|p| p.target_err_mm).fold(0.0, f64::max),
         "precision_mm_max": grid.points.iter().map(|p| p.precision_mm).fold(0.0, f64::max),
         "precision_deg_max": grid.points.iter().map(|p| p.precision_deg).fold(0.0, f64::max),
@@ -307,6 +312,8 @@ struct GridPoint {
     rot_err_deg: f64,
     /// Predicted vs true hand centre, mm.
     true_pos_err_mm: f64,
+    /// Predicted vs true rotation from the zero reference, degrees.
+    true_rot_err_deg: f64,
     /// Predicted hand centre vs the IK target, mm.
     target_err_mm: f64,
     /// Largest per-axis standard deviation of 10 measurements, mm / deg.
@@ -449,9 +456,15 @@ fn validate_grid(
         let true_centre = truth
             .camera_from_hand()
             .transform_point3(centre_in_true_hand);
+        // The predicted rotation from the zero reference against the true
+        // one (both as seen from the camera).
+        let true_motion = truth.camera_from_hand().matrix3 * true_camera_from_hand_zero.matrix3.transpose();
+        let predicted_motion = predicted.matrix3 * home.matrix3.transpose();
+        let true_rot = small_angle(predicted_motion * true_motion.transpose()).map(f64::to_degrees);
         points.push(GridPoint {
             pos,
             rot,
+            true_rot_err_deg: true_rot.length(),
             pos_err_mm: pos.length(),
             rot_err_deg: rot.length(),
             true_pos_err_mm: (true_centre - pc).length() * 1e3,

@@ -490,13 +490,22 @@ pub fn prune_static<R: Actuators + DepthCamera + ?Sized>(
     })
 }
 
-/// Measures the model's pose in a settled frame by ICP from `pose`, inside
-/// the crop box placed there: the zero-reference pose after the scan and
-/// after pruning.
+/// Frames averaged for a pose at rest. One frame's rotation is good to
+/// about 0.1° (1σ) per axis; the zero reference is the origin of every
+/// prediction of the kinematic model, so its error is in all of them (a
+/// single-frame zero left a constant 0.17° about the optical axis between
+/// BERT's model and its grid measurements).
+const REST_FRAMES: usize = 10;
+
+/// Measures the model's pose at rest by ICP from `pose`, inside the crop
+/// box placed there, as the mean of [`REST_FRAMES`] frames (rotations
+/// averaged as unit quaternions): the zero-reference pose after the scan
+/// and after pruning.
 ///
 /// # Errors
 /// [`KinidError::TrackingLost`] naming `stage` and `joint` if ICP neither
-/// converges nor runs to its cap; device, surfel and ICP errors.
+/// converges nor runs to its cap in any frame; device, surfel and ICP
+/// errors.
 fn align_at_rest<R: Actuators + DepthCamera + ?Sized>(
     robot: &mut R,
     hand: (&SurfelModel, &OrientedBox),
@@ -505,19 +514,44 @@ fn align_at_rest<R: Actuators + DepthCamera + ?Sized>(
     (stage, joint): (&'static str, &str),
 ) -> Result<Affine3A, KinidError> {
     let (model, crop_in_model) = hand;
-    let frame = settle(robot, 600, stage)?;
     let placed = OrientedBox::new(
         pose * crop_in_model.camera_from_box(),
         crop_in_model.half_extents(),
     )?;
-    let cloud = OrganisedCloud::from_frame(&frame, cloud, Some(&placed))?;
-    let result = Aligner::new().align(model, &cloud, pose, icp)?;
-    if !matches!(result.status, Status::Converged | Status::MaxIterations) {
+    let mut aligner = Aligner::new();
+    let mut poses = Vec::with_capacity(REST_FRAMES);
+    let mut last = None;
+    settle(robot, 600, stage)?;
+    for _ in 0..REST_FRAMES {
+        let Some(frame) = crate::robot::grab(robot)? else {
+            continue;
+        };
+        let cloud = OrganisedCloud::from_frame(&frame, cloud, Some(&placed))?;
+        let result = aligner.align(model, &cloud, pose, icp)?;
+        last = Some(result.status);
+        if matches!(result.status, Status::Converged | Status::MaxIterations) {
+            poses.push(result.camera_from_model);
+        }
+    }
+    let Some(first) = poses.first().copied() else {
         return Err(KinidError::TrackingLost {
             stage,
             joint: joint.to_owned(),
-            reason: format!("alignment at rest: {:?}", result.status),
+            reason: format!("alignment at rest: {last:?} in all {REST_FRAMES} frames"),
         });
+    };
+    let q0 = glam::Quat::from_mat3a(&first.matrix3);
+    let (mut q, mut t) = (glam::Vec4::ZERO, Vec3::ZERO);
+    for p in &poses {
+        let qi = glam::Quat::from_mat3a(&p.matrix3);
+        // Same hemisphere as the first, so that the sum is a mean.
+        let qi = if qi.dot(q0) < 0.0 { -qi } else { qi };
+        q += glam::Vec4::from(qi);
+        t += Vec3::from(p.translation);
     }
-    Ok(result.camera_from_model)
+    let rotation = glam::Quat::from_vec4(q).normalize();
+    Ok(Affine3A::from_rotation_translation(
+        rotation,
+        t / poses.len() as f32,
+    ))
 }

@@ -76,6 +76,10 @@ pub struct CentringConfig {
     /// Speed of every move as a fraction of each joint's maximum. Default
     /// 0.5.
     pub speed_fraction: f64,
+    /// A step expected to move the hand farther than this in the image is
+    /// made in stages, the hand found again at each stop, pixels; `0`
+    /// makes every step in one move. Default 30.
+    pub follow_px: f64,
 }
 
 impl Default for CentringConfig {
@@ -94,6 +98,7 @@ impl Default for CentringConfig {
             min_score: 0.45,
             target_px: None,
             speed_fraction: 0.5,
+            follow_px: 30.0,
         }
     }
 }
@@ -582,6 +587,40 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         // target (the image motion is linear in the joints only nearby; a
         // far start can overshoot or lose the template).
         let before = err(x);
+        // A long step is made in stages of at most `follow_px` of expected
+        // image motion; at each stop the hand is found and its template
+        // taken again, so the point is followed through small changes of
+        // appearance rather than one large one (after a 120 px step in one
+        // go the followed point had slipped 4 px on the simulated BERT).
+        let expected = e.norm() * config.gain;
+        let stages = if config.follow_px > 0.0 {
+            (expected / config.follow_px).ceil().clamp(1.0, 16.0) as usize
+        } else {
+            1
+        };
+        let (mut followed, mut at) = (x, 0.0);
+        for i in 1..stages {
+            let fraction = i as f64 / stages as f64;
+            let target: Vec<f64> = q
+                .iter()
+                .zip(&p)
+                .map(|(a, b)| a + fraction * (b - a))
+                .collect();
+            command_all(robot, &target, config.speed_fraction)?;
+            let f = settle(robot, 600, "centring")?;
+            let predicted = [
+                followed[0] + e[0] * config.gain * (fraction - at),
+                followed[1] + e[1] * config.gain * (fraction - at),
+            ];
+            match template.locate(&f, predicted) {
+                Ok(new) => {
+                    (followed, at) = (new, fraction);
+                    let _kept_old = template.recapture(&f).is_err();
+                }
+                // Lost on the way: the last stage finds it again or halves.
+                Err(_) => break,
+            }
+        }
         let mut fraction = 1.0;
         loop {
             let target: Vec<f64> = q
@@ -592,12 +631,12 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             command_all(robot, &target, config.speed_fraction)?;
             let f = settle(robot, 600, "centring")?;
             let predicted = [
-                x[0] + e[0] * config.gain * fraction,
-                x[1] + e[1] * config.gain * fraction,
+                followed[0] + e[0] * config.gain * (fraction - at),
+                followed[1] + e[1] * config.gain * (fraction - at),
             ];
             let found = template
                 .locate(&f, predicted)
-                .or_else(|_| template.locate(&f, x));
+                .or_else(|_| template.locate(&f, followed));
             match found {
                 Ok(new) if err(new) < before || fraction < 0.3 => {
                     x = new;
