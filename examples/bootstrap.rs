@@ -458,7 +458,8 @@ fn validate_grid(
             .transform_point3(centre_in_true_hand);
         // The predicted rotation from the zero reference against the true
         // one (both as seen from the camera).
-        let true_motion = truth.camera_from_hand().matrix3 * true_camera_from_hand_zero.matrix3.transpose();
+        let true_motion =
+            truth.camera_from_hand().matrix3 * true_camera_from_hand_zero.matrix3.transpose();
         let predicted_motion = predicted.matrix3 * home.matrix3.transpose();
         let true_rot = small_angle(predicted_motion * true_motion.transpose()).map(f64::to_degrees);
         points.push(GridPoint {

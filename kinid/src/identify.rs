@@ -82,9 +82,14 @@ pub struct FitConfig {
     /// Gauss–Newton iterations. Default 8.
     pub iterations: usize,
     /// A sample whose rotation or translation residual exceeds this many
-    /// times the median is an outlier (a tracking glitch) and is dropped
-    /// before a second fit. Default 4.
+    /// times the median of the samples fitted so far is an outlier (a
+    /// tracking glitch) and is left out of the next fit. Default 4.
     pub outlier_factor: f64,
+    /// The first fit uses the samples with `|Δ|` up to this fraction of
+    /// the sweep's largest `|Δ|` (nearest the zero reference, where the
+    /// hand model was built); the others join when they agree with it.
+    /// `1` fits everything at once. Default 0.4.
+    pub core_fraction: f64,
 }
 
 impl Default for FitConfig {
@@ -98,6 +103,7 @@ impl Default for FitConfig {
             max_point_std_m: 0.003,
             iterations: 8,
             outlier_factor: 4.0,
+            core_fraction: 0.4,
         }
     }
 }
@@ -174,31 +180,58 @@ pub fn fit_axis(
     centre: DVec3,
     config: &FitConfig,
 ) -> Result<AxisFit, KinidError> {
-    let (mut fit, residuals) = fit_core(joint, declared, samples, centre, config)?;
-    // Samples whose residual is far beyond the others' (a tracking glitch
-    // on one frame) are dropped and the axis fitted again: more than
-    // `outlier_factor` times the median rotation or translation residual.
+    // The samples nearest the zero reference first: the hand model was
+    // built there, so those poses are the best tracked (views far from it
+    // can show surfaces the model lacks and slide the tracked pose: 0.5°
+    // and 1.5 mm 7° into a sweep of the 7-DOF arm's joint4). The whole
+    // sweep when the core is too short for a fit.
+    if let Some(k) = samples.iter().position(|s| !s.0.is_finite()) {
+        return Err(KinidError::InvalidInput {
+            stage: "axis fit",
+            reason: format!("sample {k}: encoder change {} is not finite", samples[k].0),
+        });
+    }
+    let reach = samples.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
+    let core: Vec<(f64, DAffine3)> = samples
+        .iter()
+        .filter(|s| s.0.abs() <= config.core_fraction * reach)
+        .copied()
+        .collect();
+    let (mut fit, mut model, core_residuals) =
+        match fit_core(joint, declared, &core, centre, config) {
+            Ok(f) if config.core_fraction < 1.0 => f,
+            _ => fit_core(joint, declared, samples, centre, config)?,
+        };
+    // Then every sample is tested against the fit so far: one whose
+    // rotation or translation residual is beyond `outlier_factor` times
+    // the median of those the fit used is not a rigid motion about that
+    // axis (a tracking glitch or slide) and is left out; twice.
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
     // (Floors of 1 µrad and 1 µm: noise-free data has no outliers.)
-    let mr = median(residuals.iter().map(|r| r.0).collect()).max(1e-6);
-    let mt = median(residuals.iter().map(|r| r.1).collect()).max(1e-6);
-    let keep: Vec<(f64, DAffine3)> = samples
-        .iter()
-        .zip(&residuals)
-        .filter(|(_, r)| r.0 <= config.outlier_factor * mr && r.1 <= config.outlier_factor * mt)
-        .map(|(s, _)| *s)
-        .collect();
-    if keep.len() < samples.len() && keep.len() >= config.min_samples {
-        let outliers = samples.len() - keep.len();
+    let mut mr = median(core_residuals.iter().map(|r| r.0).collect()).max(1e-6);
+    let mut mt = median(core_residuals.iter().map(|r| r.1).collect()).max(1e-6);
+    for _ in 0..2 {
+        let residuals = evaluate(&model, samples, centre)?;
+        let keep: Vec<(f64, DAffine3)> = samples
+            .iter()
+            .zip(&residuals)
+            .filter(|(_, r)| r.0 <= config.outlier_factor * mr && r.1 <= config.outlier_factor * mt)
+            .map(|(s, _)| *s)
+            .collect();
         // A refit that fails (e.g. the span shrank below the minimum)
-        // leaves the first fit.
-        if let Ok((refit, _)) = fit_core(joint, declared, &keep, centre, config) {
-            fit = refit;
-            fit.outliers = outliers;
-        }
+        // leaves the fit so far.
+        let Ok((refit, refit_model, used)) = fit_core(joint, declared, &keep, centre, config)
+        else {
+            break;
+        };
+        fit = refit;
+        fit.outliers = samples.len() - keep.len();
+        model = refit_model;
+        mr = median(used.iter().map(|r| r.0).collect()).max(1e-6);
+        mt = median(used.iter().map(|r| r.1).collect()).max(1e-6);
     }
     if fit.axis_std_rad > config.max_axis_std_rad || fit.point_std_m > config.max_point_std_m {
         return Err(KinidError::IllConditionedAxis {
@@ -215,9 +248,42 @@ pub fn fit_axis(
     Ok(fit)
 }
 
+/// A fitted motion model about the hand's centre: the unit twist and the
+/// reference pose, both conjugated by the translation to the centre.
+#[derive(Clone, Copy, Debug)]
+struct MotionModel {
+    twist: Twist,
+    reference: RigidTransform,
+}
+
+/// Each sample's residual rotation (rad) and translation at the hand's
+/// centre (m) under `model`.
+fn evaluate(
+    model: &MotionModel,
+    samples: &[(f64, DAffine3)],
+    centre: DVec3,
+) -> Result<Vec<(f64, f64)>, KinidError> {
+    let to_c = DAffine3::from_translation(-centre);
+    let ref_inv = model.reference.inverse();
+    samples
+        .iter()
+        .enumerate()
+        .map(|(k, &(delta, pose))| {
+            let p = RigidTransform::from_affine_with_tolerance(to_c * pose, 1e-5).map_err(|e| {
+                KinidError::InvalidInput {
+                    stage: "axis fit",
+                    reason: format!("sample {k}: {e}"),
+                }
+            })?;
+            let e = (model.twist.scaled(-delta).exp()? * p * ref_inv).log();
+            Ok((e.omega.length(), e.v.length()))
+        })
+        .collect()
+}
+
 /// One fit (steps 1 and 2 of the module docs) without the uncertainty
-/// test, with each sample's residual rotation (rad) and translation at the
-/// hand's centre (m).
+/// test, with its motion model and each sample's residual rotation (rad)
+/// and translation at the hand's centre (m).
 #[allow(clippy::type_complexity)]
 fn fit_core(
     joint: &str,
@@ -225,7 +291,7 @@ fn fit_core(
     samples: &[(f64, DAffine3)],
     centre: DVec3,
     config: &FitConfig,
-) -> Result<(AxisFit, Vec<(f64, f64)>), KinidError> {
+) -> Result<(AxisFit, MotionModel, Vec<(f64, f64)>), KinidError> {
     let ill = |reason: String| KinidError::IllConditionedAxis {
         joint: joint.to_owned(),
         reason,
@@ -430,6 +496,10 @@ fn fit_core(
         residuals.push((e.omega.length(), e.v.length()));
     }
     let n = data.len() as f64;
+    let model = MotionModel {
+        twist: xi,
+        reference: p_ref,
+    };
     // Back to the camera frame; the point closest to its origin.
     let point = match kind {
         JointKind::Revolute => {
@@ -454,6 +524,7 @@ fn fit_core(
             outliers: 0,
             span,
         },
+        model,
         residuals,
     ))
 }

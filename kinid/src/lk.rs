@@ -271,7 +271,10 @@ mod tests {
     fn moved(angle: f64, scale: f64, c: [f64; 2], shift: [f64; 2]) -> GrayImage {
         let (s, co) = angle.sin_cos();
         GrayImage::from_fn(200, 160, |u, v| {
-            let (x, y) = (f64::from(u) + 0.5 - c[0] - shift[0], f64::from(v) + 0.5 - c[1] - shift[1]);
+            let (x, y) = (
+                f64::from(u) + 0.5 - c[0] - shift[0],
+                f64::from(v) + 0.5 - c[1] - shift[1],
+            );
             // Inverse similarity.
             let xr = (co * x + s * y) / scale + c[0];
             let yr = (-s * x + co * y) / scale + c[1];
@@ -305,7 +308,11 @@ mod tests {
         let patch = image::imageops::crop_imm(&source, 70, 50, 60, 60).to_image();
         let mask = GrayImage::from_fn(60, 60, |x, y| {
             let (dx, dy) = (f64::from(x) - 29.5, f64::from(y) - 29.5);
-            Luma([if dx * dx + dy * dy < 22.0 * 22.0 { 255 } else { 0 }])
+            Luma([if dx * dx + dy * dy < 22.0 * 22.0 {
+                255
+            } else {
+                0
+            }])
         });
         let template = AffineTemplate::new(&patch, Some(&mask), [30.0, 30.0]).unwrap();
         let fg = moved(0.0, 1.0, [100.0, 80.0], [2.6, 1.7]);

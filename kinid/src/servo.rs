@@ -31,8 +31,8 @@ use nalgebra::{DMatrix, Matrix2, Vector2};
 
 use crate::KinidError;
 use crate::lk::AffineTemplate;
-use crate::zncc::ZnccTemplate;
 use crate::robot::{command_all, settle};
+use crate::zncc::ZnccTemplate;
 
 /// Parameters of [`centre_hand`].
 #[derive(Clone, Debug, PartialEq)]
@@ -226,8 +226,8 @@ impl Parts {
         };
         let zncc = ZnccTemplate::new(&template, mask.as_ref()).ok_or_else(untextured)?;
         let half_mask = mask.as_ref().map(half_size);
-        let half_zncc = ZnccTemplate::new(&half_size(&template), half_mask.as_ref())
-            .ok_or_else(untextured)?;
+        let half_zncc =
+            ZnccTemplate::new(&half_size(&template), half_mask.as_ref()).ok_or_else(untextured)?;
         Ok((
             Self {
                 template,
@@ -289,7 +289,11 @@ impl HandTemplate {
         let (w, h) = frame.colour.dimensions();
         let u0 = (self.last[0] - f64::from(tw) / 2.0).round();
         let v0 = (self.last[1] - f64::from(th) / 2.0).round();
-        if !(u0 >= 0.0 && v0 >= 0.0 && u0 + f64::from(tw) <= f64::from(w) && v0 + f64::from(th) <= f64::from(h)) {
+        if !(u0 >= 0.0
+            && v0 >= 0.0
+            && u0 + f64::from(tw) <= f64::from(w)
+            && v0 + f64::from(th) <= f64::from(h))
+        {
             return Err(KinidError::InvalidInput {
                 stage: "centring",
                 reason: format!("the hand's patch at {:?} leaves the image", self.last),

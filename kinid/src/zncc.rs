@@ -128,16 +128,21 @@ mod tests {
         });
         let t = ZnccTemplate::new(&dim, None).unwrap();
         let (s, sw) = t.scores(&image).unwrap();
-        let (best, at) = s
-            .iter()
-            .enumerate()
-            .fold((f32::MIN, 0), |b, (i, v)| if *v > b.0 { (*v, i) } else { b });
+        let (best, at) =
+            s.iter().enumerate().fold(
+                (f32::MIN, 0),
+                |b, (i, v)| if *v > b.0 { (*v, i) } else { b },
+            );
         assert_eq!((at as u32 % sw, at as u32 / sw), (30, 20));
         assert!(best > 0.99, "{best}");
         // Another texture entirely: low everywhere.
         let other = GrayImage::from_fn(80, 60, |x, y| Luma([texture(y * 3 + 7, x * 2 + 1)]));
         let (s, _) = t.scores(&other).unwrap();
-        assert!(s.iter().all(|v| *v < 0.8), "{}", s.iter().fold(f32::MIN, |a, b| a.max(*b)));
+        assert!(
+            s.iter().all(|v| *v < 0.8),
+            "{}",
+            s.iter().fold(f32::MIN, |a, b| a.max(*b))
+        );
     }
 
     #[test]
@@ -156,7 +161,10 @@ mod tests {
         let at = s
             .iter()
             .enumerate()
-            .fold((f32::MIN, 0), |b, (i, v)| if *v > b.0 { (*v, i) } else { b })
+            .fold(
+                (f32::MIN, 0),
+                |b, (i, v)| if *v > b.0 { (*v, i) } else { b },
+            )
             .1 as u32;
         assert_eq!((at % sw, at / sw), (30, 20));
     }

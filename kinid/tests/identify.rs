@@ -273,3 +273,63 @@ fn a_glitch_in_the_tracking_is_dropped_as_an_outlier() {
         Err(e) => assert!(matches!(e, KinidError::IllConditionedAxis { .. }), "{e}"),
     }
 }
+
+#[test]
+fn a_slide_far_from_the_zero_reference_is_left_out() {
+    // Beyond +8° the tracker slides (a view the hand model lacks): every
+    // pose there is off by a growing 0.4–0.6° tilt and 1–1.5 mm, smoothly,
+    // as on the simulated 7-DOF arm. The fit that starts from the samples
+    // near the zero reference and admits only those that agree with it
+    // stays on the axis; fitting everything at once does not.
+    let axis = DVec3::new(0.2, 0.9, -0.3).normalize();
+    let point = DVec3::new(-0.1, 0.05, 0.9);
+    let centre = DVec3::new(0.0, 0.05, 0.75);
+    let deltas: Vec<f64> = (0..=60)
+        .map(|k| (-15.0 + 0.5 * k as f64).to_radians())
+        .collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
+    let mut s = sweep(
+        revolute(axis, point),
+        &deltas,
+        centre,
+        (0.04f64.to_radians(), 4e-5),
+        &mut rng,
+    );
+    for (d, pose) in &mut s {
+        let beyond = d.to_degrees() - 8.0;
+        if beyond > 0.0 {
+            let f = 0.6 + 0.06 * beyond;
+            let slide = DAffine3::from_translation(centre + DVec3::new(0.0, 1e-3 * f, 0.0))
+                * DAffine3::from_axis_angle(DVec3::X, (0.6 * f).to_radians())
+                * DAffine3::from_translation(-centre);
+            *pose = slide * *pose;
+        }
+    }
+    let fit = fit_axis("j", JointKind::Revolute, &s, centre, &FitConfig::default()).unwrap();
+    let err = fit.axis.angle_between(axis).to_degrees();
+    // Within its own (calibrated) uncertainty, which the shorter
+    // span of agreeing samples makes about 0.05°.
+    assert!(
+        err < 0.1 && err < 4.0 * fit.axis_std_rad.to_degrees(),
+        "{err}°"
+    );
+    assert!(fit.outliers >= 10, "{} outliers", fit.outliers);
+    let all_at_once = fit_axis(
+        "j",
+        JointKind::Revolute,
+        &s,
+        centre,
+        &FitConfig {
+            core_fraction: 1.0,
+            ..FitConfig::default()
+        },
+    );
+    match all_at_once {
+        Ok(p) => assert!(
+            p.axis.angle_between(axis).to_degrees() > 2.0 * err,
+            "{}° against {err}°",
+            p.axis.angle_between(axis).to_degrees()
+        ),
+        Err(e) => assert!(matches!(e, KinidError::IllConditionedAxis { .. }), "{e}"),
+    }
+}
