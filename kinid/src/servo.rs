@@ -519,41 +519,55 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             break;
         }
         let q = robot.read_positions()?.positions;
-        // BuildJacobian: each joint in turn, a probe step and back.
+        // BuildJacobian: each joint in turn, a probe step to each side and
+        // back. The two sides must agree (a central difference whose
+        // one-sided halves differ by more than 3 px or a quarter of the
+        // motion measured a wrong match: on the 7-DOF arm a probe found the
+        // gripper 70 px off, next to the arm's upright link); a joint with
+        // no consistent measurement is left out of this step (a zero
+        // column, not a stale one).
         for (c, &j) in moved.iter().enumerate() {
             let info = &infos[j];
             let probe = match info.kind {
                 JointKind::Revolute => config.probe_rad,
                 JointKind::Prismatic => config.probe_m,
             };
-            let up = q[j] + probe <= info.limits.upper - config.limit_margin;
-            let signed = if up { probe } else { -probe };
-            if !(info.limits.contains(q[j] + signed)) {
-                // Not probed at this pose: the column is zero, not stale.
-                jac[(0, c)] = 0.0;
-                jac[(1, c)] = 0.0;
-                continue;
-            }
-            let mut p = q.clone();
-            p[j] += signed;
-            command_all(robot, &p, config.speed_fraction)?;
-            let f = settle(robot, 600, "centring")?;
-            // A probe that loses the hand (it turned away or was hidden)
-            // leaves that joint out of this step.
-            let mut probe_template = template.clone();
-            match probe_template.locate(&f, x) {
-                Ok(xj) => {
-                    jac[(0, c)] = (xj[0] - x[0]) / signed;
-                    jac[(1, c)] = (xj[1] - x[1]) / signed;
+            let mut seen: Vec<(f64, [f64; 2])> = Vec::with_capacity(2);
+            for signed in [probe, -probe] {
+                let t = q[j] + signed;
+                if !(t <= info.limits.upper - config.limit_margin
+                    && t >= info.limits.lower + config.limit_margin)
+                {
+                    continue;
                 }
-                Err(_) => {
-                    jac[(0, c)] = 0.0;
-                    jac[(1, c)] = 0.0;
+                let mut p = q.clone();
+                p[j] = t;
+                command_all(robot, &p, config.speed_fraction)?;
+                let f = settle(robot, 600, "centring")?;
+                // A probe that loses the hand (it turned away or was
+                // hidden) gives nothing.
+                let mut probe_template = template.clone();
+                if let Ok(xj) = probe_template.locate(&f, x) {
+                    seen.push((signed, xj));
                 }
+                command_all(robot, &q, config.speed_fraction)?;
+                let f = settle(robot, 600, "centring")?;
+                x = template.locate(&f, x)?;
             }
-            command_all(robot, &q, config.speed_fraction)?;
-            let f = settle(robot, 600, "centring")?;
-            x = template.locate(&f, x)?;
+            let column = match seen.as_slice() {
+                [(s1, a), (s2, b)] => {
+                    let (da, db) = ([a[0] - x[0], a[1] - x[1]], [b[0] - x[0], b[1] - x[1]]);
+                    let spread = (da[0] - db[0]).hypot(da[1] - db[1]);
+                    let mismatch = (da[0] + db[0]).hypot(da[1] + db[1]);
+                    (mismatch <= (0.25 * spread).max(3.0))
+                        .then(|| [(da[0] - db[0]) / (s1 - s2), (da[1] - db[1]) / (s1 - s2)])
+                }
+                [(s1, a)] => Some([(a[0] - x[0]) / s1, (a[1] - x[1]) / s1]),
+                _ => None,
+            };
+            let [cu, cv] = column.unwrap_or([0.0, 0.0]);
+            jac[(0, c)] = cu;
+            jac[(1, c)] = cv;
         }
         // Δθ = k J⁺ (x_c − x), J⁺ = Jᵀ (J Jᵀ)⁻¹ (slightly damped).
         let e = Vector2::new(target[0] - x[0], target[1] - x[1]);
