@@ -13,7 +13,7 @@
 //! truth.
 //!
 //! ```no_run
-//! // The whole of Chapter 4 on the simulator (about 25 s in release; the
+//! // The whole of Chapter 4 on the simulator (about 20 s in release; the
 //! // `bootstrap` example also validates and scores the result).
 //! use amb_kinid::{bootstrap, BootstrapConfig};
 //! let mut robot = amb_sim::Sim::default_rig()?;
