@@ -199,8 +199,11 @@ pub fn fit_axis(
         .collect();
     let (mut fit, mut model, core_residuals) =
         match fit_core(joint, declared, &core, centre, config) {
-            Ok(f) if config.core_fraction < 1.0 => f,
-            _ => fit_core(joint, declared, samples, centre, config)?,
+            Ok(f) => f,
+            Err(_) if core.len() < samples.len() => {
+                fit_core(joint, declared, samples, centre, config)?
+            }
+            Err(e) => return Err(e),
         };
     // Then every sample is tested against the fit so far: one whose
     // rotation or translation residual is beyond `outlier_factor` times

@@ -19,7 +19,8 @@
 //!    scores for sub-pixel position; then
 //! 2. an affine Lucas–Kanade refinement ([`crate::lk`]), which follows the
 //!    point through the rotation and scaling of the hand's image that a
-//!    large step brings (it halved the true final error on BERT).
+//!    large step brings (the worst true final error of the 6 centring
+//!    trials on BERT: 5.84 → 4.53 px on seed 0, 5.14 → 2.66 px on seed 2).
 //!
 //! After every step the template is taken again where the hand now is
 //! ([`HandTemplate::recapture`]); a probe that loses the hand leaves its
@@ -68,7 +69,9 @@ pub struct CentringConfig {
     /// Lowest zero-mean normalised cross-correlation of a template match
     /// (and of its affine refinement). Default 0.45: the hand's own
     /// appearance changes as it moves (down to 0.55 after a 90 px step on
-    /// the simulated 7-DOF arm); unrelated texture scores near 0.
+    /// the simulated 7-DOF arm); an unrelated texture scores below 0.8
+    /// (`zncc`'s unit test), where the non-zero-mean form gave the wall
+    /// behind arm7's gripper 0.97.
     pub min_score: f32,
     /// Where the hand should go, pixels; default `None`: the image centre
     /// `x_c`.
@@ -136,6 +139,10 @@ pub struct Centring {
     /// Names of the moved joints (the Jacobian's columns).
     pub joints: Vec<String>,
 }
+
+/// A template match: the centre, pixels, and the linear part of the
+/// affine warp (row-major) when the refinement was accepted.
+type Found = ([f64; 2], Option<[[f64; 2]; 2]>);
 
 /// Fewest hand pixels for a depth-masked template.
 const MIN_MASK_PIXELS: usize = 64;
@@ -325,7 +332,8 @@ impl HandTemplate {
     }
 
     /// Finds the patch in `frame` near `predicted` (its expected centre,
-    /// pixels) and returns its centre, sub-pixel.
+    /// pixels), returns its centre, sub-pixel, and remembers where it was
+    /// found (the next search starts from its warp).
     ///
     /// # Errors
     /// [`KinidError::TrackingLost`] when the best match scores below
@@ -335,6 +343,18 @@ impl HandTemplate {
         frame: &RgbdFrame,
         predicted: [f64; 2],
     ) -> Result<[f64; 2], KinidError> {
+        let (centre, linear) = self.find(frame, predicted)?;
+        self.last = centre;
+        if let Some(linear) = linear {
+            self.linear = linear;
+        }
+        Ok(centre)
+    }
+
+    /// As [`HandTemplate::locate`] without remembering the result: the
+    /// centre, and the linear part of the affine warp when the refinement
+    /// was accepted.
+    fn find(&self, frame: &RgbdFrame, predicted: [f64; 2]) -> Result<Found, KinidError> {
         let gray = image::imageops::grayscale(&frame.colour);
         let (w, h) = gray.dimensions();
         let (tw, th) = self.parts.template.dimensions();
@@ -435,14 +455,10 @@ impl HandTemplate {
                 fit.ncc >= f64::from(self.min_score)
                     && (fit.centre[0] - found[0]).hypot(fit.centre[1] - found[1]) < reach
             });
-        self.last = match refined {
-            Some(fit) => {
-                self.linear = fit.linear;
-                fit.centre
-            }
-            None => found,
-        };
-        Ok(self.last)
+        Ok(match refined {
+            Some(fit) => (fit.centre, Some(fit.linear)),
+            None => (found, None),
+        })
     }
 }
 
@@ -546,8 +562,7 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
                 let f = settle(robot, 600, "centring")?;
                 // A probe that loses the hand (it turned away or was
                 // hidden) gives nothing.
-                let mut probe_template = template.clone();
-                if let Ok(xj) = probe_template.locate(&f, x) {
+                if let Ok((xj, _)) = template.find(&f, x) {
                     seen.push((signed, xj));
                 }
                 command_all(robot, &q, config.speed_fraction)?;
@@ -617,8 +632,9 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
             1
         };
         let (mut followed, mut at) = (x, 0.0);
-        for i in 1..stages {
-            let fraction = i as f64 / stages as f64;
+        // Moves `fraction` of the way from q to p and settles; the frame,
+        // and where the hand should be in it from where it was last found.
+        let move_to = |robot: &mut R, fraction: f64, followed: [f64; 2], at: f64| {
             let target: Vec<f64> = q
                 .iter()
                 .zip(&p)
@@ -630,6 +646,11 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
                 followed[0] + e[0] * config.gain * (fraction - at),
                 followed[1] + e[1] * config.gain * (fraction - at),
             ];
+            Ok::<_, KinidError>((f, predicted))
+        };
+        for i in 1..stages {
+            let fraction = i as f64 / stages as f64;
+            let (f, predicted) = move_to(robot, fraction, followed, at)?;
             match template.locate(&f, predicted) {
                 Ok(new) => {
                     (followed, at) = (new, fraction);
@@ -641,17 +662,7 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         }
         let mut fraction = 1.0;
         loop {
-            let target: Vec<f64> = q
-                .iter()
-                .zip(&p)
-                .map(|(a, b)| a + fraction * (b - a))
-                .collect();
-            command_all(robot, &target, config.speed_fraction)?;
-            let f = settle(robot, 600, "centring")?;
-            let predicted = [
-                followed[0] + e[0] * config.gain * (fraction - at),
-                followed[1] + e[1] * config.gain * (fraction - at),
-            ];
+            let (f, predicted) = move_to(robot, fraction, followed, at)?;
             let found = template
                 .locate(&f, predicted)
                 .or_else(|_| template.locate(&f, followed));

@@ -11,8 +11,9 @@
 //!
 //! `ZNCC = Σ (T − T̄)(I − Ī) / √(Σ (T − T̄)² · Σ (I − Ī)²)`,
 //!
-//! which is 1 for a match up to gain and bias and near 0 for unrelated
-//! texture. The cost is (placements) × (masked pixels).
+//! which is 1 for a match up to gain and bias and low for unrelated
+//! texture (below 0.8 everywhere in the unit test's case). The cost is
+//! (placements) × (masked pixels).
 //!
 //! ```
 //! use amb_kinid::zncc::ZnccTemplate;

@@ -553,6 +553,20 @@ impl World {
         }
     }
 
+    /// Advances one frame; a pending dropped frame is consumed and is a
+    /// timeout (time still advances).
+    fn next_frame(&mut self) -> Result<(), HwError> {
+        self.step();
+        if self.drop_frames > 0 {
+            self.drop_frames -= 1;
+            return Err(HwError::Timeout {
+                device: "simulated depth camera".into(),
+                after_s: self.dt(),
+            });
+        }
+        Ok(())
+    }
+
     /// Moves the injected occluder on by one frame, rendered or not.
     fn advance_occluder(&mut self) {
         if let Some(o) = &mut self.occluder {
@@ -702,15 +716,7 @@ impl DepthCamera for Sim {
 
     fn grab(&mut self) -> Result<RgbdFrame, HwError> {
         let mut w = self.lock();
-        w.step();
-        if w.drop_frames > 0 {
-            w.drop_frames -= 1;
-            let after_s = w.dt();
-            return Err(HwError::Timeout {
-                device: "simulated depth camera".into(),
-                after_s,
-            });
-        }
+        w.next_frame()?;
         // A frozen camera repeats the last frame it delivered; frames are
         // only kept while a freeze is pending (a copy costs ~0.3 ms).
         let frozen = if w.freeze_frames > 0 {
@@ -749,15 +755,7 @@ impl DepthCamera for Sim {
             drop(w);
             return self.grab().map(drop);
         }
-        w.step();
-        if w.drop_frames > 0 {
-            w.drop_frames -= 1;
-            let after_s = w.dt();
-            return Err(HwError::Timeout {
-                device: "simulated depth camera".into(),
-                after_s,
-            });
-        }
+        w.next_frame()?;
         w.advance_occluder();
         w.sequence += 1;
         Ok(())
