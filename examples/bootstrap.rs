@@ -497,10 +497,13 @@ struct CentringTrial {
 
 /// Centring from 6 start poses (4.3.1, Fig. 4.11): the centring joints
 /// moved by ±4° (seeded signs), then the hand found by waving and centred.
-/// The error is that of the point of the hand the servo follows (the hand
-/// pixel nearest the middle of the wave's box, with its measured depth,
-/// fixed to the hand with the true pose at the start) projected with the
-/// true pose after centring.
+/// The error is that of the point of the hand the servo follows (its
+/// reported [`Centring::start_px`](amb_kinid::servo::Centring::start_px),
+/// with the measured depth there, fixed to the hand with the true pose at
+/// the start) projected with the true pose after centring. (Choosing the
+/// point again here, from another frame, once picked a hand pixel 14 px
+/// and 5 cm in depth from the servo's, and scored a 0.3 px centring as
+/// 17 px on the 7-DOF arm.)
 fn centring_trials(
     sim: &mut Sim,
     result: &Bootstrap,
@@ -539,51 +542,56 @@ fn centring_trials(
         let detection = amb_kinid::find_hand(sim, &config.wave)?;
         let frame = settle(sim, 900, "centring trial")?;
         let k = frame.intrinsics;
-        // The point the servo will follow (a pixel of the hand), and the
-        // depth there.
-        let start = amb_kinid::servo::HandTemplate::new(
-            &frame,
-            detection.bbox,
-            config.centring.search_px,
-            config.centring.min_score,
-        )?
-        .position();
-        let c = Vec2::new(start[0] as f32, start[1] as f32);
-        let z = pixel_depth(&frame.depth, c).ok_or("no depth at the followed point")?;
-        let point_camera = k.unproject(c, z).as_dvec3();
-        let truth = sim.ground_truth();
-        let in_hand = truth
-            .camera_from_hand()
-            .inverse()
-            .transform_point3(point_camera);
+        // The point the servo follows is reported by it (a pixel of the
+        // hand in its first frame; the hand is settled, so it is the same
+        // in this one). It is fixed to the hand with the true pose now and
+        // projected with the true pose after centring.
+        let hand_at_start = sim.ground_truth().camera_from_hand();
         let target = DVec3::new(f64::from(k.cx), f64::from(k.cy), 0.0);
-        let px_err = |sim: &Sim| {
-            let p = sim
-                .ground_truth()
-                .camera_from_hand()
-                .transform_point3(in_hand);
+        let distance = |p: DVec3| {
             k.project(p.as_vec3()).map_or(f64::INFINITY, |px| {
                 (DVec3::new(f64::from(px.x), f64::from(px.y), 0.0) - target).length()
             })
         };
-        let start_px = px_err(sim);
         // A failed centring is a result of the trial, not an error of the run.
-        let (steps, servo_px, servo_steps_px) =
-            match amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring) {
-                Ok(c) => (
-                    c.steps.len(),
-                    c.final_error_px,
-                    c.steps.iter().map(|s| s.error_px).collect(),
-                ),
-                Err(amb_kinid::KinidError::CentringFailed { steps, error_px }) => {
-                    eprintln!("centring trial failed: {error_px:.1} px after {steps} steps");
-                    (steps, error_px, Vec::new())
-                }
-                Err(e) => return Err(e.into()),
-            };
+        let outcome = amb_kinid::servo::centre_hand(sim, detection.bbox, &config.centring);
+        let start = match &outcome {
+            Ok(c) => c.start_px,
+            // Without the servo's report, the same rule on this frame.
+            Err(_) => amb_kinid::servo::HandTemplate::new(
+                &frame,
+                detection.bbox,
+                config.centring.search_px,
+                config.centring.min_score,
+            )?
+            .position(),
+        };
+        let c = Vec2::new(start[0] as f32, start[1] as f32);
+        let z = pixel_depth(&frame.depth, c).ok_or("no depth at the followed point")?;
+        let in_hand = hand_at_start
+            .inverse()
+            .transform_point3(k.unproject(c, z).as_dvec3());
+        let start_px = distance(hand_at_start.transform_point3(in_hand));
+        let final_px = distance(
+            sim.ground_truth()
+                .camera_from_hand()
+                .transform_point3(in_hand),
+        );
+        let (steps, servo_px, servo_steps_px) = match outcome {
+            Ok(c) => (
+                c.steps.len(),
+                c.final_error_px,
+                c.steps.iter().map(|s| s.error_px).collect(),
+            ),
+            Err(amb_kinid::KinidError::CentringFailed { steps, error_px }) => {
+                eprintln!("centring trial failed: {error_px:.1} px after {steps} steps");
+                (steps, error_px, Vec::new())
+            }
+            Err(e) => return Err(e.into()),
+        };
         trials.push(CentringTrial {
             start_px,
-            final_px: px_err(sim),
+            final_px,
             servo_px,
             servo_steps_px,
             steps,

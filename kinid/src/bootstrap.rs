@@ -16,7 +16,7 @@ use amb_surfel::OrientedBox;
 use glam::{DAffine3, DVec3, Vec3};
 
 use crate::KinidError;
-use crate::identify::{AxisFit, FitConfig, fit_axis};
+use crate::identify::{AxisFit, FitConfig, fit_axis_weighted};
 use crate::model::{ChainSide, KinematicModel, ModelJoint};
 use crate::robot::settle;
 use crate::scan::{
@@ -267,7 +267,9 @@ fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
     config: &BootstrapConfig,
 ) -> Result<(Sweep, AxisFit), KinidError> {
     let kind = robot.joints()[sweep.index].kind;
-    let fit = |s: &Sweep, c: &FitConfig| fit_axis(&s.joint, kind, &s.samples, centre_camera, c);
+    let fit = |s: &Sweep, c: &FitConfig| {
+        fit_axis_weighted(&s.joint, kind, &s.samples, &s.information, centre_camera, c)
+    };
     match fit(&sweep, &config.sweep.fit) {
         Ok(f) => Ok((sweep, f)),
         // Lost frames or a slip of the tracker (a motion that is not one

@@ -23,7 +23,13 @@
 //!    reference pose (6), with `W` the inverse residual variances of
 //!    rotation and translation estimated from the residuals themselves,
 //!    refines the axis and gives its covariance, the axis block of
-//!    `(JᵀWJ)⁻¹`.
+//!    `(JᵀWJ)⁻¹`. With the tracker's information matrix of every pose
+//!    ([`fit_axis_weighted`], what the bootstrap uses), `W_k` is that
+//!    matrix times one scale estimated from the whitened residuals, so
+//!    that the directions the view barely constrains (rotation about the
+//!    line of sight of a hand seen face-on) do not tilt the axis: on the
+//!    simulated 7-DOF arm, seed 0, joint2 went from 0.195° to 0.114° and
+//!    joint4 from 0.201° to 0.114°.
 //!
 //! Motions are expressed about the hand's centre (conjugated by a
 //! translation) so that the rotation and translation errors of the
@@ -54,7 +60,7 @@
 use amb_hw::JointKind;
 use amb_screw::{RigidTransform, Twist};
 use glam::{DAffine3, DVec3};
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, SymmetricEigen, Vector6};
 
 use crate::KinidError;
 
@@ -180,21 +186,94 @@ pub fn fit_axis(
     centre: DVec3,
     config: &FitConfig,
 ) -> Result<AxisFit, KinidError> {
+    let samples: Vec<Sample> = samples
+        .iter()
+        .map(|&(delta, pose)| Sample {
+            delta,
+            pose,
+            information: None,
+        })
+        .collect();
+    fit_samples(joint, declared, &samples, centre, config)
+}
+
+/// [`fit_axis`] with each sample weighted by the tracker's information
+/// matrix of its pose (`information[k]` for `samples[k]`, as
+/// [`amb_icp::IcpResult::information`]: rotation first, a left
+/// perturbation about the camera origin, in m²-based units). The tracker
+/// knows which directions of each pose the geometry in view pins down and
+/// which it barely does (a rotation about the line of sight of a hand seen
+/// mostly face-on); the latter are where an imperfect hand model slides
+/// the tracked pose as the view changes, and weighting by the information
+/// keeps them from tilting the axis. One scale for the whole sweep is
+/// estimated from the whitened residuals.
+///
+/// # Errors
+/// As [`fit_axis`], and [`KinidError::InvalidInput`] when `information`
+/// and `samples` differ in length or a matrix is not positive definite.
+pub fn fit_axis_weighted(
+    joint: &str,
+    declared: JointKind,
+    samples: &[(f64, DAffine3)],
+    information: &[Matrix6<f64>],
+    centre: DVec3,
+    config: &FitConfig,
+) -> Result<AxisFit, KinidError> {
+    if information.len() != samples.len() {
+        return Err(KinidError::InvalidInput {
+            stage: "axis fit",
+            reason: format!(
+                "{} information matrices for {} samples",
+                information.len(),
+                samples.len()
+            ),
+        });
+    }
+    let samples: Vec<Sample> = samples
+        .iter()
+        .zip(information)
+        .map(|(&(delta, pose), info)| Sample {
+            delta,
+            pose,
+            information: Some(*info),
+        })
+        .collect();
+    fit_samples(joint, declared, &samples, centre, config)
+}
+
+/// One tracked pose, with the tracker's information matrix when known.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    delta: f64,
+    pose: DAffine3,
+    information: Option<Matrix6<f64>>,
+}
+
+fn fit_samples(
+    joint: &str,
+    declared: JointKind,
+    samples: &[Sample],
+    centre: DVec3,
+    config: &FitConfig,
+) -> Result<AxisFit, KinidError> {
     // The samples nearest the zero reference first: the hand model was
     // built there, so those poses are the best tracked (views far from it
     // can show surfaces the model lacks and slide the tracked pose: 0.5°
     // and 1.5 mm 7° into a sweep of the 7-DOF arm's joint4). The whole
     // sweep when the core is too short for a fit.
-    if let Some(k) = samples.iter().position(|s| !s.0.is_finite()) {
+    if let Some(k) = samples.iter().position(|s| !s.delta.is_finite()) {
         return Err(KinidError::InvalidInput {
             stage: "axis fit",
-            reason: format!("sample {k}: encoder change {} is not finite", samples[k].0),
+            reason: format!(
+                "sample {k}: encoder change {} is not finite",
+                samples[k].delta
+            ),
         });
     }
-    let reach = samples.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
-    let core: Vec<(f64, DAffine3)> = samples
+    let reach = samples.iter().map(|s| s.delta.abs()).fold(0.0, f64::max);
+    let core: Vec<Sample> = samples
         .iter()
-        .filter(|s| s.0.abs() <= config.core_fraction * reach)
+        .filter(|s| s.delta.abs() <= config.core_fraction * reach)
         .copied()
         .collect();
     let (mut fit, mut model, core_residuals) =
@@ -218,7 +297,7 @@ pub fn fit_axis(
     let mut mt = median(core_residuals.iter().map(|r| r.1).collect()).max(1e-6);
     for _ in 0..2 {
         let residuals = evaluate(&model, samples, centre)?;
-        let keep: Vec<(f64, DAffine3)> = samples
+        let keep: Vec<Sample> = samples
             .iter()
             .zip(&residuals)
             .filter(|(_, r)| r.0 <= config.outlier_factor * mr && r.1 <= config.outlier_factor * mt)
@@ -263,7 +342,7 @@ struct MotionModel {
 /// centre (m) under `model`.
 fn evaluate(
     model: &MotionModel,
-    samples: &[(f64, DAffine3)],
+    samples: &[Sample],
     centre: DVec3,
 ) -> Result<Vec<(f64, f64)>, KinidError> {
     let to_c = DAffine3::from_translation(-centre);
@@ -271,7 +350,7 @@ fn evaluate(
     samples
         .iter()
         .enumerate()
-        .map(|(k, &(delta, pose))| {
+        .map(|(k, &Sample { delta, pose, .. })| {
             let p = RigidTransform::from_affine_with_tolerance(to_c * pose, 1e-5).map_err(|e| {
                 KinidError::InvalidInput {
                     stage: "axis fit",
@@ -291,7 +370,7 @@ fn evaluate(
 fn fit_core(
     joint: &str,
     declared: JointKind,
-    samples: &[(f64, DAffine3)],
+    samples: &[Sample],
     centre: DVec3,
     config: &FitConfig,
 ) -> Result<(AxisFit, MotionModel, Vec<(f64, f64)>), KinidError> {
@@ -316,7 +395,37 @@ fn fit_core(
     // is the motion conjugated by T(c).
     let to_c = DAffine3::from_translation(-centre);
     let mut data = Vec::with_capacity(samples.len());
-    for (k, &(delta, pose)) in samples.iter().enumerate() {
+    // With information matrices: each sample's whitening, the upper
+    // Cholesky factor U of its information about the hand's centre,
+    // Λ' = Aᵀ Λ A with A = [[I, 0], [[c]×, I]] (a left perturbation about
+    // the camera origin is [ω, c × ω + v] of one about the centre).
+    let weighted = !samples.is_empty() && samples.iter().all(|s| s.information.is_some());
+    let cx = Matrix3::new(
+        0.0, -centre.z, centre.y, centre.z, 0.0, -centre.x, -centre.y, centre.x, 0.0,
+    );
+    let mut adj = Matrix6::<f64>::identity();
+    adj.fixed_view_mut::<3, 3>(3, 0).copy_from(&cx);
+    let mut whiten = Vec::with_capacity(samples.len());
+    for (
+        k,
+        &Sample {
+            delta,
+            pose,
+            information,
+        },
+    ) in samples.iter().enumerate()
+    {
+        if weighted && let Some(info) = information {
+            let local = adj.transpose() * info * adj;
+            let local = (local + local.transpose()) * 0.5;
+            let Some(chol) = local.cholesky() else {
+                return Err(KinidError::InvalidInput {
+                    stage: "axis fit",
+                    reason: format!("sample {k}: the information matrix is not positive definite"),
+                });
+            };
+            whiten.push(chol.l().transpose());
+        }
         if !delta.is_finite() {
             return Err(KinidError::InvalidInput {
                 stage: "axis fit",
@@ -422,6 +531,15 @@ fn fit_core(
             let xi = twist_of(kind, a, q);
             let ref_inv = reference.inverse();
             let mut r = Vec::with_capacity(6 * data.len());
+            if weighted {
+                // The left error of each pose, whitened by its information.
+                for ((delta, pose), u) in data.iter().zip(&whiten) {
+                    let e = (*pose * (xi.scaled(*delta).exp()? * reference).inverse()).log();
+                    let w = u * Vector6::new(e.omega.x, e.omega.y, e.omega.z, e.v.x, e.v.y, e.v.z);
+                    r.extend(w.iter().map(|x| x / sigma.0));
+                }
+                return Ok(r);
+            }
             for (delta, pose) in &data {
                 let e = (xi.scaled(-*delta).exp()? * *pose * ref_inv).log();
                 r.extend_from_slice(&[
@@ -447,7 +565,13 @@ fn fit_core(
                 st += c[3] * c[3] + c[4] * c[4] + c[5] * c[5];
             }
             // A floor keeps noise-free data finite: 1e-9 rad, 1e-9 m.
-            sigma = ((sr / dof).sqrt().max(1e-9), (st / dof).sqrt().max(1e-9));
+            sigma = if weighted {
+                // One scale: the whitened residuals' RMS.
+                let s = ((sr + st) / (2.0 * dof)).sqrt().max(1e-9);
+                (s, s)
+            } else {
+                ((sr / dof).sqrt().max(1e-9), (st / dof).sqrt().max(1e-9))
+            };
         }
         let r0 = DVector::from_vec(residuals(&zero, sigma)?);
         let mut jac = DMatrix::<f64>::zeros(r0.len(), n_par);

@@ -26,6 +26,7 @@
 
 use amb_hw::{Actuators, DepthCamera, DepthImage, JointKind, is_valid_depth};
 use glam::{DAffine3, Vec3};
+use nalgebra::Matrix6;
 
 use crate::KinidError;
 use crate::identify::FitConfig;
@@ -104,6 +105,10 @@ pub struct Sweep {
     /// (encoder change from the zero reference, tracked
     /// `camera_from_model`) of every tracked frame.
     pub samples: Vec<(f64, DAffine3)>,
+    /// The tracker's information matrix of each sample's pose, in the
+    /// order of `samples` ([`amb_icp::IcpResult::information`]: rotation
+    /// first, about the camera origin).
+    pub information: Vec<Matrix6<f64>>,
     /// Encoder changes reached in each direction (rad or m).
     pub reached: (f64, f64),
     /// Frames lost by the tracker.
@@ -196,12 +201,14 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
     let zero_frame = settle(robot, 600, "sweep")?;
     let intrinsics = zero_frame.intrinsics;
     let mut samples = Vec::new();
+    let mut information = Vec::new();
     let (mut lost, mut frames, mut changed, mut reached) = (0, 0usize, 0.0f64, (0.0, 0.0));
     let mut hidden = 0usize;
     // Conditioning below this: the hand is partly hidden.
     let mut min_conditioning = 0.0;
     if let Some(r) = tracker.track(&zero_frame)? {
         samples.push((0.0, affine_f64(&r.camera_from_model)));
+        information.push(r.information);
         min_conditioning = config.min_conditioning_ratio * r.conditioning;
     }
     for sign in [1.0, -1.0] {
@@ -232,6 +239,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
                             && px.y < intrinsics.height as f32 - m
                     });
                     samples.push((q - start, affine_f64(&r.camera_from_model)));
+                    information.push(r.information);
                     !inside
                 }
                 None => {
@@ -276,7 +284,10 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             let q = robot.read_positions()?.positions[index];
             match tracker.track(&frame)? {
                 Some(r) if r.conditioning < min_conditioning => hidden += 1,
-                Some(r) => samples.push((q - start, affine_f64(&r.camera_from_model))),
+                Some(r) => {
+                    samples.push((q - start, affine_f64(&r.camera_from_model)));
+                    information.push(r.information);
+                }
                 None => lost += 1,
             }
             if settled {
@@ -297,6 +308,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         joint: info.name,
         index,
         samples,
+        information,
         reached,
         lost,
         hidden,

@@ -2,7 +2,7 @@
 
 use amb_hw::JointKind;
 use amb_kinid::KinidError;
-use amb_kinid::identify::{FitConfig, fit_axis};
+use amb_kinid::identify::{FitConfig, fit_axis, fit_axis_weighted};
 use amb_screw::{Screw, Twist};
 use glam::{DAffine3, DVec3};
 use rand::{RngExt, SeedableRng};
@@ -332,4 +332,124 @@ fn a_slide_far_from_the_zero_reference_is_left_out() {
         ),
         Err(e) => assert!(matches!(e, KinidError::IllConditionedAxis { .. }), "{e}"),
     }
+}
+
+/// A sweep whose poses are poorly determined in one direction (rotation
+/// about the line of sight, 0.4° against 0.02°: a hand seen face-on), with
+/// each pose's information matrix about the camera origin as the tracker
+/// reports it (scaled arbitrarily: only its shape matters).
+#[test]
+fn weighting_by_the_tracker_information_discounts_its_weak_direction() {
+    let axis = DVec3::new(0.8, 0.1, 0.5).normalize();
+    let point = DVec3::new(0.0, 0.12, 0.75);
+    let centre = DVec3::new(0.03, 0.0, 0.72);
+    let deltas: Vec<f64> = (0..=60)
+        .map(|k| (-15.0 + 0.5 * k as f64).to_radians())
+        .collect();
+    let sd = [
+        0.02f64.to_radians(),
+        0.02f64.to_radians(),
+        0.4f64.to_radians(),
+        5e-5,
+        5e-5,
+        5e-5,
+    ];
+    // Covariance about the centre, then information about the origin:
+    // ε_origin = A ε_centre with A = [[I, 0], [[c]×, I]].
+    let mut a = nalgebra::Matrix6::<f64>::identity();
+    let cx = nalgebra::Matrix3::new(
+        0.0, -centre.z, centre.y, centre.z, 0.0, -centre.x, -centre.y, centre.x, 0.0,
+    );
+    a.fixed_view_mut::<3, 3>(3, 0).copy_from(&cx);
+    let cov_c = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from_iterator(
+        sd.iter().map(|s| s * s),
+    ));
+    let info = (a * cov_c * a.transpose()).try_inverse().unwrap() * 3.7e-4;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let (mut plain2, mut weighted2, mut std2) = (0.0, 0.0, 0.0);
+    let trials = 30;
+    for _ in 0..trials {
+        let s: Vec<(f64, DAffine3)> = deltas
+            .iter()
+            .map(|&d| {
+                let e: Vec<f64> = sd.iter().map(|s| s * gauss(&mut rng)).collect();
+                let noise = Twist::new(DVec3::new(e[0], e[1], e[2]), DVec3::new(e[3], e[4], e[5]))
+                    .exp()
+                    .unwrap()
+                    .to_affine();
+                let about_centre = DAffine3::from_translation(centre)
+                    * noise
+                    * DAffine3::from_translation(-centre);
+                (d, about_centre * revolute(axis, point)(d) * reference())
+            })
+            .collect();
+        let infos = vec![info; s.len()];
+        let plain = fit_axis("j", JointKind::Revolute, &s, centre, &FitConfig::default()).unwrap();
+        let weighted = fit_axis_weighted(
+            "j",
+            JointKind::Revolute,
+            &s,
+            &infos,
+            centre,
+            &FitConfig::default(),
+        )
+        .unwrap();
+        plain2 += plain.axis.angle_between(axis).powi(2);
+        weighted2 += weighted.axis.angle_between(axis).powi(2);
+        std2 += weighted.axis_std_rad.powi(2);
+    }
+    let n = f64::from(trials);
+    let (plain, weighted) = (
+        (plain2 / n).sqrt().to_degrees(),
+        (weighted2 / n).sqrt().to_degrees(),
+    );
+    let std = (std2 / n).sqrt().to_degrees();
+    // Half the error of the isotropic fit, and an uncertainty that says
+    // how large it is (the largest-axis 1-σ against a 2D error's RMS).
+    assert!(
+        weighted < 0.6 * plain,
+        "weighted {weighted}° vs plain {plain}°"
+    );
+    assert!(
+        weighted / std > 0.5 && weighted / std < 2.0,
+        "weighted error {weighted}° against its 1-σ {std}°"
+    );
+}
+
+#[test]
+fn weighted_fit_needs_one_information_matrix_per_sample() {
+    let axis = DVec3::Y;
+    let centre = DVec3::new(0.0, 0.0, 0.7);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    let deltas: Vec<f64> = (0..20).map(|k| (k as f64).to_radians()).collect();
+    let s = sweep(
+        revolute(axis, centre),
+        &deltas,
+        centre,
+        (0.0, 0.0),
+        &mut rng,
+    );
+    let infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len() - 1];
+    let err = fit_axis_weighted(
+        "j",
+        JointKind::Revolute,
+        &s,
+        &infos,
+        centre,
+        &FitConfig::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
+    let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
+    infos[3] = nalgebra::Matrix6::zeros();
+    let err = fit_axis_weighted(
+        "j",
+        JointKind::Revolute,
+        &s,
+        &infos,
+        centre,
+        &FitConfig::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
 }
