@@ -558,13 +558,10 @@ fn centring_trials(
         let start = match &outcome {
             Ok(c) => c.start_px,
             // Without the servo's report, the same rule on this frame.
-            Err(_) => amb_kinid::servo::HandTemplate::new(
-                &frame,
-                detection.bbox,
-                config.centring.search_px,
-                config.centring.min_score,
-            )?
-            .position(),
+            Err(_) => {
+                amb_kinid::servo::HandTemplate::new(&frame, detection.bbox, &config.centring)?
+                    .position()
+            }
         };
         let c = Vec2::new(start[0] as f32, start[1] as f32);
         let z = pixel_depth(&frame.depth, c).ok_or("no depth at the followed point")?;

@@ -8,11 +8,26 @@
 //! over, tracking only on the way back. The model frame is the camera frame
 //! of the first frame, and the pose of the model at the zero reference is
 //! measured again at the end by ICP against the finished model.
+//!
+//! Beyond the thesis, the model is then fused again with every merged
+//! frame placed where the turn's fitted axis says it was
+//! ([`ScanConfig::refine`]). Each tracked pose has an error of a few
+//! hundredths of a degree, and a merge puts the surfels it adds (the parts
+//! first seen there) into the model with that error: the model becomes a
+//! mosaic of patches, each slightly misplaced, and a pose tracked against
+//! it later shifts as the view brings other patches into sight. On the
+//! simulated 7-DOF arm that tilted a wrist axis fitted from a ±15° sweep by
+//! up to 0.3°. The turn is a rotation of known angle (the encoder) about
+//! one axis; the axis fitted to all of the scan's tracked poses
+//! ([`crate::identify::fit_axis_weighted`]: a 180° turn pins it far better
+//! than a ±15° sweep) predicts every merged frame's pose from its encoder
+//! angle with the errors of the whole turn averaged out.
 
 use std::time::Instant;
 
 use amb_hw::{Actuators, DepthCamera};
 use amb_icp::{Aligner, IcpConfig, Status, TrackerConfig};
+use amb_screw::Screw;
 use amb_surfel::{
     CloudConfig, FusionConfig, MergeConfig, MergeTrigger, OrganisedCloud, OrientedBox, SurfelModel,
     fuse,
@@ -20,6 +35,7 @@ use amb_surfel::{
 use glam::{Affine3A, Vec3};
 
 use crate::KinidError;
+use crate::identify::{AxisFit, FitConfig, fit_axis_weighted};
 use crate::robot::{checked_target, next_frame, settle};
 use crate::track::HandTracker;
 
@@ -53,6 +69,14 @@ pub struct ScanConfig {
     pub merge: MergeConfig,
     /// Consecutive lost frames after which the scan fails. Default 10.
     pub max_lost_in_row: usize,
+    /// Fuse the model again with each merged frame at the pose the turn's
+    /// fitted axis predicts from its encoder angle (see the module docs).
+    /// `false` keeps the thesis's model, fused at the tracked poses. The
+    /// merged frames are kept until then (about 2 MB each at 640x480, 37
+    /// for a 180° turn). Default `true`.
+    pub refine: bool,
+    /// The fit of the turn's axis for [`ScanConfig::refine`].
+    pub fit: FitConfig,
 }
 
 impl Default for ScanConfig {
@@ -72,6 +96,8 @@ impl Default for ScanConfig {
             fusion: FusionConfig::default(),
             merge: MergeConfig::default(),
             max_lost_in_row: 10,
+            refine: true,
+            fit: FitConfig::default(),
         }
     }
 }
@@ -99,6 +125,11 @@ pub struct HandModel {
     pub unconverged: usize,
     /// Frames lost by the tracker.
     pub lost: usize,
+    /// The turned joint's axis fitted to the scan's tracked poses, in the
+    /// model frame, when [`ScanConfig::refine`] placed the merged frames
+    /// with it; `None` for the thesis's model (not asked for, or the fit
+    /// failed: then the tracked poses were kept).
+    pub turn_axis: Option<AxisFit>,
     /// Compute time of the scan (clouds, ICP, fusion), seconds.
     pub compute_s: f64,
 }
@@ -197,6 +228,13 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         tracker_config,
     )?;
     let (mut frames, mut merges, mut unconverged, mut lost) = (1, 1, 0, 0);
+    // For the refinement: every tracked pose with its encoder change and
+    // information, and the merged frames with their encoder changes.
+    let (mut samples, mut information) = (Vec::new(), Vec::new());
+    let mut merged = Vec::new();
+    if config.refine {
+        merged.push((robot.read_positions()?.positions[index] - q0, frame.clone()));
+    }
     compute += t_start.elapsed().as_secs_f64();
 
     // Out to lo and over to hi fusing, back to q0 tracking only. At most
@@ -220,7 +258,15 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             };
             let t0 = Instant::now();
             frames += 1;
-            match tracker.track(&frame)? {
+            let tracked = tracker.track(&frame)?;
+            if let Some(r) = &tracked
+                && config.refine
+            {
+                let delta = robot.read_positions()?.positions[index] - q0;
+                samples.push((delta, crate::sweep::affine_f64(&r.camera_from_model)));
+                information.push(r.information);
+            }
+            match tracked {
                 Some(r) if r.status != Status::Converged => unconverged += 1,
                 Some(_) => {}
                 None => {
@@ -248,6 +294,10 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
                 fuse(&mut model, &fusion_cloud, pose, &config.fusion)?;
                 tracker.replace_model(model.clone())?;
                 merges += 1;
+                if config.refine {
+                    let delta = robot.read_positions()?.positions[index] - q0;
+                    merged.push((delta, frame.clone()));
+                }
             }
             compute += t0.elapsed().as_secs_f64();
             if settled {
@@ -255,9 +305,48 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             }
         }
     }
-    let pose = tracker.camera_from_model();
-    // The zero-reference pose, measured against the finished model.
+    let mut pose = tracker.camera_from_model();
     let t0 = Instant::now();
+    let mut turn_axis = None;
+    if config.refine {
+        // The model's centroid, about which the fit measures its errors
+        // (the model frame is the first frame's camera frame).
+        let n = model.len().max(1) as f32;
+        let centre = (model.positions().iter().copied().sum::<Vec3>() / n).as_dvec3();
+        if let Ok(fit) = fit_axis_weighted(
+            &info.name,
+            info.kind,
+            &samples,
+            &information,
+            centre,
+            &config.fit,
+        ) {
+            let mut refined = SurfelModel::new();
+            for (delta, frame) in &merged {
+                let at = Screw::new(fit.axis, fit.point, *delta, 0.0)?
+                    .to_transform()
+                    .to_affine();
+                let at = crate::sweep::affine_f32(&at);
+                let placed = OrientedBox::new(
+                    at * crop_in_model.camera_from_box(),
+                    crop_in_model.half_extents(),
+                )?;
+                fusion_cloud.update(frame, &config.fusion_cloud, Some(&placed))?;
+                fuse(&mut refined, &fusion_cloud, at, &config.fusion)?;
+            }
+            model = refined;
+            // Where the robot is now, on the same axis.
+            let q = robot.read_positions()?.positions[index] - q0;
+            pose = crate::sweep::affine_f32(
+                &Screw::new(fit.axis, fit.point, q, 0.0)?
+                    .to_transform()
+                    .to_affine(),
+            );
+            turn_axis = Some(fit);
+        }
+        drop(merged);
+    }
+    // The zero-reference pose, measured against the finished model.
     let camera_from_model = align_at_rest(
         robot,
         (&model, &crop_in_model),
@@ -276,6 +365,7 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         merges,
         unconverged,
         lost,
+        turn_axis,
         compute_s: compute,
     })
 }

@@ -16,15 +16,23 @@
 //!    only has the non-zero-mean form, which scores any texture of similar
 //!    brightness above 0.9) over a window around where the hand is
 //!    expected, at half then full resolution, with a parabola through the
-//!    scores for sub-pixel position; then
-//! 2. an affine Lucas–Kanade refinement ([`crate::lk`]), which follows the
-//!    point through the rotation and scaling of the hand's image that a
-//!    large step brings (the worst true final error of the 6 centring
-//!    trials on BERT: 5.84 → 4.53 px on seed 0, 5.14 → 2.66 px on seed 2).
+//!    scores for sub-pixel position. Its mask reaches 4 px beyond the
+//!    hand, so that it holds the hand's silhouette (a grey gripper's own
+//!    pixels are nearly uniform), and only positions where the followed
+//!    point and the hand's pixels lie at the hand's depth compete
+//!    ([`CentringConfig::max_depth_change_m`]: a textured wall behind the
+//!    hand can score higher than the hand); then
+//! 2. an affine Lucas–Kanade refinement ([`crate::lk`]) on the hand's own
+//!    pixels, which follows the point through the rotation and scaling of
+//!    the hand's image that a large step brings (the worst true final
+//!    error of the 6 centring trials on BERT: 5.84 → 4.53 px on seed 0,
+//!    5.14 → 2.66 px on seed 2); where the unwarped template scores low,
+//!    the refinement from there decides.
 //!
 //! After every step the template is taken again where the hand now is
-//! ([`HandTemplate::recapture`]); a probe that loses the hand leaves its
-//! joint out of that step's Jacobian.
+//! ([`HandTemplate::recapture`]). A probe whose two sides disagree (a wrong
+//! match) is made again at half and a quarter of its size; a joint with no
+//! consistent probe is left out of that step's Jacobian.
 
 use amb_hw::{Actuators, DepthCamera, JointKind, RgbdFrame};
 use image::GrayImage;
@@ -81,8 +89,17 @@ pub struct CentringConfig {
     pub speed_fraction: f64,
     /// A step expected to move the hand farther than this in the image is
     /// made in stages, the hand found again at each stop, pixels; `0`
-    /// makes every step in one move. Default 30.
+    /// makes every step in one move. Default 45 (each stop takes the
+    /// template again, and each retake adds the last match's error: at 30
+    /// the 7-DOF arm's 91 px centrings ended 5 px off, at 45 under 3 px).
     pub follow_px: f64,
+    /// A template match is the hand only where the depth under the
+    /// template's hand pixels is within this of the hand's depth when the
+    /// template was taken, metres; otherwise the next-best match is tried.
+    /// Texture alone can deceive: 15 px into a step, the simulated 7-DOF
+    /// arm's gripper template matched the textured wall 2 m behind it at
+    /// score 0.69, better than the gripper itself. Default 0.1.
+    pub max_depth_change_m: f32,
 }
 
 impl Default for CentringConfig {
@@ -101,7 +118,8 @@ impl Default for CentringConfig {
             min_score: 0.45,
             target_px: None,
             speed_fraction: 0.5,
-            follow_px: 30.0,
+            follow_px: 45.0,
+            max_depth_change_m: 0.1,
         }
     }
 }
@@ -147,6 +165,10 @@ type Found = ([f64; 2], Option<[[f64; 2]; 2]>);
 /// Fewest hand pixels for a depth-masked template.
 const MIN_MASK_PIXELS: usize = 64;
 
+/// How far the templates' mask reaches beyond the hand's pixels, pixels
+/// (see `Parts::capture`).
+const MASK_DILATION_PX: u8 = 4;
+
 /// A template of the hand and its tracker in the colour image.
 #[derive(Clone, Debug)]
 pub struct HandTemplate {
@@ -157,6 +179,7 @@ pub struct HandTemplate {
     last: [f64; 2],
     search: u32,
     min_score: f32,
+    max_depth_change: f32,
     /// Linear part of the last affine warp of the template.
     linear: [[f64; 2]; 2],
 }
@@ -171,6 +194,11 @@ struct Parts {
     /// The template for affine refinement (none if it has too little
     /// texture).
     affine: Option<AffineTemplate>,
+    /// The hand's pixels in the patch (every other one of each row and
+    /// column, for the depth test) and their median depth, metres; empty
+    /// and `None` without a depth mask.
+    hand_pixels: Vec<(u32, u32)>,
+    depth: Option<f32>,
 }
 
 impl Parts {
@@ -226,13 +254,39 @@ impl Parts {
                 })
                 .unwrap_or(middle)
         });
+        // The search's mask reaches MASK_DILATION_PX beyond the hand, so
+        // that it holds its silhouette against what is behind it: the
+        // hand's own pixels are often nearly uniform (the simulated 7-DOF
+        // arm's grey gripper, whose masked zero-mean NCC fell to 0.12 at
+        // its true place 15 px on while the textured wall scored 0.68;
+        // with the silhouette, 0.77 against 0.40).
+        let dilated = mask.as_ref().map(|m| {
+            imageproc::morphology::dilate(
+                m,
+                imageproc::distance_transform::Norm::LInf,
+                MASK_DILATION_PX,
+            )
+        });
+        // The affine refinement, which places the followed point, uses the
+        // hand's pixels only: a silhouette ring would tie it to the static
+        // background.
         let affine = AffineTemplate::new(&template, mask.as_ref(), centre);
+        let hand_pixels: Vec<(u32, u32)> = mask
+            .as_ref()
+            .map(|m| {
+                m.enumerate_pixels()
+                    .filter(|(x, y, p)| p.0[0] > 0 && x % 2 == 0 && y % 2 == 0)
+                    .map(|(x, y, _)| (x, y))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let depth = median_depth(frame, [u0, v0], &hand_pixels);
         let untextured = || KinidError::InvalidInput {
             stage: "centring",
             reason: format!("the hand box {bbox:?} has no texture to follow"),
         };
-        let zncc = ZnccTemplate::new(&template, mask.as_ref()).ok_or_else(untextured)?;
-        let half_mask = mask.as_ref().map(half_size);
+        let zncc = ZnccTemplate::new(&template, dilated.as_ref()).ok_or_else(untextured)?;
+        let half_mask = dilated.as_ref().map(half_size);
         let half_zncc =
             ZnccTemplate::new(&half_size(&template), half_mask.as_ref()).ok_or_else(untextured)?;
         Ok((
@@ -241,6 +295,8 @@ impl Parts {
                 zncc,
                 half_zncc,
                 affine,
+                hand_pixels,
+                depth,
             },
             centre,
         ))
@@ -250,7 +306,8 @@ impl Parts {
 impl HandTemplate {
     /// The patch `bbox` (`[u0, v0, u1, v1]`, right/bottom exclusive) of
     /// `frame`'s colour image. The point it follows is the hand pixel
-    /// nearest the box's middle (see [`Centring::start_px`]).
+    /// nearest the box's middle (see [`Centring::start_px`]). The search
+    /// window, the lowest score and the depth test are `config`'s.
     ///
     /// # Errors
     /// [`KinidError::InvalidInput`] for an empty box or one leaving the
@@ -258,8 +315,7 @@ impl HandTemplate {
     pub fn new(
         frame: &RgbdFrame,
         bbox: [u32; 4],
-        search: u32,
-        min_score: f32,
+        config: &CentringConfig,
     ) -> Result<Self, KinidError> {
         let [u0, v0, u1, v1] = bbox;
         let (w, h) = frame.colour.dimensions();
@@ -275,8 +331,9 @@ impl HandTemplate {
             linear: [[1.0, 0.0], [0.0, 1.0]],
             half,
             last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
-            search,
-            min_score,
+            search: config.search_px,
+            min_score: config.min_score,
+            max_depth_change: config.max_depth_change_m,
         })
     }
 
@@ -344,10 +401,10 @@ impl HandTemplate {
         predicted: [f64; 2],
     ) -> Result<[f64; 2], KinidError> {
         let (centre, linear) = self.find(frame, predicted)?;
-        self.last = centre;
         if let Some(linear) = linear {
             self.linear = linear;
         }
+        self.last = centre;
         Ok(centre)
     }
 
@@ -386,39 +443,148 @@ impl HandTemplate {
             .half_zncc
             .scores(&half_size(&window))
             .ok_or_else(|| lost("search window smaller than the template".into()))?;
-        let (mut cbx, mut cby, mut cbest) = (0u32, 0u32, f32::NEG_INFINITY);
-        for (i, &p) in coarse.iter().enumerate() {
-            if p > cbest {
-                (cbest, cbx, cby) = (p, i as u32 % cw, i as u32 / cw);
+        // The best coarse match, refined at full resolution; if the depth
+        // under it is not the hand's, the next best away from it (up to 3).
+        // Only positions whose followed point (a hand pixel when the
+        // template was taken) has a return near the hand's depth compete.
+        let near = |x: u32, y: u32| -> bool {
+            let Some(z) = self.parts.depth else {
+                return true;
+            };
+            let u = f64::from(x0 + 2 * x) + self.half[0];
+            let v = f64::from(y0 + 2 * y) + self.half[1];
+            let (u, v) = (u.round() as i64, v.round() as i64);
+            (-1..=1).any(|dv| {
+                (-1..=1).any(|du| {
+                    let (a, b) = (u + du, v + dv);
+                    a >= 0
+                        && b >= 0
+                        && frame.depth.get(a as u32, b as u32).is_some_and(|d| {
+                            amb_hw::is_valid_depth(d) && (d - z).abs() <= self.max_depth_change
+                        })
+                })
+            })
+        };
+        let mut tried: Vec<(u32, u32)> = Vec::new();
+        let exclude = (tw.min(th) / 2).max(2);
+        let (mut found, mut deceived, mut low) = (None, false, f32::NEG_INFINITY);
+        for _ in 0..3 {
+            let (mut cbx, mut cby, mut cbest) = (0u32, 0u32, f32::NEG_INFINITY);
+            for (i, &p) in coarse.iter().enumerate() {
+                let (x, y) = (i as u32 % cw, i as u32 / cw);
+                if p > cbest
+                    && tried
+                        .iter()
+                        .all(|&(a, b)| 2 * x.abs_diff(a) > exclude || 2 * y.abs_diff(b) > exclude)
+                    && near(x, y)
+                {
+                    (cbest, cbx, cby) = (p, x, y);
+                }
             }
+            if !(cbest > f32::NEG_INFINITY) {
+                break;
+            }
+            tried.push((cbx, cby));
+            let Some(fine) = self.refine_coarse(&window, (cbx, cby)) else {
+                continue;
+            };
+            let (best, corner) = fine;
+            let (ux, uy) = (f64::from(x0) + corner[0], f64::from(y0) + corner[1]);
+            let centre = [ux + self.half[0], uy + self.half[1]];
+            if best >= self.min_score {
+                if self.at_hand_depth(frame, centre) {
+                    found = Some(centre);
+                    break;
+                }
+                deceived = true;
+                continue;
+            }
+            // A hand whose image turned or scaled since the template was
+            // taken can score low unwarped and still be where it is: the
+            // affine refinement from there decides.
+            if let Some(fit) = self.affine_at(&gray, centre)
+                && self.at_hand_depth(frame, fit.centre)
+            {
+                return Ok((fit.centre, Some(fit.linear)));
+            }
+            low = low.max(best);
         }
+        let Some(found) = found else {
+            return Err(lost(if deceived {
+                format!(
+                    "no template match at the hand's depth (within {:.2} m)",
+                    self.max_depth_change
+                )
+            } else {
+                format!("best template score {low:.2} < {:.2}", self.min_score)
+            }));
+        };
+        // Affine refinement: where the template's centre point went, not
+        // where the unwarped template fits best.
+        Ok(match self.affine_at(&gray, found) {
+            Some(fit) => (fit.centre, Some(fit.linear)),
+            None => (found, None),
+        })
+    }
+
+    /// The affine refinement from `start` (the followed point's position,
+    /// pixels), if it scores at least `min_score` and moves the point less
+    /// than a quarter of the template.
+    fn affine_at(&self, gray: &GrayImage, start: [f64; 2]) -> Option<crate::lk::AffineFit> {
+        let (tw, th) = self.parts.template.dimensions();
+        let reach = 0.25 * f64::from(tw.min(th));
+        self.parts
+            .affine
+            .as_ref()
+            .and_then(|a| a.align(gray, self.linear, start, 40))
+            .filter(|fit| {
+                fit.ncc >= f64::from(self.min_score)
+                    && (fit.centre[0] - start[0]).hypot(fit.centre[1] - start[1]) < reach
+            })
+    }
+
+    /// Whether the median depth under the template's hand pixels, with the
+    /// followed point at `centre`, is within the depth test of the hand's
+    /// (always, without a depth mask).
+    fn at_hand_depth(&self, frame: &RgbdFrame, centre: [f64; 2]) -> bool {
+        let Some(z) = self.parts.depth else {
+            return true;
+        };
+        let (u, v) = (centre[0] - self.half[0], centre[1] - self.half[1]);
+        u >= 0.0
+            && v >= 0.0
+            && median_depth(
+                frame,
+                [u.round() as u32, v.round() as u32],
+                &self.parts.hand_pixels,
+            )
+            .is_some_and(|d| (d - z).abs() <= self.max_depth_change)
+    }
+}
+
+impl HandTemplate {
+    /// The full-resolution match within ±3 px of the coarse match `coarse`
+    /// (top-left corner at half resolution in `window`): its score and
+    /// sub-pixel top-left corner in `window`; `None` when the refinement
+    /// window does not fit.
+    fn refine_coarse(&self, window: &GrayImage, (cbx, cby): (u32, u32)) -> Option<(f32, [f64; 2])> {
+        let (tw, th) = self.parts.template.dimensions();
         let (ww, wh) = window.dimensions();
         let fx0 = (2 * cbx).saturating_sub(3);
         let fy0 = (2 * cby).saturating_sub(3);
         let fx1 = (2 * cbx + 4 + tw).min(ww);
         let fy1 = (2 * cby + 4 + th).min(wh);
         if fx1 < fx0 + tw || fy1 < fy0 + th {
-            return Err(lost("refinement window leaves the image".into()));
+            return None;
         }
-        let fine = image::imageops::crop_imm(&window, fx0, fy0, fx1 - fx0, fy1 - fy0).to_image();
-        let (scores, sw) = self
-            .parts
-            .zncc
-            .scores(&fine)
-            .ok_or_else(|| lost("refinement window smaller than the template".into()))?;
+        let fine = image::imageops::crop_imm(window, fx0, fy0, fx1 - fx0, fy1 - fy0).to_image();
+        let (scores, sw) = self.parts.zncc.scores(&fine)?;
         let sh = scores.len() as u32 / sw;
-        let (x0, y0) = (x0 + fx0, y0 + fy0);
         let (mut best, mut bx, mut by) = (f32::NEG_INFINITY, 0, 0);
         for (i, &p) in scores.iter().enumerate() {
             if p > best {
                 (best, bx, by) = (p, i as u32 % sw, i as u32 / sw);
             }
-        }
-        if !(best >= self.min_score) {
-            return Err(lost(format!(
-                "best template score {best:.2} < {:.2}",
-                self.min_score
-            )));
         }
         let at = |x: u32, y: u32| f64::from(scores[(y * sw + x) as usize]);
         let parabola = |m: f64, c: f64, p: f64| {
@@ -439,27 +605,24 @@ impl HandTemplate {
         } else {
             0.0
         };
-        let found = [
-            f64::from(x0 + bx) + dx + self.half[0],
-            f64::from(y0 + by) + dy + self.half[1],
-        ];
-        // Affine refinement: where the template's centre point went, not
-        // where the unwarped template fits best.
-        let reach = 0.25 * f64::from(tw.min(th));
-        let refined = self
-            .parts
-            .affine
-            .as_ref()
-            .and_then(|a| a.align(&gray, self.linear, found, 40))
-            .filter(|fit| {
-                fit.ncc >= f64::from(self.min_score)
-                    && (fit.centre[0] - found[0]).hypot(fit.centre[1] - found[1]) < reach
-            });
-        Ok(match refined {
-            Some(fit) => (fit.centre, Some(fit.linear)),
-            None => (found, None),
-        })
+        Some((best, [f64::from(fx0 + bx) + dx, f64::from(fy0 + by) + dy]))
     }
+}
+
+/// Median valid depth of `frame` at the `pixels` of a patch whose top-left
+/// corner is `corner`, metres; `None` without any.
+fn median_depth(frame: &RgbdFrame, corner: [u32; 2], pixels: &[(u32, u32)]) -> Option<f32> {
+    let mut zs: Vec<f32> = pixels
+        .iter()
+        .filter_map(|&(x, y)| frame.depth.get(corner[0] + x, corner[1] + y))
+        .filter(|z| amb_hw::is_valid_depth(*z))
+        .collect();
+    if zs.is_empty() {
+        return None;
+    }
+    let mid = zs.len() / 2;
+    let (_, m, _) = zs.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*m)
 }
 
 /// `image` at half resolution (2×2 box average).
@@ -524,7 +687,7 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
     let target = config
         .target_px
         .unwrap_or([f64::from(k.cx), f64::from(k.cy)]);
-    let mut template = HandTemplate::new(&frame, bbox, config.search_px, config.min_score)?;
+    let mut template = HandTemplate::new(&frame, bbox, config)?;
     let mut x = template.locate(&frame, template.position())?;
     let start_px = x;
     let mut steps = Vec::new();
@@ -548,38 +711,49 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
                 JointKind::Revolute => config.probe_rad,
                 JointKind::Prismatic => config.probe_m,
             };
-            let mut seen: Vec<(f64, [f64; 2])> = Vec::with_capacity(2);
-            for signed in [probe, -probe] {
-                let t = q[j] + signed;
-                if !(t <= info.limits.upper - config.limit_margin
-                    && t >= info.limits.lower + config.limit_margin)
-                {
-                    continue;
+            // A probe that moves the hand too far for the template to
+            // follow (a shoulder joint's 2° moved the 7-DOF arm's gripper
+            // 80 px and changed its look) is made again at half, then a
+            // quarter, of its size.
+            let mut column = None;
+            for scale in [1.0, 0.5, 0.25] {
+                let probe = probe * scale;
+                let mut seen: Vec<(f64, [f64; 2])> = Vec::with_capacity(2);
+                for signed in [probe, -probe] {
+                    let t = q[j] + signed;
+                    if !(t <= info.limits.upper - config.limit_margin
+                        && t >= info.limits.lower + config.limit_margin)
+                    {
+                        continue;
+                    }
+                    let mut p = q.clone();
+                    p[j] = t;
+                    command_all(robot, &p, config.speed_fraction)?;
+                    let f = settle(robot, 600, "centring")?;
+                    // A probe that loses the hand (it turned away or was
+                    // hidden) gives nothing.
+                    if let Ok((xj, _)) = template.find(&f, x) {
+                        seen.push((signed, xj));
+                    }
+                    command_all(robot, &q, config.speed_fraction)?;
+                    let f = settle(robot, 600, "centring")?;
+                    x = template.locate(&f, x)?;
                 }
-                let mut p = q.clone();
-                p[j] = t;
-                command_all(robot, &p, config.speed_fraction)?;
-                let f = settle(robot, 600, "centring")?;
-                // A probe that loses the hand (it turned away or was
-                // hidden) gives nothing.
-                if let Ok((xj, _)) = template.find(&f, x) {
-                    seen.push((signed, xj));
+                column = match seen.as_slice() {
+                    [(s1, a), (s2, b)] => {
+                        let (da, db) = ([a[0] - x[0], a[1] - x[1]], [b[0] - x[0], b[1] - x[1]]);
+                        let spread = (da[0] - db[0]).hypot(da[1] - db[1]);
+                        let mismatch = (da[0] + db[0]).hypot(da[1] + db[1]);
+                        (mismatch <= (0.25 * spread).max(3.0))
+                            .then(|| [(da[0] - db[0]) / (s1 - s2), (da[1] - db[1]) / (s1 - s2)])
+                    }
+                    [(s1, a)] => Some([(a[0] - x[0]) / s1, (a[1] - x[1]) / s1]),
+                    _ => None,
+                };
+                if column.is_some() {
+                    break;
                 }
-                command_all(robot, &q, config.speed_fraction)?;
-                let f = settle(robot, 600, "centring")?;
-                x = template.locate(&f, x)?;
             }
-            let column = match seen.as_slice() {
-                [(s1, a), (s2, b)] => {
-                    let (da, db) = ([a[0] - x[0], a[1] - x[1]], [b[0] - x[0], b[1] - x[1]]);
-                    let spread = (da[0] - db[0]).hypot(da[1] - db[1]);
-                    let mismatch = (da[0] + db[0]).hypot(da[1] + db[1]);
-                    (mismatch <= (0.25 * spread).max(3.0))
-                        .then(|| [(da[0] - db[0]) / (s1 - s2), (da[1] - db[1]) / (s1 - s2)])
-                }
-                [(s1, a)] => Some([(a[0] - x[0]) / s1, (a[1] - x[1]) / s1]),
-                _ => None,
-            };
             let [cu, cv] = column.unwrap_or([0.0, 0.0]);
             jac[(0, c)] = cu;
             jac[(1, c)] = cv;

@@ -322,3 +322,8 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
 pub(crate) fn affine_f64(a: &glam::Affine3A) -> DAffine3 {
     DAffine3::from_cols_array(&a.to_cols_array().map(f64::from))
 }
+
+/// An `f64` affine in `f32`.
+pub(crate) fn affine_f32(a: &DAffine3) -> glam::Affine3A {
+    glam::Affine3A::from_cols_array(&a.to_cols_array().map(|x| x as f32))
+}

@@ -30,6 +30,19 @@ fn the_elbow_axis_is_identified_on_the_default_rig() {
         result.hand.model.len()
     );
 
+    // The scan placed its merged frames on the turned joint's fitted axis
+    // (the model frame is the camera frame where the scan started, and
+    // the camera did not move): it is the true axis.
+    let turn = result.hand.turn_axis.as_ref().expect("the turn's axis");
+    let (turn_dir, turn_point) = true_axis(&sim, &result.hand.joint);
+    assert!(
+        turn.axis.angle_between(turn_dir).to_degrees() < 0.1,
+        "turn axis {}°",
+        turn.axis.angle_between(turn_dir).to_degrees()
+    );
+    let r = turn_point - turn.point;
+    assert!((r - turn.axis * r.dot(turn.axis)).length() < 1e-3);
+
     // The true elbow axis at the zero reference, in the camera.
     let truth = sim.ground_truth();
     let robot = truth.robot();
