@@ -35,6 +35,9 @@
 //! consistent probe is left out of that step's Jacobian.
 
 use amb_hw::{Actuators, DepthCamera, JointKind, RgbdFrame};
+use amb_icp::{Aligner, IcpConfig, Kernel, Status};
+use amb_surfel::{CloudConfig, FusionConfig, OrganisedCloud, OrientedBox, SurfelModel, fuse};
+use glam::{Affine3A, Vec2, Vec3};
 use image::GrayImage;
 use nalgebra::{DMatrix, Matrix2, Vector2};
 
@@ -182,7 +185,91 @@ pub struct HandTemplate {
     max_depth_change: f32,
     /// Linear part of the last affine warp of the template.
     linear: [[f64; 2]; 2],
+    /// The followed point as a point of the hand's surface, placed by ICP
+    /// (see [`HandTemplate::locate`]); `None` where the first frame had no
+    /// depth for it.
+    solid: Option<Solid>,
 }
+
+/// The followed point fixed to a surfel model of what the first frame saw
+/// of the hand, and that model's pose, found by ICP at every stop.
+#[derive(Clone, Debug)]
+struct Solid {
+    model: SurfelModel,
+    /// The crop box in the model frame (the first frame's camera frame).
+    crop: OrientedBox,
+    /// The followed point in the model frame, metres.
+    point: Vec3,
+    camera_from_model: Affine3A,
+}
+
+impl Solid {
+    /// The hand's patch `bbox` of `frame` as a surfel model (the returns
+    /// connected in depth to its nearest, in the box's frustum), with the
+    /// point of its surface seen at pixel `at`.
+    fn new(frame: &RgbdFrame, bbox: [u32; 4], at: [f64; 2]) -> Option<Self> {
+        let k = frame.intrinsics;
+        let px = Vec2::new(at[0] as f32, at[1] as f32);
+        let z = depth_around(frame, px)?;
+        let crop = OrientedBox::from_image_box_connected(&frame.depth, &k, bbox, 0.03).ok()?;
+        let cloud = OrganisedCloud::from_frame(frame, &CloudConfig::default(), Some(&crop)).ok()?;
+        let mut model = SurfelModel::new();
+        fuse(&mut model, &cloud, Affine3A::IDENTITY, &FusionConfig::default()).ok()?;
+        (model.len() >= MIN_MASK_PIXELS).then(|| Self {
+            model,
+            crop,
+            point: k.unproject(px, z),
+            camera_from_model: Affine3A::IDENTITY,
+        })
+    }
+
+    /// Aligns the model to `frame`, starting from its last pose moved so
+    /// that the followed point lies on the ray through `seen` (where the
+    /// template found it) at the depth measured there; the followed
+    /// point's pixel, if ICP converged with a third of the model matched.
+    fn place(&mut self, frame: &RgbdFrame, seen: [f64; 2]) -> Option<[f64; 2]> {
+        let k = frame.intrinsics;
+        let px = Vec2::new(seen[0] as f32, seen[1] as f32);
+        let now = self.camera_from_model.transform_point3(self.point);
+        let z = depth_around(frame, px)
+            .filter(|z| (z - now.z).abs() < 0.1)
+            .unwrap_or(now.z);
+        let guess = Affine3A::from_translation(k.unproject(px, z) - now) * self.camera_from_model;
+        let placed =
+            OrientedBox::new(guess * self.crop.camera_from_box(), self.crop.half_extents()).ok()?;
+        let cloud = OrganisedCloud::from_frame(frame, &CloudConfig::default(), Some(&placed)).ok()?;
+        let config = IcpConfig {
+            kernel: Kernel::Tukey { c: 0.005 },
+            ..IcpConfig::default()
+        };
+        let r = Aligner::new().align(&self.model, &cloud, guess, &config).ok()?;
+        let matched = r.inliers as f64 >= 0.3 * self.model.len() as f64;
+        if !(matches!(r.status, Status::Converged | Status::MaxIterations) && matched) {
+            return None;
+        }
+        let p = k.project(r.camera_from_model.transform_point3(self.point))?;
+        self.camera_from_model = r.camera_from_model;
+        Some([f64::from(p.x), f64::from(p.y)])
+    }
+}
+
+/// Median valid depth in the 3×3 pixels around `px`, metres.
+fn depth_around(frame: &RgbdFrame, px: Vec2) -> Option<f32> {
+    let (u, v) = (px.x.floor() as i64, px.y.floor() as i64);
+    let mut zs: Vec<f32> = (-1..=1)
+        .flat_map(|dv| (-1..=1).map(move |du| (u + du, v + dv)))
+        .filter(|&(a, b)| a >= 0 && b >= 0)
+        .filter_map(|(a, b)| frame.depth.get(a as u32, b as u32))
+        .filter(|z| amb_hw::is_valid_depth(*z))
+        .collect();
+    if zs.is_empty() {
+        return None;
+    }
+    let mid = zs.len() / 2;
+    let (_, m, _) = zs.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*m)
+}
+
 
 /// What a template is matched with, taken from one frame.
 #[derive(Clone, Debug)]
@@ -326,8 +413,14 @@ impl HandTemplate {
             });
         }
         let (parts, half) = Parts::capture(frame, bbox, None)?;
+        let solid = Solid::new(
+            frame,
+            bbox,
+            [f64::from(u0) + half[0], f64::from(v0) + half[1]],
+        );
         Ok(Self {
             parts,
+            solid,
             linear: [[1.0, 0.0], [0.0, 1.0]],
             half,
             last: [f64::from(u0) + half[0], f64::from(v0) + half[1]],
@@ -400,10 +493,23 @@ impl HandTemplate {
         frame: &RgbdFrame,
         predicted: [f64; 2],
     ) -> Result<[f64; 2], KinidError> {
-        let (centre, linear) = self.find(frame, predicted)?;
+        let (found, linear) = self.find(frame, predicted)?;
         if let Some(linear) = linear {
             self.linear = linear;
         }
+        // The image match says where the hand is; ICP of the first frame's
+        // model of it from there says where the followed point is. A
+        // template taken again at every stop follows the point only as
+        // well as each match placed it, and the errors add up (7 px over a
+        // 96 px centring of the simulated 7-DOF arm); the model's do not.
+        let (tw, th) = self.parts.template.dimensions();
+        let reach = 0.25 * f64::from(tw.min(th));
+        let centre = self
+            .solid
+            .as_mut()
+            .and_then(|s| s.place(frame, found))
+            .filter(|c| (c[0] - found[0]).hypot(c[1] - found[1]) < reach)
+            .unwrap_or(found);
         self.last = centre;
         Ok(centre)
     }
