@@ -209,18 +209,19 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
         // Every sweep starts and ends at the zero reference, where the hand
         // is at its measured pose: a slip in one sweep cannot carry over.
         tracker.reset(hand.camera_from_model);
-        let sweep = sweep_joint(
+        let first = sweep_joint(
             robot,
             &mut tracker,
             j,
             &zero,
             centre_in_model,
             &config.sweep,
-        )?;
+        );
         let (sweep, fit) = fit_with_retry(
             robot,
             &mut tracker,
-            sweep,
+            j,
+            first,
             &zero,
             (centre_in_model, centre_camera),
             hand.camera_from_model,
@@ -253,54 +254,75 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
     })
 }
 
-/// The axis fit of a sweep; when the fit fails, the joint is swept again
-/// over half the range, from the zero-reference pose `hand_pose`, before
-/// giving up ("retry over a smaller range, then fail"). `centre` is the
-/// hand's centre in the model and in the camera.
+/// The axis fit of joint `index`'s sweep `first`; when the hand was lost
+/// (not found again at the zero reference) or the fit fails, the joint is
+/// swept again over half the range, from the zero-reference pose
+/// `hand_pose`, before giving up ("retry over a smaller range, then
+/// fail"): the error then reports both attempts. `centre` is the hand's
+/// centre in the model and in the camera.
+#[allow(clippy::too_many_arguments)]
 fn fit_with_retry<R: Actuators + DepthCamera + ?Sized>(
     robot: &mut R,
     tracker: &mut HandTracker,
-    sweep: Sweep,
+    index: usize,
+    first: Result<Sweep, KinidError>,
     zero: &[f64],
     (centre_in_model, centre_camera): (Vec3, DVec3),
     hand_pose: glam::Affine3A,
     config: &BootstrapConfig,
 ) -> Result<(Sweep, AxisFit), KinidError> {
-    let kind = robot.joints()[sweep.index].kind;
+    let kind = robot.joints()[index].kind;
     let fit = |s: &Sweep, c: &FitConfig| {
         fit_axis_weighted(&s.joint, kind, &s.samples, &s.information, centre_camera, c)
     };
-    match fit(&sweep, &config.sweep.fit) {
-        Ok(f) => Ok((sweep, f)),
-        // Lost frames or a slip of the tracker (a motion that is not one
-        // rotation per encoder unit): again, from the zero-reference pose.
-        Err(e @ KinidError::IllConditionedAxis { .. }) => {
-            tracker.reset(hand_pose);
-            let smaller = SweepConfig {
-                max_angle: 0.5 * config.sweep.max_angle,
-                max_travel: 0.5 * config.sweep.max_travel,
-                ..config.sweep
-            };
-            let mut again =
-                sweep_joint(robot, tracker, sweep.index, zero, centre_in_model, &smaller)?;
-            // The wider sweep says more about whether the scene moved.
-            if sweep.changed_fraction > again.changed_fraction {
-                again.changed_fraction = sweep.changed_fraction;
-                again.moves_camera = sweep.moves_camera;
-            }
-            let f = fit(&again, &config.sweep.fit).map_err(|e2| match e2 {
-                KinidError::IllConditionedAxis { joint, reason } => {
-                    KinidError::IllConditionedAxis {
-                        joint,
-                        reason: format!("{reason} (and before, over the full range: {e})"),
-                    }
-                }
-                other => other,
-            })?;
-            Ok((again, f))
-        }
-        Err(e) => Err(e),
+    // What went wrong the first time, and the first sweep if there was one.
+    let (e, sweep) = match first {
+        Ok(sweep) => match fit(&sweep, &config.sweep.fit) {
+            Ok(f) => return Ok((sweep, f)),
+            // Lost frames or a slip of the tracker (a motion that is not
+            // one rotation per encoder unit).
+            Err(e @ KinidError::IllConditionedAxis { .. }) => (e, Some(sweep)),
+            Err(e) => return Err(e),
+        },
+        // The hand was not found again at the zero reference (hidden, or
+        // the camera went blind): maybe for a while only.
+        Err(e @ KinidError::TrackingLost { .. }) => (e, None),
+        Err(e) => return Err(e),
+    };
+    // Again, from the zero-reference pose.
+    tracker.reset(hand_pose);
+    let smaller = SweepConfig {
+        max_angle: 0.5 * config.sweep.max_angle,
+        max_travel: 0.5 * config.sweep.max_travel,
+        ..config.sweep
+    };
+    let both = |e2: KinidError| match e2 {
+        KinidError::IllConditionedAxis { joint, reason } => KinidError::IllConditionedAxis {
+            joint,
+            reason: format!("{reason} (and before, over the full range: {e})"),
+        },
+        KinidError::TrackingLost {
+            stage,
+            joint,
+            reason,
+        } => KinidError::TrackingLost {
+            stage,
+            joint,
+            reason: format!("{reason}, over half the range (and before, over the full range: {e})"),
+        },
+        other => other,
+    };
+    let mut again =
+        sweep_joint(robot, tracker, index, zero, centre_in_model, &smaller).map_err(both)?;
+    // The wider sweep says more about whether the scene moved.
+    if let Some(sweep) = sweep
+        && sweep.changed_fraction > again.changed_fraction
+    {
+        again.changed_fraction = sweep.changed_fraction;
+        again.moves_camera = sweep.moves_camera;
     }
+    let f = fit(&again, &config.sweep.fit).map_err(both)?;
+    Ok((again, f))
 }
 
 /// The zero-reference model from the fits: camera joints (which move the

@@ -214,7 +214,13 @@ impl Solid {
         let crop = OrientedBox::from_image_box_connected(&frame.depth, &k, bbox, 0.03).ok()?;
         let cloud = OrganisedCloud::from_frame(frame, &CloudConfig::default(), Some(&crop)).ok()?;
         let mut model = SurfelModel::new();
-        fuse(&mut model, &cloud, Affine3A::IDENTITY, &FusionConfig::default()).ok()?;
+        fuse(
+            &mut model,
+            &cloud,
+            Affine3A::IDENTITY,
+            &FusionConfig::default(),
+        )
+        .ok()?;
         (model.len() >= MIN_MASK_PIXELS).then(|| Self {
             model,
             crop,
@@ -235,14 +241,20 @@ impl Solid {
             .filter(|z| (z - now.z).abs() < 0.1)
             .unwrap_or(now.z);
         let guess = Affine3A::from_translation(k.unproject(px, z) - now) * self.camera_from_model;
-        let placed =
-            OrientedBox::new(guess * self.crop.camera_from_box(), self.crop.half_extents()).ok()?;
-        let cloud = OrganisedCloud::from_frame(frame, &CloudConfig::default(), Some(&placed)).ok()?;
+        let placed = OrientedBox::new(
+            guess * self.crop.camera_from_box(),
+            self.crop.half_extents(),
+        )
+        .ok()?;
+        let cloud =
+            OrganisedCloud::from_frame(frame, &CloudConfig::default(), Some(&placed)).ok()?;
         let config = IcpConfig {
             kernel: Kernel::Tukey { c: 0.005 },
             ..IcpConfig::default()
         };
-        let r = Aligner::new().align(&self.model, &cloud, guess, &config).ok()?;
+        let r = Aligner::new()
+            .align(&self.model, &cloud, guess, &config)
+            .ok()?;
         let matched = r.inliers as f64 >= 0.3 * self.model.len() as f64;
         if !(matches!(r.status, Status::Converged | Status::MaxIterations) && matched) {
             return None;
@@ -269,7 +281,6 @@ fn depth_around(frame: &RgbdFrame, px: Vec2) -> Option<f32> {
     let (_, m, _) = zs.select_nth_unstable_by(mid, f32::total_cmp);
     Some(*m)
 }
-
 
 /// What a template is matched with, taken from one frame.
 #[derive(Clone, Debug)]

@@ -37,6 +37,82 @@ fn a_camera_that_freezes_during_a_sweep_gives_an_ill_conditioned_axis_naming_the
 }
 
 #[test]
+fn a_depth_camera_gone_blind_during_a_sweep_gives_tracking_lost_naming_the_joint() {
+    let mut sim = Sim::default_rig().unwrap();
+    // The depth camera loses its returns when the elbow's sweep starts and
+    // does not get them back: the hand is lost on the sweep, is not found
+    // again at the zero reference, and the same happens over half the
+    // range.
+    let mut handle = sim.clone();
+    let config = BootstrapConfig {
+        joints: Some(vec!["r_elbow".into()]),
+        ..BootstrapConfig::default()
+    };
+    let err = bootstrap(&mut sim, &config, &mut |stage| {
+        if matches!(stage, Stage::Sweep { .. }) {
+            handle
+                .inject(Injection::BlindDepth { frames: 100_000 })
+                .unwrap();
+        }
+    })
+    .unwrap_err();
+    match err {
+        KinidError::TrackingLost {
+            stage,
+            joint,
+            reason,
+        } => {
+            assert_eq!(stage, "sweep");
+            assert_eq!(joint, "r_elbow");
+            assert!(reason.contains("half the range"), "{reason}");
+            assert!(reason.contains("full range"), "{reason}");
+        }
+        other => panic!("expected TrackingLost, got {other}"),
+    }
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+}
+
+#[test]
+fn a_depth_camera_blind_for_a_while_costs_a_retry_not_the_axis() {
+    let mut sim = Sim::default_rig().unwrap();
+    // Blind from the start of the elbow's sweep for 16 frames: the first
+    // sweep loses the hand (12 frames) and does not find it again at the
+    // zero reference; the retry over half the range sees again and gives
+    // the axis. (Blind for 20 frames, the retry also loses its first
+    // frames, and its one-sided 8.8° sweep gives 0.28° with a 1-σ of
+    // 0.13°: a larger error, and said.)
+    let mut handle = sim.clone();
+    let config = BootstrapConfig {
+        joints: Some(vec!["r_elbow".into()]),
+        ..BootstrapConfig::default()
+    };
+    let result = bootstrap(&mut sim, &config, &mut |stage| {
+        if matches!(stage, Stage::Sweep { .. }) {
+            handle.inject(Injection::BlindDepth { frames: 16 }).unwrap();
+        }
+    })
+    .unwrap();
+    let span = result.sweeps[0].reached.0 - result.sweeps[0].reached.1;
+    assert!(
+        span.to_degrees() < 16.0,
+        "the retry's half range: {:.1}°",
+        span.to_degrees()
+    );
+    let truth = sim.ground_truth();
+    let robot = truth.robot();
+    let joint = &robot.joints[robot.joint_index("r_elbow").unwrap()];
+    let camera_from_joint = truth.world_from_camera().inverse()
+        * truth
+            .world_from_link(&robot.links[joint.parent].name)
+            .unwrap()
+        * joint.parent_from_joint;
+    let dir = camera_from_joint.transform_vector3(joint.axis).normalize();
+    let err = result.fits[0].axis.angle_between(dir).to_degrees();
+    assert!(err < 0.2, "{err}°");
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+}
+
+#[test]
 fn a_target_out_of_reach_in_the_allowed_steps_is_centring_failed() {
     let mut sim = Sim::default_rig().unwrap();
     let detection = find_hand(&mut sim, &WaveConfig::default()).unwrap();

@@ -78,6 +78,13 @@ pub enum Injection {
         /// Size of the jump (rad or m).
         jump: f64,
     },
+    /// The depth camera returns no depth (every pixel invalid) for the
+    /// next `frames` frames, as when its projector fails or sunlight
+    /// drowns its pattern; the colour image is unchanged.
+    BlindDepth {
+        /// How many frames have no depth.
+        frames: u32,
+    },
     /// A box passes in front of the camera, left to right, over `frames`
     /// frames at `distance` metres.
     Occluder {
@@ -136,6 +143,7 @@ struct World {
     faults: Vec<Fault>,
     drop_frames: u32,
     freeze_frames: u32,
+    blind_frames: u32,
     last_frame: Option<(DepthImage, RgbImage)>,
     occluder: Option<Occluder>,
 }
@@ -399,6 +407,7 @@ impl Sim {
             faults: Vec::new(),
             drop_frames: 0,
             freeze_frames: 0,
+            blind_frames: 0,
             last_frame: None,
             occluder: None,
         };
@@ -436,6 +445,7 @@ impl Sim {
         match injection {
             Injection::DroppedFrames { frames } => w.drop_frames += frames,
             Injection::FrozenCamera { frames } => w.freeze_frames += frames,
+            Injection::BlindDepth { frames } => w.blind_frames += frames,
             Injection::EncoderGlitch { joint, jump } => {
                 let i = self
                     .joint_info
@@ -724,7 +734,7 @@ impl DepthCamera for Sim {
         } else {
             None
         };
-        let (depth, colour) = match frozen {
+        let (mut depth, colour) = match frozen {
             Some(last) => {
                 w.freeze_frames -= 1;
                 last
@@ -735,6 +745,10 @@ impl DepthCamera for Sim {
                 f
             }
         };
+        if w.blind_frames > 0 {
+            w.blind_frames -= 1;
+            depth = DepthImage::new(depth.width(), depth.height());
+        }
         w.sequence += 1;
         Ok(RgbdFrame {
             depth,
@@ -746,7 +760,8 @@ impl DepthCamera for Sim {
     }
 
     /// Advances one frame without rendering it: time, motion, the occluder,
-    /// the sequence number and a pending dropped frame behave as for
+    /// the sequence number, a blind depth camera and a pending dropped
+    /// frame behave as for
     /// [`DepthCamera::grab`]. A pending freeze takes the grab path, so that
     /// the frame it repeats is the one a grab would have kept.
     fn skip(&mut self) -> Result<(), HwError> {
@@ -757,6 +772,7 @@ impl DepthCamera for Sim {
         }
         w.next_frame()?;
         w.advance_occluder();
+        w.blind_frames = w.blind_frames.saturating_sub(1);
         w.sequence += 1;
         Ok(())
     }

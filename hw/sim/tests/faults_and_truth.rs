@@ -52,6 +52,24 @@ fn frozen_camera_repeats_images_with_new_timestamps() {
 }
 
 #[test]
+fn a_blind_depth_camera_gives_no_returns_and_keeps_its_colour() {
+    let mut sim = common::quiet_default();
+    let before = sim.grab().unwrap();
+    sim.inject(Injection::BlindDepth { frames: 2 }).unwrap();
+    let a = sim.grab().unwrap();
+    assert!(
+        a.depth
+            .as_slice()
+            .iter()
+            .all(|&z| !amb_hw::is_valid_depth(z))
+    );
+    assert_eq!(a.colour, before.colour, "colour unchanged (nothing moved)");
+    sim.skip().unwrap(); // a skipped frame is the second blind one
+    let b = sim.grab().unwrap();
+    assert_eq!(b.depth, before.depth, "returns again after the fault");
+}
+
+#[test]
 fn encoder_glitch_shifts_the_reading_not_the_joint() {
     let mut sim = common::quiet_default();
     sim.inject(Injection::EncoderGlitch {
