@@ -128,7 +128,8 @@ pub struct HandModel {
     /// The turned joint's axis fitted to the scan's tracked poses, in the
     /// model frame, when [`ScanConfig::refine`] placed the merged frames
     /// with it; `None` for the thesis's model (not asked for, or the fit
-    /// failed: then the tracked poses were kept).
+    /// failed or found other than one radian of turn per encoder radian,
+    /// within 1%: then the tracked poses were kept).
     pub turn_axis: Option<AxisFit>,
     /// Compute time of the scan (clouds, ICP, fusion), seconds.
     pub compute_s: f64,
@@ -313,6 +314,8 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         // (the model frame is the first frame's camera frame).
         let n = model.len().max(1) as f32;
         let centre = (model.positions().iter().copied().sum::<Vec3>() / n).as_dvec3();
+        // Only a turn of one radian per encoder radian (within 1%) places
+        // frames by their encoder angles; otherwise the tracked model stays.
         if let Ok(fit) = fit_axis_weighted(
             &info.name,
             info.kind,
@@ -320,7 +323,8 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             &information,
             centre,
             &config.fit,
-        ) {
+        ) && (fit.scale - 1.0).abs() < 0.01
+        {
             let mut refined = SurfelModel::new();
             for (delta, frame) in &merged {
                 let at = Screw::new(fit.axis, fit.point, *delta, 0.0)?

@@ -232,8 +232,9 @@ impl Solid {
     /// Aligns the model to `frame`, starting from its last pose moved so
     /// that the followed point lies on the ray through `seen` (where the
     /// template found it) at the depth measured there; the followed
-    /// point's pixel, if ICP converged with a third of the model matched.
-    fn place(&mut self, frame: &RgbdFrame, seen: [f64; 2]) -> Option<[f64; 2]> {
+    /// point's pixel and the model's pose, if ICP converged with a third of
+    /// the model matched (the caller keeps the pose if it takes the pixel).
+    fn place(&self, frame: &RgbdFrame, seen: [f64; 2]) -> Option<([f64; 2], Affine3A)> {
         let k = frame.intrinsics;
         let px = Vec2::new(seen[0] as f32, seen[1] as f32);
         let now = self.camera_from_model.transform_point3(self.point);
@@ -260,8 +261,7 @@ impl Solid {
             return None;
         }
         let p = k.project(r.camera_from_model.transform_point3(self.point))?;
-        self.camera_from_model = r.camera_from_model;
-        Some([f64::from(p.x), f64::from(p.y)])
+        Some(([f64::from(p.x), f64::from(p.y)], r.camera_from_model))
     }
 }
 
@@ -409,12 +409,20 @@ impl HandTemplate {
     ///
     /// # Errors
     /// [`KinidError::InvalidInput`] for an empty box or one leaving the
-    /// image.
+    /// image, [`KinidError::InvalidConfig`] for a depth test that is not
+    /// positive.
     pub fn new(
         frame: &RgbdFrame,
         bbox: [u32; 4],
         config: &CentringConfig,
     ) -> Result<Self, KinidError> {
+        if !(config.max_depth_change_m > 0.0) {
+            return Err(KinidError::InvalidConfig {
+                field: "CentringConfig::max_depth_change_m",
+                value: config.max_depth_change_m.to_string(),
+                reason: "must be positive (metres; infinity turns the depth test off)",
+            });
+        }
         let [u0, v0, u1, v1] = bbox;
         let (w, h) = frame.colour.dimensions();
         if !(u0 < u1 && v0 < v1 && u1 <= w && v1 <= h) {
@@ -515,12 +523,14 @@ impl HandTemplate {
         // 96 px centring of the simulated 7-DOF arm); the model's do not.
         let (tw, th) = self.parts.template.dimensions();
         let reach = 0.25 * f64::from(tw.min(th));
-        let centre = self
-            .solid
-            .as_mut()
-            .and_then(|s| s.place(frame, found))
-            .filter(|c| (c[0] - found[0]).hypot(c[1] - found[1]) < reach)
-            .unwrap_or(found);
+        let mut centre = found;
+        if let Some(solid) = self.solid.as_mut()
+            && let Some((c, pose)) = solid.place(frame, found)
+            && (c[0] - found[0]).hypot(c[1] - found[1]) < reach
+        {
+            centre = c;
+            solid.camera_from_model = pose;
+        }
         self.last = centre;
         Ok(centre)
     }

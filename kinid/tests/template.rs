@@ -92,3 +92,19 @@ fn without_the_depth_test_the_look_alike_wins() {
     let err = (found[0] - decoy[0]).hypot(found[1] - decoy[1]);
     assert!(err < 1.0, "found {found:?}, the decoy is at {decoy:?}");
 }
+
+#[test]
+fn a_depth_test_that_is_not_positive_is_an_invalid_config() {
+    let first = frame((50, 50), None);
+    for bad in [0.0, -0.1, f32::NAN] {
+        let config = CentringConfig {
+            max_depth_change_m: bad,
+            ..CentringConfig::default()
+        };
+        let err = HandTemplate::new(&first, [40, 40, 84, 84], &config).unwrap_err();
+        assert!(
+            matches!(err, amb_kinid::KinidError::InvalidConfig { .. }),
+            "{bad}: {err}"
+        );
+    }
+}
