@@ -210,7 +210,8 @@ pub fn fit_axis(
 ///
 /// # Errors
 /// As [`fit_axis`], and [`KinidError::InvalidInput`] when `information`
-/// and `samples` differ in length or a matrix is not positive definite.
+/// and `samples` differ in length or a matrix is not finite or not
+/// positive semi-definite (a singular one is regularised, not refused).
 pub fn fit_axis_weighted(
     joint: &str,
     declared: JointKind,
@@ -418,10 +419,25 @@ fn fit_core(
         if weighted && let Some(info) = information {
             let local = adj.transpose() * info * adj;
             let local = (local + local.transpose()) * 0.5;
-            let Some(chol) = local.cholesky() else {
+            if !local.iter().all(|x| x.is_finite()) {
                 return Err(KinidError::InvalidInput {
                     stage: "axis fit",
-                    reason: format!("sample {k}: the information matrix is not positive definite"),
+                    reason: format!("sample {k}: the information matrix is not finite"),
+                });
+            }
+            // A view that pins some direction down not at all (a singular
+            // or, by rounding, indefinite matrix) gets a ridge of 1e-9 of
+            // its mean eigenvalue there instead of failing the fit.
+            let ridge = 1e-9 * (local.trace() / 6.0).abs().max(f64::MIN_POSITIVE);
+            let Some(chol) = local
+                .cholesky()
+                .or_else(|| (local + Matrix6::identity() * ridge).cholesky())
+            else {
+                return Err(KinidError::InvalidInput {
+                    stage: "axis fit",
+                    reason: format!(
+                        "sample {k}: the information matrix is not positive semi-definite"
+                    ),
                 });
             };
             whiten.push(chol.l().transpose());

@@ -127,9 +127,10 @@ pub struct HandModel {
     pub lost: usize,
     /// The turned joint's axis fitted to the scan's tracked poses, in the
     /// model frame, when [`ScanConfig::refine`] placed the merged frames
-    /// with it; `None` for the thesis's model (not asked for, or the fit
-    /// failed or found other than one radian of turn per encoder radian,
-    /// within 1%: then the tracked poses were kept).
+    /// with it; `None` for the thesis's model (not asked for, a prismatic
+    /// joint, the fit failed or found other than one radian of turn per
+    /// encoder radian within 1%, or the refit failed: then the tracked
+    /// poses were kept).
     pub turn_axis: Option<AxisFit>,
     /// Compute time of the scan (clouds, ICP, fusion), seconds.
     pub compute_s: f64,
@@ -257,13 +258,15 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             let Some(frame) = next_frame(robot, wanted)? else {
                 continue;
             };
+            // The encoder as close to the frame as it can be read: the joint
+            // turns on while the frame is processed.
+            let delta = robot.read_positions()?.positions[index] - q0;
             let t0 = Instant::now();
             frames += 1;
             let tracked = tracker.track(&frame)?;
             if let Some(r) = &tracked
                 && config.refine
             {
-                let delta = robot.read_positions()?.positions[index] - q0;
                 samples.push((delta, crate::sweep::affine_f64(&r.camera_from_model)));
                 information.push(r.information);
             }
@@ -296,7 +299,6 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
                 tracker.replace_model(model.clone())?;
                 merges += 1;
                 if config.refine {
-                    let delta = robot.read_positions()?.positions[index] - q0;
                     merged.push((delta, frame.clone()));
                 }
             }
@@ -316,37 +318,46 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
         let centre = (model.positions().iter().copied().sum::<Vec3>() / n).as_dvec3();
         // Only a turn of one radian per encoder radian (within 1%) places
         // frames by their encoder angles; otherwise the tracked model stays.
-        if let Ok(fit) = fit_axis_weighted(
-            &info.name,
-            info.kind,
-            &samples,
-            &information,
-            centre,
-            &config.fit,
-        ) && (fit.scale - 1.0).abs() < 0.01
+        if info.kind == amb_hw::JointKind::Revolute
+            && let Ok(fit) = fit_axis_weighted(
+                &info.name,
+                info.kind,
+                &samples,
+                &information,
+                centre,
+                &config.fit,
+            )
+            && (fit.scale - 1.0).abs() < 0.01
         {
-            let mut refined = SurfelModel::new();
-            for (delta, frame) in &merged {
-                let at = Screw::new(fit.axis, fit.point, *delta, 0.0)?
-                    .to_transform()
-                    .to_affine();
-                let at = crate::sweep::affine_f32(&at);
-                let placed = OrientedBox::new(
-                    at * crop_in_model.camera_from_box(),
-                    crop_in_model.half_extents(),
-                )?;
-                fusion_cloud.update(frame, &config.fusion_cloud, Some(&placed))?;
-                fuse(&mut refined, &fusion_cloud, at, &config.fusion)?;
+            // The frames again, each where the axis says it was. Anything
+            // going wrong here (or a much smaller model) keeps the tracked
+            // model: the refinement is optional.
+            let at = |delta: f64| -> Result<Affine3A, KinidError> {
+                let m = Screw::new(fit.axis, fit.point, delta, 0.0)?.to_transform();
+                Ok(crate::sweep::affine_f32(&m.to_affine()))
+            };
+            let mut refine = || -> Result<SurfelModel, KinidError> {
+                let mut refined = SurfelModel::new();
+                for (delta, frame) in &merged {
+                    let pose = at(*delta)?;
+                    let placed = OrientedBox::new(
+                        pose * crop_in_model.camera_from_box(),
+                        crop_in_model.half_extents(),
+                    )?;
+                    fusion_cloud.update(frame, &config.fusion_cloud, Some(&placed))?;
+                    fuse(&mut refined, &fusion_cloud, pose, &config.fusion)?;
+                }
+                Ok(refined)
+            };
+            if let Ok(refined) = refine()
+                && 2 * refined.len() >= model.len()
+            {
+                model = refined;
+                // Where the robot is now, on the same axis.
+                let q = robot.read_positions()?.positions[index] - q0;
+                pose = at(q)?;
+                turn_axis = Some(fit);
             }
-            model = refined;
-            // Where the robot is now, on the same axis.
-            let q = robot.read_positions()?.positions[index] - q0;
-            pose = crate::sweep::affine_f32(
-                &Screw::new(fit.axis, fit.point, q, 0.0)?
-                    .to_transform()
-                    .to_affine(),
-            );
-            turn_axis = Some(fit);
         }
         drop(merged);
     }

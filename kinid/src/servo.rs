@@ -234,12 +234,17 @@ impl Solid {
     /// template found it) at the depth measured there; the followed
     /// point's pixel and the model's pose, if ICP converged with a third of
     /// the model matched (the caller keeps the pose if it takes the pixel).
-    fn place(&self, frame: &RgbdFrame, seen: [f64; 2]) -> Option<([f64; 2], Affine3A)> {
+    fn place(
+        &self,
+        frame: &RgbdFrame,
+        seen: [f64; 2],
+        max_depth_change: f32,
+    ) -> Option<([f64; 2], Affine3A)> {
         let k = frame.intrinsics;
         let px = Vec2::new(seen[0] as f32, seen[1] as f32);
         let now = self.camera_from_model.transform_point3(self.point);
         let z = depth_around(frame, px)
-            .filter(|z| (z - now.z).abs() < 0.1)
+            .filter(|z| (z - now.z).abs() <= max_depth_change)
             .unwrap_or(now.z);
         let guess = Affine3A::from_translation(k.unproject(px, z) - now) * self.camera_from_model;
         let placed = OrientedBox::new(
@@ -297,6 +302,8 @@ struct Parts {
     /// and `None` without a depth mask.
     hand_pixels: Vec<(u32, u32)>,
     depth: Option<f32>,
+    /// The followed point's own depth (median of its 3×3 pixels), metres.
+    point_depth: Option<f32>,
 }
 
 impl Parts {
@@ -379,6 +386,13 @@ impl Parts {
             })
             .unwrap_or_default();
         let depth = median_depth(frame, [u0, v0], &hand_pixels);
+        let point_depth = depth_around(
+            frame,
+            Vec2::new(
+                (f64::from(u0) + centre[0]) as f32,
+                (f64::from(v0) + centre[1]) as f32,
+            ),
+        );
         let untextured = || KinidError::InvalidInput {
             stage: "centring",
             reason: format!("the hand box {bbox:?} has no texture to follow"),
@@ -395,6 +409,7 @@ impl Parts {
                 affine,
                 hand_pixels,
                 depth,
+                point_depth,
             },
             centre,
         ))
@@ -501,12 +516,16 @@ impl HandTemplate {
     }
 
     /// Finds the patch in `frame` near `predicted` (its expected centre,
-    /// pixels), returns its centre, sub-pixel, and remembers where it was
-    /// found (the next search starts from its warp).
+    /// pixels) and returns the followed point's position, sub-pixel: where
+    /// the template match puts it, or, when ICP of the first frame's
+    /// surfels of the hand from there converges within a quarter of the
+    /// template of it, where that puts it. Remembers where it was found
+    /// (the next search starts from its warp and the model's pose).
     ///
     /// # Errors
     /// [`KinidError::TrackingLost`] when the best match scores below
-    /// `min_score` or the window leaves the image entirely.
+    /// `min_score`, no match lies at the hand's depth, or the window
+    /// leaves the image entirely.
     pub fn locate(
         &mut self,
         frame: &RgbdFrame,
@@ -525,7 +544,7 @@ impl HandTemplate {
         let reach = 0.25 * f64::from(tw.min(th));
         let mut centre = found;
         if let Some(solid) = self.solid.as_mut()
-            && let Some((c, pose)) = solid.place(frame, found)
+            && let Some((c, pose)) = solid.place(frame, found, self.max_depth_change)
             && (c[0] - found[0]).hypot(c[1] - found[1]) < reach
         {
             centre = c;
@@ -561,7 +580,7 @@ impl HandTemplate {
             )));
         }
         // Coarse to fine: the whole window at half resolution, then the
-        // full resolution within ±2 px of the coarse best (the cost of
+        // full resolution within −3..+4 px of the coarse best (the cost of
         // normalised cross-correlation grows with window × template area:
         // a quarter of each at half resolution).
         let window = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
@@ -574,23 +593,17 @@ impl HandTemplate {
         // under it is not the hand's, the next best away from it (up to 3).
         // Only positions whose followed point (a hand pixel when the
         // template was taken) has a return near the hand's depth compete.
+        // A position competes unless the followed point there has a return
+        // at another depth than the followed point had (no return at all
+        // is no evidence: dark or shiny hands have holes).
         let near = |x: u32, y: u32| -> bool {
-            let Some(z) = self.parts.depth else {
+            let Some(z) = self.parts.point_depth else {
                 return true;
             };
             let u = f64::from(x0 + 2 * x) + self.half[0];
             let v = f64::from(y0 + 2 * y) + self.half[1];
-            let (u, v) = (u.round() as i64, v.round() as i64);
-            (-1..=1).any(|dv| {
-                (-1..=1).any(|du| {
-                    let (a, b) = (u + du, v + dv);
-                    a >= 0
-                        && b >= 0
-                        && frame.depth.get(a as u32, b as u32).is_some_and(|d| {
-                            amb_hw::is_valid_depth(d) && (d - z).abs() <= self.max_depth_change
-                        })
-                })
-            })
+            depth_around(frame, Vec2::new(u as f32, v as f32))
+                .is_none_or(|d| (d - z).abs() <= self.max_depth_change)
         };
         let mut tried: Vec<(u32, u32)> = Vec::new();
         let exclude = (tw.min(th) / 2).max(2);
@@ -672,7 +685,7 @@ impl HandTemplate {
 
     /// Whether the median depth under the template's hand pixels, with the
     /// followed point at `centre`, is within the depth test of the hand's
-    /// (always, without a depth mask).
+    /// (always, without a depth mask or without any return there).
     fn at_hand_depth(&self, frame: &RgbdFrame, centre: [f64; 2]) -> bool {
         let Some(z) = self.parts.depth else {
             return true;
@@ -685,7 +698,7 @@ impl HandTemplate {
                 [u.round() as u32, v.round() as u32],
                 &self.parts.hand_pixels,
             )
-            .is_some_and(|d| (d - z).abs() <= self.max_depth_change)
+            .is_none_or(|d| (d - z).abs() <= self.max_depth_change)
     }
 }
 
@@ -964,6 +977,8 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
         let mut fraction = 1.0;
         loop {
             let (f, predicted) = move_to(robot, fraction, followed, at)?;
+            // A rejected move must not leave its match behind.
+            let before_move = template.clone();
             let found = template
                 .locate(&f, predicted)
                 .or_else(|_| template.locate(&f, followed));
@@ -976,7 +991,10 @@ pub fn centre_hand<R: Actuators + DepthCamera + ?Sized>(
                     break;
                 }
                 Err(e) if fraction < 0.3 => return Err(e),
-                _ => fraction *= 0.5,
+                _ => {
+                    template = before_move;
+                    fraction *= 0.5;
+                }
             }
         }
     }

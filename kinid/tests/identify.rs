@@ -417,7 +417,7 @@ fn weighting_by_the_tracker_information_discounts_its_weak_direction() {
 }
 
 #[test]
-fn weighted_fit_needs_one_information_matrix_per_sample() {
+fn weighted_fit_needs_one_usable_information_matrix_per_sample() {
     let axis = DVec3::Y;
     let centre = DVec3::new(0.0, 0.0, 0.7);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
@@ -440,9 +440,28 @@ fn weighted_fit_needs_one_information_matrix_per_sample() {
     )
     .unwrap_err();
     assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
+    // Not positive semi-definite, or not finite: refused.
+    for bad in [
+        -nalgebra::Matrix6::<f64>::identity(),
+        nalgebra::Matrix6::<f64>::from_element(f64::NAN),
+    ] {
+        let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
+        infos[3] = bad;
+        let err = fit_axis_weighted(
+            "j",
+            JointKind::Revolute,
+            &s,
+            &infos,
+            centre,
+            &FitConfig::default(),
+        )
+        .unwrap_err();
+        assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
+    }
+    // A view that constrains nothing (zero information) only weighs nothing.
     let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
     infos[3] = nalgebra::Matrix6::zeros();
-    let err = fit_axis_weighted(
+    let fit = fit_axis_weighted(
         "j",
         JointKind::Revolute,
         &s,
@@ -450,6 +469,6 @@ fn weighted_fit_needs_one_information_matrix_per_sample() {
         centre,
         &FitConfig::default(),
     )
-    .unwrap_err();
-    assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
+    .unwrap();
+    assert!(fit.axis.angle_between(axis) < 1e-6, "{}", fit.axis);
 }

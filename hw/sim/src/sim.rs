@@ -79,8 +79,9 @@ pub enum Injection {
         jump: f64,
     },
     /// The depth camera returns no depth (every pixel invalid) for the
-    /// next `frames` frames, as when its projector fails or sunlight
-    /// drowns its pattern; the colour image is unchanged.
+    /// next `frames` frames it delivers or skips (a dropped frame does not
+    /// count), as when its projector fails or sunlight drowns its pattern;
+    /// the colour image is unchanged.
     BlindDepth {
         /// How many frames have no depth.
         frames: u32,
@@ -445,7 +446,9 @@ impl Sim {
         match injection {
             Injection::DroppedFrames { frames } => w.drop_frames += frames,
             Injection::FrozenCamera { frames } => w.freeze_frames += frames,
-            Injection::BlindDepth { frames } => w.blind_frames += frames,
+            Injection::BlindDepth { frames } => {
+                w.blind_frames = w.blind_frames.saturating_add(frames);
+            }
             Injection::EncoderGlitch { joint, jump } => {
                 let i = self
                     .joint_info
