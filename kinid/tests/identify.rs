@@ -429,46 +429,33 @@ fn weighted_fit_needs_one_usable_information_matrix_per_sample() {
         (0.0, 0.0),
         &mut rng,
     );
-    let infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len() - 1];
-    let err = fit_axis_weighted(
-        "j",
-        JointKind::Revolute,
-        &s,
-        &infos,
-        centre,
-        &FitConfig::default(),
-    )
-    .unwrap_err();
+    let fit = |infos: &[nalgebra::Matrix6<f64>]| {
+        fit_axis_weighted(
+            "j",
+            JointKind::Revolute,
+            &s,
+            infos,
+            centre,
+            &FitConfig::default(),
+        )
+    };
+    let one_fewer = vec![nalgebra::Matrix6::<f64>::identity(); s.len() - 1];
+    let err = fit(&one_fewer).unwrap_err();
     assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
-    // Not positive semi-definite, or not finite: refused.
+    // Not positive semi-definite, or not finite: refused; a view that
+    // constrains nothing (zero information) only weighs nothing.
+    let with = |m: nalgebra::Matrix6<f64>| {
+        let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
+        infos[3] = m;
+        infos
+    };
     for bad in [
         -nalgebra::Matrix6::<f64>::identity(),
         nalgebra::Matrix6::<f64>::from_element(f64::NAN),
     ] {
-        let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
-        infos[3] = bad;
-        let err = fit_axis_weighted(
-            "j",
-            JointKind::Revolute,
-            &s,
-            &infos,
-            centre,
-            &FitConfig::default(),
-        )
-        .unwrap_err();
+        let err = fit(&with(bad)).unwrap_err();
         assert!(matches!(err, KinidError::InvalidInput { .. }), "{err}");
     }
-    // A view that constrains nothing (zero information) only weighs nothing.
-    let mut infos = vec![nalgebra::Matrix6::<f64>::identity(); s.len()];
-    infos[3] = nalgebra::Matrix6::zeros();
-    let fit = fit_axis_weighted(
-        "j",
-        JointKind::Revolute,
-        &s,
-        &infos,
-        centre,
-        &FitConfig::default(),
-    )
-    .unwrap();
+    let fit = fit(&with(nalgebra::Matrix6::zeros())).unwrap();
     assert!(fit.axis.angle_between(axis) < 1e-6, "{}", fit.axis);
 }
