@@ -23,7 +23,7 @@ use crate::scan::{
     HandModel, PruneConfig, PruneReport, ScanConfig, build_hand_model, prune_static,
 };
 use crate::servo::{Centring, CentringConfig, centre_hand};
-use crate::sweep::{Sweep, SweepConfig, affine_f64, sweep_joint};
+use crate::sweep::{Sweep, SweepConfig, sweep_joint};
 use crate::track::HandTracker;
 use crate::wave::{WaveConfig, WaveDetection, find_hand};
 
@@ -164,8 +164,7 @@ pub fn bootstrap<R: Actuators + DepthCamera + ?Sized>(
     let mut hand = build_hand_model(robot, &crop, &config.scan)?;
     progress(&Stage::Prune);
     let prune = prune_static(robot, &mut hand, &config.prune)?;
-    let n = hand.model.len().max(1) as f32;
-    let centre_in_model = hand.model.positions().iter().copied().sum::<Vec3>() / n;
+    let centre_in_model = hand.model.centroid().unwrap_or(Vec3::ZERO);
 
     let joints = robot.joints().to_vec();
     let selected: Vec<usize> = match &config.joints {
@@ -367,7 +366,7 @@ fn assemble(
             .filter(|&k| !sweeps[k].moves_camera)
             .map(make),
     );
-    let camera_from_hand = affine_f64(&hand.camera_from_model)
+    let camera_from_hand = hand.camera_from_model.as_daffine3()
         * DAffine3::from_translation(centre_in_model.as_dvec3());
     KinematicModel::new(chain, camera_from_hand)
 }

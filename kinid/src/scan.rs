@@ -267,7 +267,7 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             if let Some(r) = &tracked
                 && config.refine
             {
-                samples.push((delta, crate::sweep::affine_f64(&r.camera_from_model)));
+                samples.push((delta, r.camera_from_model.as_daffine3()));
                 information.push(r.information);
             }
             match tracked {
@@ -314,8 +314,7 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
     if config.refine {
         // The model's centroid, about which the fit measures its errors
         // (the model frame is the first frame's camera frame).
-        let n = model.len().max(1) as f32;
-        let centre = (model.positions().iter().copied().sum::<Vec3>() / n).as_dvec3();
+        let centre = model.centroid().unwrap_or(Vec3::ZERO).as_dvec3();
         // Only a turn of one radian per encoder radian (within 1%) places
         // frames by their encoder angles; otherwise the tracked model stays.
         if info.kind == amb_hw::JointKind::Revolute
@@ -334,7 +333,7 @@ pub fn build_hand_model<R: Actuators + DepthCamera + ?Sized>(
             // model: the refinement is optional.
             let at = |delta: f64| -> Result<Affine3A, KinidError> {
                 let m = Screw::new(fit.axis, fit.point, delta, 0.0)?.to_transform();
-                Ok(crate::sweep::affine_f32(&m.to_affine()))
+                Ok(m.to_affine().as_affine3a())
             };
             let mut refine = || -> Result<SurfelModel, KinidError> {
                 let mut refined = SurfelModel::new();

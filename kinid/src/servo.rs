@@ -273,12 +273,17 @@ impl Solid {
 /// Median valid depth in the 3×3 pixels around `px`, metres.
 fn depth_around(frame: &RgbdFrame, px: Vec2) -> Option<f32> {
     let (u, v) = (px.x.floor() as i64, px.y.floor() as i64);
-    let mut zs: Vec<f32> = (-1..=1)
-        .flat_map(|dv| (-1..=1).map(move |du| (u + du, v + dv)))
-        .filter(|&(a, b)| a >= 0 && b >= 0)
-        .filter_map(|(a, b)| frame.depth.get(a as u32, b as u32))
-        .filter(|z| amb_hw::is_valid_depth(*z))
-        .collect();
+    median_valid(
+        (-1..=1)
+            .flat_map(|dv| (-1..=1).map(move |du| (u + du, v + dv)))
+            .filter(|&(a, b)| a >= 0 && b >= 0)
+            .filter_map(|(a, b)| frame.depth.get(a as u32, b as u32)),
+    )
+}
+
+/// Median of the valid depths among `depths`, metres; `None` without any.
+fn median_valid(depths: impl Iterator<Item = f32>) -> Option<f32> {
+    let mut zs: Vec<f32> = depths.filter(|z| amb_hw::is_valid_depth(*z)).collect();
     if zs.is_empty() {
         return None;
     }
@@ -752,17 +757,11 @@ impl HandTemplate {
 /// Median valid depth of `frame` at the `pixels` of a patch whose top-left
 /// corner is `corner`, metres; `None` without any.
 fn median_depth(frame: &RgbdFrame, corner: [u32; 2], pixels: &[(u32, u32)]) -> Option<f32> {
-    let mut zs: Vec<f32> = pixels
-        .iter()
-        .filter_map(|&(x, y)| frame.depth.get(corner[0] + x, corner[1] + y))
-        .filter(|z| amb_hw::is_valid_depth(*z))
-        .collect();
-    if zs.is_empty() {
-        return None;
-    }
-    let mid = zs.len() / 2;
-    let (_, m, _) = zs.select_nth_unstable_by(mid, f32::total_cmp);
-    Some(*m)
+    median_valid(
+        pixels
+            .iter()
+            .filter_map(|&(x, y)| frame.depth.get(corner[0] + x, corner[1] + y)),
+    )
 }
 
 /// `image` at half resolution (2×2 box average).

@@ -207,7 +207,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
     // Conditioning below this: the hand is partly hidden.
     let mut min_conditioning = 0.0;
     if let Some(r) = tracker.track(&zero_frame)? {
-        samples.push((0.0, affine_f64(&r.camera_from_model)));
+        samples.push((0.0, r.camera_from_model.as_daffine3()));
         information.push(r.information);
         min_conditioning = config.min_conditioning_ratio * r.conditioning;
     }
@@ -238,7 +238,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
                             && px.x < intrinsics.width as f32 - m
                             && px.y < intrinsics.height as f32 - m
                     });
-                    samples.push((q - start, affine_f64(&r.camera_from_model)));
+                    samples.push((q - start, r.camera_from_model.as_daffine3()));
                     information.push(r.information);
                     !inside
                 }
@@ -285,7 +285,7 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
             match tracker.track(&frame)? {
                 Some(r) if r.conditioning < min_conditioning => hidden += 1,
                 Some(r) => {
-                    samples.push((q - start, affine_f64(&r.camera_from_model)));
+                    samples.push((q - start, r.camera_from_model.as_daffine3()));
                     information.push(r.information);
                 }
                 None => lost += 1,
@@ -316,14 +316,4 @@ pub fn sweep_joint<R: Actuators + DepthCamera + ?Sized>(
         moves_camera: changed > config.camera_motion_fraction,
         frames,
     })
-}
-
-/// An `f32` affine in `f64`.
-pub(crate) fn affine_f64(a: &glam::Affine3A) -> DAffine3 {
-    DAffine3::from_cols_array(&a.to_cols_array().map(f64::from))
-}
-
-/// An `f64` affine in `f32`.
-pub(crate) fn affine_f32(a: &DAffine3) -> glam::Affine3A {
-    glam::Affine3A::from_cols_array(&a.to_cols_array().map(|x| x as f32))
 }

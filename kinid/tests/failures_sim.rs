@@ -2,30 +2,38 @@
 //! joint, never a wrong model reported as good.
 
 use amb_kinid::servo::{CentringConfig, centre_hand};
-use amb_kinid::{BootstrapConfig, KinidError, Stage, WaveConfig, bootstrap, find_hand};
+use amb_kinid::{Bootstrap, BootstrapConfig, KinidError, Stage, WaveConfig, bootstrap, find_hand};
 use amb_sim::{Injection, Sim};
 
-#[test]
-fn a_camera_that_freezes_during_a_sweep_gives_an_ill_conditioned_axis_naming_the_joint() {
+/// Bootstraps the default rig's elbow with `fault` injected when its sweep
+/// starts (the simulator's handles share one world, so a clone injects
+/// into the simulator being bootstrapped). Every test also checks that no
+/// fault was recorded.
+fn elbow_with_fault_at_its_sweep(fault: Injection) -> (Sim, Result<Bootstrap, KinidError>) {
     let mut sim = Sim::default_rig().unwrap();
-    // The simulator's handles share one world: this one injects the
-    // fault when the elbow's sweep starts. The frozen camera shows a hand
-    // that does not move while the encoder says it turns, on the sweep and
-    // on its retry over half the range.
     let mut handle = sim.clone();
     let config = BootstrapConfig {
         joints: Some(vec!["r_elbow".into()]),
         ..BootstrapConfig::default()
     };
-    let err = bootstrap(&mut sim, &config, &mut |stage| {
-        if matches!(stage, Stage::Sweep { .. }) {
-            handle
-                .inject(Injection::FrozenCamera { frames: 100_000 })
-                .unwrap();
+    let mut fault = Some(fault);
+    let result = bootstrap(&mut sim, &config, &mut |stage| {
+        if matches!(stage, Stage::Sweep { .. })
+            && let Some(f) = fault.take()
+        {
+            handle.inject(f).unwrap();
         }
-    })
-    .unwrap_err();
-    match err {
+    });
+    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
+    (sim, result)
+}
+
+#[test]
+fn a_camera_that_freezes_during_a_sweep_gives_an_ill_conditioned_axis_naming_the_joint() {
+    // The frozen camera shows a hand that does not move while the encoder
+    // says it turns, on the sweep and on its retry over half the range.
+    let (_, result) = elbow_with_fault_at_its_sweep(Injection::FrozenCamera { frames: 100_000 });
+    match result.unwrap_err() {
         KinidError::IllConditionedAxis { joint, reason } => {
             assert_eq!(joint, "r_elbow");
             // Both attempts are reported.
@@ -33,30 +41,16 @@ fn a_camera_that_freezes_during_a_sweep_gives_an_ill_conditioned_axis_naming_the
         }
         other => panic!("expected IllConditionedAxis, got {other}"),
     }
-    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
 }
 
 #[test]
 fn a_depth_camera_gone_blind_during_a_sweep_gives_tracking_lost_naming_the_joint() {
-    let mut sim = Sim::default_rig().unwrap();
     // The depth camera loses its returns when the elbow's sweep starts and
     // does not get them back: the hand is lost on the sweep, is not found
     // again at the zero reference, and the same happens over half the
     // range.
-    let mut handle = sim.clone();
-    let config = BootstrapConfig {
-        joints: Some(vec!["r_elbow".into()]),
-        ..BootstrapConfig::default()
-    };
-    let err = bootstrap(&mut sim, &config, &mut |stage| {
-        if matches!(stage, Stage::Sweep { .. }) {
-            handle
-                .inject(Injection::BlindDepth { frames: 100_000 })
-                .unwrap();
-        }
-    })
-    .unwrap_err();
-    match err {
+    let (_, result) = elbow_with_fault_at_its_sweep(Injection::BlindDepth { frames: 100_000 });
+    match result.unwrap_err() {
         KinidError::TrackingLost {
             stage,
             joint,
@@ -69,29 +63,18 @@ fn a_depth_camera_gone_blind_during_a_sweep_gives_tracking_lost_naming_the_joint
         }
         other => panic!("expected TrackingLost, got {other}"),
     }
-    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
 }
 
 #[test]
 fn a_depth_camera_blind_for_a_while_costs_a_retry_not_the_axis() {
-    let mut sim = Sim::default_rig().unwrap();
     // Blind from the start of the elbow's sweep for 16 frames: the first
     // sweep loses the hand (12 frames) and does not find it again at the
     // zero reference; the retry over half the range sees again and gives
     // the axis. (Blind for 20 frames, the retry also loses its first
     // frames, and its one-sided 8.8° sweep gives 0.28° with a 1-σ of
     // 0.13°: a larger error, and said.)
-    let mut handle = sim.clone();
-    let config = BootstrapConfig {
-        joints: Some(vec!["r_elbow".into()]),
-        ..BootstrapConfig::default()
-    };
-    let result = bootstrap(&mut sim, &config, &mut |stage| {
-        if matches!(stage, Stage::Sweep { .. }) {
-            handle.inject(Injection::BlindDepth { frames: 16 }).unwrap();
-        }
-    })
-    .unwrap();
+    let (sim, result) = elbow_with_fault_at_its_sweep(Injection::BlindDepth { frames: 16 });
+    let result = result.unwrap();
     let span = result.sweeps[0].reached.0 - result.sweeps[0].reached.1;
     assert!(
         span.to_degrees() < 16.0,
@@ -109,7 +92,6 @@ fn a_depth_camera_blind_for_a_while_costs_a_retry_not_the_axis() {
     let dir = camera_from_joint.transform_vector3(joint.axis).normalize();
     let err = result.fits[0].axis.angle_between(dir).to_degrees();
     assert!(err < 0.2, "{err}°");
-    assert!(sim.faults().is_empty(), "{:?}", sim.faults());
 }
 
 #[test]

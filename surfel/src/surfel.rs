@@ -358,6 +358,18 @@ impl SurfelModel {
         &self.positions
     }
 
+    /// Mean of the surfels' positions, metres, model frame; `None` for an
+    /// empty model.
+    ///
+    /// ```
+    /// use amb_surfel::SurfelModel;
+    /// assert_eq!(SurfelModel::new().centroid(), None);
+    /// ```
+    pub fn centroid(&self) -> Option<Vec3> {
+        (!self.positions.is_empty())
+            .then(|| self.positions.iter().copied().sum::<Vec3>() / self.positions.len() as f32)
+    }
+
     /// Unit normals n̂(𝔰), model frame.
     pub fn normals(&self) -> &[Vec3] {
         &self.normals
