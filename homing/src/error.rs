@@ -26,7 +26,9 @@ pub enum HomingError {
     },
     /// A command would leave the exploratory joint space (5.1.1); nothing
     /// was sent.
-    #[error("joint {joint:?}: target {position} rad is outside the exploratory range [{lower}, {upper}]")]
+    #[error(
+        "joint {joint:?}: target {position} rad is outside the exploratory range [{lower}, {upper}]"
+    )]
     OutsideExploratorySpace {
         /// Joint name.
         joint: String,

@@ -75,7 +75,10 @@ impl ExploratorySpace {
         let mut exploratory = Vec::with_capacity(joints.len());
         for (j, &a) in joints.iter().zip(alpha) {
             if !(a.is_finite() && a >= 0.0) {
-                return Err(bad(format!("joint {:?}: α = {a} must be finite and ≥ 0", j.name)));
+                return Err(bad(format!(
+                    "joint {:?}: α = {a} must be finite and ≥ 0",
+                    j.name
+                )));
             }
             let (lo, hi) = (j.limits.lower, j.limits.upper);
             if !(lo <= 0.0 && hi >= 0.0) {
@@ -134,8 +137,7 @@ impl ExploratorySpace {
     /// its exploratory range; false for a length mismatch.
     pub fn contains(&self, q: &[f64]) -> bool {
         q.len() == self.len()
-            && q
-                .iter()
+            && q.iter()
                 .zip(&self.exploratory)
                 .all(|(&x, j)| x.is_finite() && j.limits.contains(x))
     }

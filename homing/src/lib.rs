@@ -24,10 +24,15 @@
 //! ```
 //!
 //! Stages: [`explore`] (5.1.1, the exploratory joint space and the guarded
-//! robot).
+//! robot), [`poseset`] (5.1.3, exploratory pose sets, eq. 5.1 by PSO),
+//! [`calib`] (5.1.6, offset calibration, eq. 5.3).
 
+pub mod calib;
 mod error;
 pub mod explore;
+pub mod poseset;
 
+pub use calib::{CalibConfig, Calibration, HandMeasurement, Trust, calibrate};
 pub use error::HomingError;
 pub use explore::{ExploratorySpace, Guarded, Homed};
+pub use poseset::{PoseSet, PoseSetConfig, optimise_pose_set};
