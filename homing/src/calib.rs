@@ -473,6 +473,53 @@ pub fn calibrate(
     })
 }
 
+/// log det of the information `JᵀJ` (whitened as in [`calibrate`]) that
+/// measurements at encoder readings `readings` (model order) would give
+/// about the free offsets (`known[i]` `None`), evaluated at offsets
+/// `offsets`: the D-optimality score used to choose where to measure next
+/// (larger is better; `-inf` when some offset is not observed).
+///
+/// # Errors
+/// [`HomingError::InvalidInput`] for mismatched lengths; model errors.
+pub fn log_det_information(
+    model: &KinematicModel,
+    readings: &[Vec<f64>],
+    offsets: &[f64],
+    known: &[Option<f64>],
+    config: &CalibConfig,
+) -> Result<f64, HomingError> {
+    let n = model.len();
+    if offsets.len() != n || known.len() != n || readings.iter().any(|r| r.len() != n) {
+        return Err(HomingError::InvalidInput {
+            stage: "pose design",
+            reason: format!("offsets, known and every reading need {n} entries"),
+        });
+    }
+    let measurements: Vec<HandMeasurement> = readings
+        .iter()
+        .map(|r| HandMeasurement {
+            readings: r.clone(),
+            camera_from_hand: DAffine3::IDENTITY,
+        })
+        .collect();
+    let free: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
+    let problem = Problem {
+        model,
+        measurements: &measurements,
+        free: free.clone(),
+        base: offsets.to_vec(),
+        wp: config.position_sigma_m.powi(-2),
+        wr: config.rotation_sigma_rad.powi(-2),
+    };
+    let x: Vec<f64> = free.iter().map(|&i| offsets[i]).collect();
+    let (_, jac) = problem.residuals(&x)?;
+    let info = jac.transpose() * jac;
+    Ok(match info.cholesky() {
+        Some(c) => 2.0 * c.l().diagonal().iter().map(|d| d.ln()).sum::<f64>(),
+        None => f64::NEG_INFINITY,
+    })
+}
+
 /// One BFGS run from `start`: the final cost and parameters, or `None` if
 /// the run failed or ended on a non-finite cost.
 fn bfgs(problem: &Problem<'_>, start: Vec<f64>, max_iterations: u64) -> Option<(f64, Vec<f64>)> {

@@ -30,6 +30,8 @@
 pub mod calib;
 mod error;
 pub mod explore;
+pub mod home;
+pub mod measure;
 pub mod poseset;
 
 pub use calib::{CalibConfig, Calibration, HandMeasurement, Trust, calibrate};

@@ -70,6 +70,11 @@ pub struct PoseSetConfig {
     pub depth_range_m: (f64, f64),
     /// Largest pose set to build (Table 5.1 goes to 5).
     pub max_poses: usize,
+    /// Largest angle between the side of the hand that faced the camera at
+    /// the zero reference and the direction to the camera (rad); `None`
+    /// for the thesis's test (the centre's pixel only). A hand seen from
+    /// behind its forearm cannot be measured by ICP against its model.
+    pub max_view_angle_rad: Option<f64>,
     /// Stop adding poses once this fraction of offsets is covered.
     pub target_fraction: f64,
     /// Particles per swarm.
@@ -90,6 +95,7 @@ impl Default for PoseSetConfig {
             margin_px: 30.0,
             depth_range_m: (0.5, 4.0),
             max_poses: 5,
+            max_view_angle_rad: Some(45f64.to_radians()),
             target_fraction: 0.9999,
             particles: 32,
             max_iterations: 150,
@@ -118,6 +124,8 @@ pub struct PoseSet {
 pub struct HandPoint {
     joints: Vec<(JointKind, DVec3, DVec3, f64)>,
     hand: DVec3,
+    /// Unit direction from the hand to the camera at the zero reference.
+    view: DVec3,
 }
 
 impl HandPoint {
@@ -130,7 +138,27 @@ impl HandPoint {
                 .map(|j| (j.kind, j.axis, j.point, j.zero))
                 .collect(),
             hand: model.camera_from_hand_zero.translation,
+            view: (-model.camera_from_hand_zero.translation).normalize_or_zero(),
         }
+    }
+
+    /// The hand centre (m) and the hand-fixed direction that pointed at the
+    /// camera at the zero reference (unit), in the camera at true readings
+    /// `q` (model order, unchecked).
+    pub fn with_view(&self, q: &[f64]) -> (DVec3, DVec3) {
+        let (mut x, mut d) = (self.hand, self.view);
+        for (&(kind, axis, point, zero), &qi) in self.joints.iter().zip(q).rev() {
+            let delta = qi - zero;
+            if kind == JointKind::Revolute {
+                let (s, c) = delta.sin_cos();
+                let rot = |v: DVec3| v * c + axis.cross(v) * s + axis * (axis.dot(v) * (1.0 - c));
+                x = point + rot(x - point);
+                d = rot(d);
+            } else {
+                x += axis * delta;
+            }
+        }
+        (x, d)
     }
 
     /// The hand centre in the camera (m) at true readings `q` (model order;
@@ -159,6 +187,7 @@ pub struct Visibility {
     intrinsics: Intrinsics,
     margin_px: f64,
     depth_range_m: (f64, f64),
+    min_view_cos: Option<f64>,
 }
 
 impl Visibility {
@@ -174,14 +203,33 @@ impl Visibility {
             intrinsics,
             margin_px,
             depth_range_m,
+            min_view_cos: None,
         }
     }
 
+    /// Also requires the hand to show the camera the side it showed at the
+    /// zero reference (where `bootstrap` saw and modelled it), within
+    /// `max_angle` (rad): the angle between the hand-fixed direction that
+    /// pointed at the camera then and the direction to the camera now.
+    pub fn with_view_limit(mut self, max_angle: Option<f64>) -> Self {
+        self.min_view_cos = max_angle.map(f64::cos);
+        self
+    }
+
     /// Whether the hand centre at true readings `q` projects at least
-    /// `margin_px` inside the image at a depth inside the range.
+    /// `margin_px` inside the image at a depth inside the range (and, with
+    /// [`with_view_limit`](Self::with_view_limit), faces the camera).
     pub fn visible(&self, q: &[f64]) -> bool {
-        let p = self.chain.at(q);
+        let (p, view) = match self.min_view_cos {
+            Some(_) => self.chain.with_view(q),
+            None => (self.chain.at(q), DVec3::ZERO),
+        };
         if !(p.z >= self.depth_range_m.0 && p.z <= self.depth_range_m.1) {
+            return false;
+        }
+        if let Some(min_cos) = self.min_view_cos
+            && view.dot(-p.normalize_or_zero()) < min_cos
+        {
             return false;
         }
         let k = &self.intrinsics;
@@ -241,7 +289,8 @@ pub fn optimise_pose_set(
             reason: "bounds must be finite intervals and α finite and ≥ 0".into(),
         });
     }
-    let vis = Visibility::new(model, intrinsics, config.margin_px, config.depth_range_m);
+    let vis = Visibility::new(model, intrinsics, config.margin_px, config.depth_range_m)
+        .with_view_limit(config.max_view_angle_rad);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
     let offsets: Vec<Vec<f64>> = (0..config.samples)
         .map(|_| {
@@ -450,6 +499,12 @@ mod tests {
         for q in [[0.1, 0.1], [0.7, -0.4], [-1.3, 1.9]] {
             let expected = model.forward(&q).unwrap().translation;
             assert!((chain.at(&q) - expected).length() < 1e-12, "{q:?}");
+            // The view direction turns with the hand.
+            let pose = model.forward(&q).unwrap();
+            let zero = model.camera_from_hand_zero;
+            let u0 = (-zero.translation).normalize();
+            let want = pose.matrix3 * (zero.matrix3.transpose() * u0);
+            assert!((chain.with_view(&q).1 - want).length() < 1e-12, "{q:?}");
         }
     }
 

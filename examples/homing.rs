@@ -1,0 +1,301 @@
+//! `homing`: the robot homes its joints at power-on by vision alone
+//! (thesis Chapter 5 end to end).
+//!
+//! ```text
+//! cargo run --release --example homing -- --trials 100 --seed 0 --out out/homing
+//! ```
+//!
+//! Builds the kinematic model with `bootstrap` on a homed robot (Chapter 4;
+//! all noise on), optimises the exploratory pose set (Table 5.1), then
+//! powers the robot on `--trials` times with random offsets within ±α
+//! (20° neck, 25° shoulder and elbow, 30° wrist, as on BERT) and homes it
+//! through amb-homing on a [`Guarded`] robot. Ground truth (the
+//! simulator's power-on offsets) is read only to score.
+
+use std::time::Instant;
+
+use amb_examples::{Args, progress, rig_from_args, write_metrics};
+use amb_homing::home::{ArmHomingConfig, home_arm, robot_indices};
+use amb_homing::measure::HandReference;
+use amb_homing::poseset::{PoseSetConfig, optimise_pose_set};
+use amb_homing::{ExploratorySpace, Guarded};
+use amb_hw::{
+    Actuators, DepthCamera, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame,
+};
+use amb_kinid::{BootstrapConfig, bootstrap};
+use amb_sim::Sim;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Power-on uncertainty α of a joint (rad), by name as on BERT.
+fn alpha_of(name: &str) -> f64 {
+    let deg = if name.starts_with("neck") {
+        20.0
+    } else if name.contains("wrist") {
+        30.0
+    } else {
+        25.0
+    };
+    f64::to_radians(deg)
+}
+
+/// A robot whose device calls are timed: on the simulator they render
+/// frames and step physics, which is the robot's time, not the homing's.
+struct Timed<R> {
+    inner: R,
+    device_s: f64,
+}
+
+impl<R> Timed<R> {
+    fn time<T>(&mut self, f: impl FnOnce(&mut R) -> T) -> T {
+        let t = Instant::now();
+        let r = f(&mut self.inner);
+        self.device_s += t.elapsed().as_secs_f64();
+        r
+    }
+}
+
+impl<R: Actuators> Actuators for Timed<R> {
+    fn joints(&self) -> &[JointInfo] {
+        self.inner.joints()
+    }
+    fn command(&mut self, targets: &[JointTarget]) -> Result<(), HwError> {
+        self.time(|r| r.command(targets))
+    }
+    fn read_positions(&mut self) -> Result<JointState, HwError> {
+        self.time(|r| r.read_positions())
+    }
+    fn is_settled(&mut self) -> Result<bool, HwError> {
+        self.time(|r| r.is_settled())
+    }
+}
+
+impl<R: DepthCamera> DepthCamera for Timed<R> {
+    fn intrinsics(&self) -> Intrinsics {
+        self.inner.intrinsics()
+    }
+    fn grab(&mut self) -> Result<RgbdFrame, HwError> {
+        self.time(|r| r.grab())
+    }
+    fn skip(&mut self) -> Result<(), HwError> {
+        self.time(|r| r.skip())
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse(&[
+        ("out", "output folder (default out/homing)"),
+        ("seed", "noise and offset seed (default 0)"),
+        ("rig", "rig TOML file (default: the built-in BERT rig)"),
+        ("trials", "power-on trials (default 100)"),
+    ]);
+    let seed: u64 = args.get("seed", 0);
+    let trials: usize = args.get("trials", 100);
+    let out = args.path("out").unwrap_or_else(|| "out/homing".into());
+    std::fs::create_dir_all(&out)?;
+    let (rig, dir) = rig_from_args(&args, seed)?;
+
+    // Chapter 4 on the homed robot.
+    let mut sim = Sim::new(rig.clone(), &dir)?;
+    let t = Instant::now();
+    let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
+    eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
+    let model = boot.model.clone();
+    let hand = HandReference::from_bootstrap(&boot);
+    let joints: Vec<JointInfo> = sim.joints().to_vec();
+    let alpha_robot: Vec<f64> = joints.iter().map(|j| alpha_of(&j.name)).collect();
+    let space = ExploratorySpace::new(&joints, &alpha_robot)?;
+    let index = robot_indices(&sim, &model)?;
+
+    // Table 5.1: the pose set, with the neck homed first (its α is 0 here).
+    let bounds: Vec<(f64, f64)> = index.iter().map(|&r| space.range(r)).collect();
+    let alpha_model: Vec<f64> = model.joints.iter().map(|j| alpha_of(&j.name)).collect();
+    let sampling: Vec<f64> = model
+        .joints
+        .iter()
+        .map(|j| {
+            if j.name.starts_with("neck") {
+                0.0
+            } else {
+                alpha_of(&j.name)
+            }
+        })
+        .collect();
+    let t = Instant::now();
+    let set = optimise_pose_set(
+        &model,
+        sim.intrinsics(),
+        &bounds,
+        &sampling,
+        &PoseSetConfig {
+            max_poses: 3,
+            ..PoseSetConfig::default()
+        },
+    )?;
+    let pose_set_s = t.elapsed().as_secs_f64();
+    eprintln!("pose set {:?} in {pose_set_s:.1} s", set.visible_fraction);
+
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5eed);
+    let bar = progress(trials as u64, "homing");
+    let mut errors_deg = Vec::new();
+    let mut compute = Vec::new();
+    let mut sim_time = Vec::new();
+    let mut failures = Vec::new();
+    let (mut limit_faults, mut collisions, mut refused) = (0, 0, 0);
+    for trial in 0..trials {
+        let mut r = rig.clone();
+        r.noise.seed = seed * 1000 + trial as u64 + 1;
+        let truth: Vec<f64> = joints
+            .iter()
+            .map(|j| {
+                if j.name.starts_with("neck") {
+                    0.0
+                } else {
+                    // Within ±α, and where the joint can physically be.
+                    let a = alpha_of(&j.name);
+                    rng.random_range((-a).max(j.limits.lower)..=a.min(j.limits.upper))
+                }
+            })
+            .collect();
+        for (rj, o) in r.joints.iter_mut().zip(&truth) {
+            rj.power_on_deg = o.to_degrees();
+        }
+        let sim = Sim::new(r, &dir)?;
+        let clock = sim.clone();
+        let timed = Timed {
+            inner: sim,
+            device_s: 0.0,
+        };
+        let mut robot = Guarded::new(timed, space.clone())?;
+        let known: Vec<Option<f64>> = model
+            .joints
+            .iter()
+            .map(|j| j.name.starts_with("neck").then_some(0.0))
+            .collect();
+        let wall = Instant::now();
+        let result = home_arm(
+            &mut robot,
+            &model,
+            &hand,
+            &set.poses,
+            &known,
+            &alpha_model,
+            &ArmHomingConfig {
+                seed: trial as u64,
+                ..ArmHomingConfig::default()
+            },
+        );
+        let device = robot.inner().device_s;
+        refused += robot.refused();
+        compute.push(wall.elapsed().as_secs_f64() - device);
+        sim_time.push(clock.time());
+        for f in clock.faults() {
+            match f.kind {
+                amb_sim::FaultKind::JointLimit { .. } => limit_faults += 1,
+                _ => collisions += 1,
+            }
+        }
+        match result {
+            Ok(h) => {
+                let err = h
+                    .offsets
+                    .iter()
+                    .zip(&truth)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max)
+                    .to_degrees();
+                eprintln!(
+                    "trial {trial}: max err {err:.3}° poses {} K {} std {:?}",
+                    h.poses_tried,
+                    h.measurements.len(),
+                    h.calibration
+                        .std
+                        .iter()
+                        .map(|s| (s.to_degrees() * 1000.0).round() / 1000.0)
+                        .collect::<Vec<_>>()
+                );
+                for (k, m) in h.measurements.iter().enumerate() {
+                    let mut q = m.readings.clone();
+                    for (qm, j) in q.iter_mut().zip(&model.joints) {
+                        *qm += truth[joints.iter().position(|x| x.name == j.name).unwrap()];
+                    }
+                    let p = model.forward(&q)?;
+                    let dp = (p.translation - m.camera_from_hand.translation).length() * 1000.0;
+                    let dr = glam::DQuat::from_mat3(
+                        &(p.matrix3 * m.camera_from_hand.matrix3.transpose()),
+                    )
+                    .to_axis_angle()
+                    .1
+                    .to_degrees();
+                    eprintln!(
+                        "  measurement {k}: {dp:.2} mm {dr:.3}° off the model at the true angles"
+                    );
+                }
+                errors_deg.push(err);
+            }
+            Err(e) => {
+                let q_true = clock.ground_truth().joint_positions();
+                let qm: Vec<f64> = model
+                    .joints
+                    .iter()
+                    .map(|j| q_true[joints.iter().position(|x| x.name == j.name).unwrap()])
+                    .collect();
+                let tw = model.twists_at(&qm)?;
+                for i in [model.len() - 2, model.len() - 1] {
+                    let t = &tw[i];
+                    let p = t.omega.cross(t.v);
+                    eprintln!("  true axis {i}: {:?} through {:?}", t.omega, p);
+                }
+                eprintln!("trial {trial}: {e}");
+                failures.push(e.to_string());
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish();
+    let pct = |limit: f64| {
+        100.0 * errors_deg.iter().filter(|&&e| e <= limit).count() as f64 / trials.max(1) as f64
+    };
+    let metrics = serde_json::json!({
+        "visible_pct_by_pose_count": set.visible_fraction.iter().map(|f| 100.0 * f).collect::<Vec<_>>(),
+        "pose_set_opt_s": pose_set_s,
+        "within_0_5deg_pct": pct(0.5),
+        "within_1deg_pct": pct(1.0),
+        "within_2_5deg_pct": pct(2.5),
+        "within_5deg_pct": pct(5.0),
+        "max_joint_err_deg": errors_deg.iter().copied().fold(0.0, f64::max),
+        "not_homed": failures.len(),
+        "limit_violations": limit_faults,
+        "collisions": collisions,
+        "refused_commands": refused,
+        "compute_s_per_homing": compute.iter().sum::<f64>() / trials.max(1) as f64,
+        "sim_s_per_homing": sim_time.iter().sum::<f64>() / trials.max(1) as f64,
+        "trials": trials,
+        "seed": seed,
+    });
+    let mut report = String::new();
+    report.push_str("# Visual homing (thesis Chapter 5) on the simulated BERT\n\n");
+    report.push_str(&format!(
+        "{trials} power-on trials, seed {seed}, all noise on, the model from `bootstrap`.\n\
+         The neck is powered on homed in these trials (marker-board homing of the neck is not yet\n\
+         wired in): the arm's seven offsets are random within ±α and homed by vision.\n\n"
+    ));
+    report.push_str("## Table 5.1: exploratory pose sets\n\n| poses | visible offsets (%) | thesis (%) |\n|---|---|---|\n");
+    let thesis_51 = [89.52, 95.34, 99.47, 99.98, 99.98];
+    for (k, f) in set.visible_fraction.iter().enumerate() {
+        report.push_str(&format!(
+            "| {} | {:.2} | {:.2} |\n",
+            k + 1,
+            100.0 * f,
+            thesis_51[k.min(4)]
+        ));
+    }
+    report.push_str(&format!("\nOptimised in {pose_set_s:.1} s.\n\n## Table 5.2: offsets by maximum joint error\n\n| max joint error | offsets (%) | thesis, real BERT (%) |\n|---|---|---|\n"));
+    for (limit, thesis) in [(0.5, 23), (1.0, 74), (2.5, 92), (5.0, 100)] {
+        report.push_str(&format!("| ≤ {limit}° | {:.0} | {thesis} |\n", pct(limit)));
+    }
+    report.push_str(&format!("\nNot homed (typed refusal): {}. Faults: {limit_faults} limit hits, {collisions} collisions.\n", failures.len()));
+    std::fs::write(out.join("report.md"), report)?;
+    write_metrics(&out, &metrics)?;
+    Ok(())
+}

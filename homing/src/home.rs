@@ -1,0 +1,478 @@
+//! # Homing the arm end to end (thesis 5.1.3–5.1.6)
+//!
+//! [`home_arm`] runs, on a robot confined to its exploratory space
+//! ([`Guarded`]): the exploratory poses in order until a wave finds the
+//! hand (5.1.3, 5.1.4), then random poses; the wrist frame by two test
+//! motions and the hand model placed by ICP (5.1.5, [`crate::measure`]);
+//! K − 1 further measurements at nearby poses, each chosen among random
+//! candidates that keep the predicted hand in view as the one adding the
+//! most information about the offsets (D-optimal, beyond the thesis's
+//! random choice), reached while ICP tracks the hand; and the calibration
+//! of eq. 5.3 ([`crate::calib`]). It answers with offsets only when the
+//! calibration trusts them.
+
+use amb_hw::{Actuators, DepthCamera};
+use amb_icp::TrackerConfig;
+use amb_kinid::robot::{command_all, grab, settle};
+use amb_kinid::track::HandTracker;
+use amb_kinid::{KinematicModel, KinidError, WaveConfig, find_hand};
+use glam::DAffine3;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::calib::{
+    CalibConfig, Calibration, HandMeasurement, Trust, calibrate, log_det_information,
+};
+use crate::measure::{
+    HandReference, LocatedHand, MeasureConfig, WristFrame, hand_crop, locate_hand,
+    measure_wrist_frame, place,
+};
+use crate::poseset::Visibility;
+use crate::{Guarded, HomingError};
+
+/// Parameters of [`home_arm`].
+#[derive(Clone, Debug)]
+pub struct ArmHomingConfig {
+    /// Wrist joints whose axes give the wrist frame (5.1.5), in chain
+    /// order; the second must be the model's last joint.
+    pub wrist: [String; 2],
+    /// K, hand measurements for the calibration (thesis: 5).
+    pub measurements: usize,
+    /// Largest change of an arm joint between the first pose and a further
+    /// measurement pose (rad).
+    pub spread_rad: f64,
+    /// Random candidates per further measurement pose.
+    pub candidates: usize,
+    /// Margin from the image border that a candidate keeps the predicted
+    /// hand centre within (px); wider than the visibility margin because
+    /// the offsets are not yet known.
+    pub view_margin_px: f64,
+    /// Random fallback poses tried after the exploratory set (5.1.3).
+    pub fallback_poses: usize,
+    /// Wave detection (4.2.1); its `joint` is ignored (the last wrist joint
+    /// waves).
+    pub wave: WaveConfig,
+    /// Wrist and hand measurement.
+    pub measure: MeasureConfig,
+    /// Calibration (eq. 5.3).
+    pub calib: CalibConfig,
+    /// Fraction of the joints' maximum speed for moves between poses.
+    pub speed_fraction: f64,
+    /// Frames a move may take before [`KinidError::NotSettled`].
+    pub settle_frames: usize,
+    /// Margin kept inside the exploratory ranges when planning (rad):
+    /// readings carry joint play, and stages that command back what they
+    /// read must stay inside.
+    pub planning_margin_rad: f64,
+    /// Seed of the fallback poses and the candidates.
+    pub seed: u64,
+}
+
+impl Default for ArmHomingConfig {
+    fn default() -> Self {
+        Self {
+            wrist: ["r_wrist_pitch".into(), "r_wrist_yaw".into()],
+            measurements: 5,
+            spread_rad: 20f64.to_radians(),
+            candidates: 40,
+            view_margin_px: 90.0,
+            fallback_poses: 6,
+            wave: WaveConfig::default(),
+            measure: MeasureConfig::default(),
+            // ICP of the full hand model: about 0.5 mm and 0.1° (measured on
+            // the simulator, docs/CHAPTER5.md).
+            calib: CalibConfig {
+                position_sigma_m: 0.0005,
+                rotation_sigma_rad: 0.1f64.to_radians(),
+                ..CalibConfig::default()
+            },
+            speed_fraction: 1.0,
+            settle_frames: 1200,
+            planning_margin_rad: 0.5f64.to_radians(),
+            seed: 0,
+        }
+    }
+}
+
+/// What [`home_arm`] did and found.
+#[derive(Clone, Debug)]
+pub struct ArmHoming {
+    /// Offsets (rad or m, robot joint order): true = encoder + offset.
+    pub offsets: Vec<f64>,
+    /// The calibration (model joint order).
+    pub calibration: Calibration,
+    /// The hand measurements (model order readings).
+    pub measurements: Vec<HandMeasurement>,
+    /// The wrist frame measured at the first pose.
+    pub wrist: WristFrame,
+    /// The hand placement at the first pose.
+    pub first: LocatedHand,
+    /// Poses visited before the hand was found (1 = the first pose).
+    pub poses_tried: usize,
+}
+
+/// Model joint index → robot joint index, by name.
+///
+/// # Errors
+/// [`HomingError::InvalidInput`] naming a model joint the robot lacks.
+pub fn robot_indices<R: Actuators + ?Sized>(
+    robot: &R,
+    model: &KinematicModel,
+) -> Result<Vec<usize>, HomingError> {
+    model
+        .joints
+        .iter()
+        .map(|j| {
+            robot
+                .joint_index(&j.name)
+                .map_err(|_| HomingError::InvalidInput {
+                    stage: "arm homing",
+                    reason: format!("the robot has no joint {:?} of the model", j.name),
+                })
+        })
+        .collect()
+}
+
+/// Homes the arm (see the module docs). `poses` are the exploratory poses
+/// (model order, true readings for homed joints: `known` offsets are
+/// subtracted before commanding); `known[i]` is model joint `i`'s offset if
+/// already homed (the neck); `alpha` the power-on uncertainty per model
+/// joint. The robot is left at the last measurement pose.
+///
+/// # Errors
+/// [`HomingError::HandNotSeen`] if no pose shows the hand;
+/// [`HomingError::InconsistentWrist`]; [`HomingError::NotUnique`] when the
+/// calibration does not trust its answer (with its verdict); device errors.
+#[allow(clippy::too_many_arguments)]
+pub fn home_arm<R: Actuators + DepthCamera>(
+    robot: &mut Guarded<R>,
+    model: &KinematicModel,
+    hand: &HandReference,
+    poses: &[Vec<f64>],
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &ArmHomingConfig,
+) -> Result<ArmHoming, HomingError> {
+    let n = model.len();
+    if known.len() != n || alpha.len() != n || poses.iter().any(|p| p.len() != n) {
+        return Err(HomingError::InvalidInput {
+            stage: "arm homing",
+            reason: format!("poses, known offsets and α need {n} entries (model order)"),
+        });
+    }
+    let index = robot_indices(robot, model)?;
+    let wrist_model: Vec<usize> = config
+        .wrist
+        .iter()
+        .map(|w| {
+            model
+                .joint_index(w)
+                .ok_or_else(|| HomingError::InvalidInput {
+                    stage: "arm homing",
+                    reason: format!("wrist joint {w:?} is not in the model"),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    let (first_m, last_m) = (wrist_model[0], wrist_model[1]);
+    if last_m != n - 1 {
+        return Err(HomingError::InvalidInput {
+            stage: "arm homing",
+            reason: format!(
+                "wrist joint {:?} is not the model's last joint",
+                config.wrist[1]
+            ),
+        });
+    }
+    let (first_r, last_r) = (index[first_m], index[last_m]);
+    let known_offset: Vec<f64> = known.iter().map(|k| k.unwrap_or(0.0)).collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+    let intrinsics = robot.intrinsics();
+
+    // Encoder targets (robot order) for a pose of true readings of the
+    // homed joints; the others stay as planned (their offsets are what we
+    // look for). Clamped into the exploratory space: a planning choice,
+    // the guard still checks every command.
+    let to_robot = |robot: &Guarded<R>, pose: &[f64]| -> Vec<f64> {
+        let mut q = vec![0.0; robot.joints().len()];
+        for (m, &r) in index.iter().enumerate() {
+            q[r] = pose[m] - known_offset[m];
+        }
+        for (r, x) in q.iter_mut().enumerate() {
+            let (lo, hi) = inner(robot, r, config.planning_margin_rad);
+            *x = x.clamp(lo, hi);
+        }
+        q
+    };
+
+    // 5.1.3–5.1.4: visit the exploratory poses, then random ones, until a
+    // wave finds the hand.
+    let mut wave = config.wave.clone();
+    wave.joint = Some(config.wrist[1].clone());
+    let fallback: Vec<Vec<f64>> = (0..config.fallback_poses)
+        .map(|_| {
+            let mut p: Vec<f64> = (0..n)
+                .map(|m| {
+                    let (lo, hi) = inner(robot, index[m], config.planning_margin_rad);
+                    if hi > lo {
+                        rng.random_range(lo..=hi)
+                    } else {
+                        lo
+                    }
+                })
+                .collect();
+            // A random pose keeps the homed joints where the first pose
+            // has them (the neck looks where the hand is likely to be).
+            if let Some(first) = poses.first() {
+                for m in 0..n {
+                    if known[m].is_some() {
+                        p[m] = first[m];
+                    }
+                }
+            }
+            p
+        })
+        .collect();
+    let mut found = None;
+    let mut tried = 0;
+    for pose in poses.iter().chain(&fallback) {
+        tried += 1;
+        let target = to_robot(robot, pose);
+        command_all(robot, &target, config.speed_fraction)?;
+        (settle(robot, config.settle_frames, "arm homing"))?;
+        match find_hand(robot, &wave) {
+            Ok(d) => {
+                found = Some(d);
+                break;
+            }
+            Err(KinidError::HandNotFound { .. }) => continue,
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let Some(detection) = found else {
+        return Err(HomingError::HandNotSeen { poses: tried });
+    };
+
+    // 5.1.5: the wrist frame, then the hand model placed.
+    let frame = settle(robot, config.settle_frames, "arm homing")?;
+    let crop = hand_crop(&frame, &detection).ok_or(HomingError::HandNotSeen { poses: tried })?;
+    let wrist = measure_wrist_frame(robot, first_r, last_r, &crop, &config.measure)?;
+    let frame = (settle(robot, config.settle_frames, "arm homing"))?;
+    let readings = model_readings(robot, &index)?;
+    let first = locate_hand(
+        &frame,
+        hand,
+        model,
+        &readings,
+        first_m,
+        last_m,
+        &wrist.camera_from_wrist,
+        alpha[last_m],
+        &config.measure,
+    )?;
+    let mut measurements = vec![HandMeasurement {
+        readings: readings.clone(),
+        camera_from_hand: first.camera_from_hand,
+    }];
+
+    // 5.1.6: further measurements at nearby poses.
+    let vis = Visibility::new(model, intrinsics, config.view_margin_px, (0.5, 2.0))
+        .with_view_limit(Some(45f64.to_radians()));
+    let mut tracker = HandTracker::new(
+        hand.model.clone(),
+        (first.camera_from_hand * hand.model_from_hand.inverse()).as_affine3a(),
+        Some(hand.crop_in_model),
+        TrackerConfig::default(),
+    )?;
+    let mut estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
+    let mut attempts = 0;
+    while measurements.len() < config.measurements && attempts < 3 * config.measurements {
+        attempts += 1;
+        let Some(next) = choose_pose(
+            robot,
+            model,
+            &index,
+            &readings,
+            &measurements,
+            &estimate,
+            known,
+            &vis,
+            config,
+            &mut rng,
+        )?
+        else {
+            break;
+        };
+        let Some(pose) = move_tracking(robot, &next, &mut tracker, hand, config)? else {
+            continue;
+        };
+        measurements.push(HandMeasurement {
+            readings: model_readings(robot, &index)?,
+            camera_from_hand: pose,
+        });
+        estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
+    }
+
+    let calibration = calibrate(model, &measurements, known, alpha, &config.calib)?;
+    if calibration.trust != Trust::Trusted {
+        return Err(HomingError::NotUnique {
+            reason: format!(
+                "{:?} after {} measurements (cost {:.1}, expected {:.0})",
+                calibration.trust,
+                measurements.len(),
+                calibration.cost,
+                calibration.expected_cost
+            ),
+        });
+    }
+    let mut offsets = vec![0.0; robot.joints().len()];
+    for (m, &r) in index.iter().enumerate() {
+        offsets[r] = calibration.offsets[m];
+    }
+    Ok(ArmHoming {
+        offsets,
+        calibration,
+        measurements,
+        wrist,
+        first,
+        poses_tried: tried,
+    })
+}
+
+/// The exploratory range of robot joint `r` shrunk by `margin` (the
+/// midpoint if narrower than twice the margin).
+fn inner<R: Actuators>(robot: &Guarded<R>, r: usize, margin: f64) -> (f64, f64) {
+    let (lo, hi) = robot.space().range(r);
+    if hi - lo > 2.0 * margin {
+        (lo + margin, hi - margin)
+    } else {
+        let mid = 0.5 * (lo + hi);
+        (mid, mid)
+    }
+}
+
+/// Encoder readings in model order.
+fn model_readings<R: Actuators + ?Sized>(
+    robot: &mut R,
+    index: &[usize],
+) -> Result<Vec<f64>, HomingError> {
+    let p = robot.read_positions()?.positions;
+    Ok(index.iter().map(|&r| p[r]).collect())
+}
+
+/// The best offsets the measurements so far support (trusted or not), for
+/// planning only.
+fn offsets_so_far(
+    model: &KinematicModel,
+    measurements: &[HandMeasurement],
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &CalibConfig,
+) -> Vec<f64> {
+    let quick = CalibConfig {
+        restarts: 4,
+        ..config.clone()
+    };
+    calibrate(model, measurements, known, alpha, &quick)
+        .map(|c| c.offsets)
+        .unwrap_or_else(|_| known.iter().map(|k| k.unwrap_or(0.0)).collect())
+}
+
+/// The next measurement pose (robot order encoder targets), or `None` if
+/// no candidate keeps the hand in view.
+#[allow(clippy::too_many_arguments)]
+fn choose_pose<R: Actuators + DepthCamera>(
+    robot: &Guarded<R>,
+    model: &KinematicModel,
+    index: &[usize],
+    first: &[f64],
+    measurements: &[HandMeasurement],
+    estimate: &[f64],
+    known: &[Option<f64>],
+    vis: &Visibility,
+    config: &ArmHomingConfig,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Result<Option<Vec<f64>>, HomingError> {
+    let mut readings: Vec<Vec<f64>> = measurements.iter().map(|m| m.readings.clone()).collect();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for _ in 0..config.candidates {
+        let candidate: Vec<f64> = (0..model.len())
+            .map(|m| {
+                if known[m].is_some() {
+                    first[m]
+                } else {
+                    let (lo, hi) = inner(robot, index[m], config.planning_margin_rad);
+                    let a = (first[m] - config.spread_rad).max(lo);
+                    let b = (first[m] + config.spread_rad).min(hi);
+                    if b > a {
+                        rng.random_range(a..=b)
+                    } else {
+                        first[m]
+                    }
+                }
+            })
+            .collect();
+        let q: Vec<f64> = candidate.iter().zip(estimate).map(|(e, o)| e + o).collect();
+        if !vis.visible(&q) {
+            continue;
+        }
+        readings.push(candidate.clone());
+        let score = log_det_information(model, &readings, estimate, known, &config.calib)?;
+        readings.pop();
+        if best.as_ref().is_none_or(|(s, _)| score > *s) {
+            best = Some((score, candidate));
+        }
+    }
+    Ok(best.map(|(_, c)| {
+        let mut q = vec![0.0; robot.joints().len()];
+        for (m, &r) in index.iter().enumerate() {
+            q[r] = c[m];
+        }
+        q
+    }))
+}
+
+/// Moves to `target` (robot order) while tracking the hand; the hand pose
+/// placed on the settled frame, or `None` if tracking was lost.
+fn move_tracking<R: Actuators + DepthCamera>(
+    robot: &mut Guarded<R>,
+    target: &[f64],
+    tracker: &mut HandTracker,
+    hand: &HandReference,
+    config: &ArmHomingConfig,
+) -> Result<Option<DAffine3>, HomingError> {
+    command_all(robot, target, config.speed_fraction)?;
+    let mut settled_frame = None;
+    for _ in 0..config.settle_frames {
+        let settled = robot.is_settled()?;
+        let Some(frame) = (grab(robot))? else {
+            continue;
+        };
+        tracker.track(&frame)?;
+        if tracker.lost_in_row() > 10 {
+            return Ok(None);
+        }
+        if settled {
+            settled_frame = Some(frame);
+            break;
+        }
+    }
+    let Some(frame) = settled_frame else {
+        return Err(KinidError::NotSettled {
+            stage: "arm homing",
+            frames: config.settle_frames,
+        }
+        .into());
+    };
+    let r = place(
+        &frame,
+        &hand.model,
+        &hand.crop_in_model,
+        tracker.camera_from_model(),
+        &config.measure.icp,
+        config.measure.min_matched_fraction,
+    );
+    Ok(r.map(|r| {
+        tracker.reset(r.camera_from_model);
+        r.camera_from_model.as_daffine3() * hand.model_from_hand
+    }))
+}
