@@ -108,7 +108,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let index = robot_indices(&sim, &model)?;
 
     // Table 5.1: the pose set, with the neck homed first (its α is 0 here).
-    let bounds: Vec<(f64, f64)> = index.iter().map(|&r| space.range(r)).collect();
+    // Poses stay within the safe box around the zero reference (see
+    // ArmHomingConfig::safe_box_rad) for the arm; the neck may look anywhere
+    // in its exploratory range.
+    let safe = ArmHomingConfig::default().safe_box_rad;
+    let bounds: Vec<(f64, f64)> = index
+        .iter()
+        .zip(&model.joints)
+        .map(|(&r, j)| {
+            let (lo, hi) = space.range(r);
+            if j.name.starts_with("neck") {
+                (lo, hi)
+            } else {
+                (lo.max(j.zero - safe), hi.min(j.zero + safe))
+            }
+        })
+        .collect();
     let alpha_model: Vec<f64> = model.joints.iter().map(|j| alpha_of(&j.name)).collect();
     let sampling: Vec<f64> = model
         .joints
@@ -189,7 +204,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         refused += robot.refused();
         compute.push(wall.elapsed().as_secs_f64() - device);
         sim_time.push(clock.time());
-        for f in clock.faults() {
+        let trial_faults = clock.faults();
+        if let Some(f) = trial_faults.first() {
+            eprintln!(
+                "trial {trial}: {} faults, first {:?}",
+                trial_faults.len(),
+                f
+            );
+        }
+        for f in trial_faults {
             match f.kind {
                 amb_sim::FaultKind::JointLimit { .. } => limit_faults += 1,
                 _ => collisions += 1,
@@ -234,18 +257,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 errors_deg.push(err);
             }
             Err(e) => {
-                let q_true = clock.ground_truth().joint_positions();
-                let qm: Vec<f64> = model
-                    .joints
-                    .iter()
-                    .map(|j| q_true[joints.iter().position(|x| x.name == j.name).unwrap()])
-                    .collect();
-                let tw = model.twists_at(&qm)?;
-                for i in [model.len() - 2, model.len() - 1] {
-                    let t = &tw[i];
-                    let p = t.omega.cross(t.v);
-                    eprintln!("  true axis {i}: {:?} through {:?}", t.omega, p);
-                }
                 eprintln!("trial {trial}: {e}");
                 failures.push(e.to_string());
             }

@@ -38,6 +38,9 @@ pub struct ArmHomingConfig {
     pub wrist: [String; 2],
     /// K, hand measurements for the calibration (thesis: 5).
     pub measurements: usize,
+    /// Fewest measurements left after dropping outliers; a fit that is
+    /// still poor then is refused.
+    pub min_measurements: usize,
     /// Largest change of an arm joint between the first pose and a further
     /// measurement pose (rad).
     pub spread_rad: f64,
@@ -60,6 +63,12 @@ pub struct ArmHomingConfig {
     pub speed_fraction: f64,
     /// Frames a move may take before [`KinidError::NotSettled`].
     pub settle_frames: usize,
+    /// Half-width of the box around the model's zero reference (where
+    /// `bootstrap` held the hand in view, clear of the robot and the table)
+    /// inside which fallback and measurement poses are planned (rad).
+    /// amb-homing has no model of the robot's surroundings: this box is
+    /// what keeps its own choices clear of them.
+    pub safe_box_rad: f64,
     /// Margin kept inside the exploratory ranges when planning (rad):
     /// readings carry joint play, and stages that command back what they
     /// read must stay inside.
@@ -73,6 +82,7 @@ impl Default for ArmHomingConfig {
         Self {
             wrist: ["r_wrist_pitch".into(), "r_wrist_yaw".into()],
             measurements: 5,
+            min_measurements: 4,
             spread_rad: 20f64.to_radians(),
             candidates: 40,
             view_margin_px: 90.0,
@@ -89,6 +99,7 @@ impl Default for ArmHomingConfig {
             speed_fraction: 1.0,
             settle_frames: 1200,
             planning_margin_rad: 0.5f64.to_radians(),
+            safe_box_rad: 35f64.to_radians(),
             seed: 0,
         }
     }
@@ -208,75 +219,93 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     // wave finds the hand.
     let mut wave = config.wave.clone();
     wave.joint = Some(config.wrist[1].clone());
-    let fallback: Vec<Vec<f64>> = (0..config.fallback_poses)
-        .map(|_| {
-            let mut p: Vec<f64> = (0..n)
-                .map(|m| {
-                    let (lo, hi) = inner(robot, index[m], config.planning_margin_rad);
+    // Random fallback poses (5.1.3), drawn where the model would show the
+    // hand were the offsets zero, inside the safe box.
+    let vis = Visibility::new(model, intrinsics, config.view_margin_px, (0.5, 2.0))
+        .with_view_limit(Some(45f64.to_radians()));
+    let mut fallback = Vec::new();
+    for _ in 0..200 * config.fallback_poses {
+        if fallback.len() == config.fallback_poses {
+            break;
+        }
+        let p: Vec<f64> = (0..n)
+            .map(|m| match (known[m], poses.first()) {
+                // The homed joints (the neck) look where the first pose looks.
+                (Some(_), Some(first)) => first[m],
+                _ => {
+                    let (lo, hi) = planning_range(robot, model, index[m], m, config);
                     if hi > lo {
                         rng.random_range(lo..=hi)
                     } else {
                         lo
                     }
-                })
-                .collect();
-            // A random pose keeps the homed joints where the first pose
-            // has them (the neck looks where the hand is likely to be).
-            if let Some(first) = poses.first() {
-                for m in 0..n {
-                    if known[m].is_some() {
-                        p[m] = first[m];
-                    }
                 }
-            }
-            p
-        })
-        .collect();
-    let mut found = None;
+            })
+            .collect();
+        if vis.visible(&p) {
+            fallback.push(p);
+        }
+    }
+    // At each pose in turn: wave, and if the hand is found, measure the
+    // wrist frame and place the hand model; a pose where any of these fails
+    // is given up for the next one (a hand half out of view, seen edge-on,
+    // or occluded by the arm).
     let mut tried = 0;
+    let mut located = None;
+    let mut last_failure = None;
     for pose in poses.iter().chain(&fallback) {
         tried += 1;
         let target = to_robot(robot, pose);
         command_all(robot, &target, config.speed_fraction)?;
-        (settle(robot, config.settle_frames, "arm homing"))?;
-        match find_hand(robot, &wave) {
-            Ok(d) => {
-                found = Some(d);
-                break;
-            }
+        settle(robot, config.settle_frames, "arm homing")?;
+        let detection = match find_hand(robot, &wave) {
+            Ok(d) => d,
             Err(KinidError::HandNotFound { .. }) => continue,
             Err(e) => return Err(e.into()),
+        };
+        // 5.1.5: the wrist frame, then the hand model placed.
+        let frame = settle(robot, config.settle_frames, "arm homing")?;
+        let Some(crop) = hand_crop(&frame, &detection) else {
+            continue;
+        };
+        let wrist = match measure_wrist_frame(robot, first_r, last_r, &crop, &config.measure) {
+            Ok(w) => w,
+            Err(e @ HomingError::InconsistentWrist { .. }) => {
+                last_failure = Some(e);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let frame = settle(robot, config.settle_frames, "arm homing")?;
+        let readings = model_readings(robot, &index)?;
+        match locate_hand(
+            &frame,
+            hand,
+            model,
+            &readings,
+            first_m,
+            last_m,
+            &wrist.camera_from_wrist,
+            alpha[last_m],
+            &config.measure,
+        ) {
+            Ok(first) => {
+                located = Some((wrist, first, readings));
+                break;
+            }
+            Err(HomingError::HandNotSeen { .. }) => continue,
+            Err(e) => return Err(e),
         }
     }
-    let Some(detection) = found else {
-        return Err(HomingError::HandNotSeen { poses: tried });
+    let Some((wrist, first, readings)) = located else {
+        return Err(last_failure.unwrap_or(HomingError::HandNotSeen { poses: tried }));
     };
-
-    // 5.1.5: the wrist frame, then the hand model placed.
-    let frame = settle(robot, config.settle_frames, "arm homing")?;
-    let crop = hand_crop(&frame, &detection).ok_or(HomingError::HandNotSeen { poses: tried })?;
-    let wrist = measure_wrist_frame(robot, first_r, last_r, &crop, &config.measure)?;
-    let frame = (settle(robot, config.settle_frames, "arm homing"))?;
-    let readings = model_readings(robot, &index)?;
-    let first = locate_hand(
-        &frame,
-        hand,
-        model,
-        &readings,
-        first_m,
-        last_m,
-        &wrist.camera_from_wrist,
-        alpha[last_m],
-        &config.measure,
-    )?;
     let mut measurements = vec![HandMeasurement {
         readings: readings.clone(),
         camera_from_hand: first.camera_from_hand,
     }];
 
     // 5.1.6: further measurements at nearby poses.
-    let vis = Visibility::new(model, intrinsics, config.view_margin_px, (0.5, 2.0))
-        .with_view_limit(Some(45f64.to_radians()));
     let mut tracker = HandTracker::new(
         hand.model.clone(),
         (first.camera_from_hand * hand.model_from_hand.inverse()).as_affine3a(),
@@ -285,6 +314,7 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     )?;
     let mut estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
     let mut attempts = 0;
+    let mut spread = config.spread_rad;
     while measurements.len() < config.measurements && attempts < 3 * config.measurements {
         attempts += 1;
         let Some(next) = choose_pose(
@@ -296,11 +326,14 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             &estimate,
             known,
             &vis,
+            spread,
             config,
             &mut rng,
         )?
         else {
-            break;
+            // No candidate keeps the hand in view: look closer.
+            spread = (0.5 * spread).max(2f64.to_radians());
+            continue;
         };
         let Some(pose) = move_tracking(robot, &next, &mut tracker, hand, config)? else {
             continue;
@@ -312,11 +345,11 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
     }
 
-    let calibration = calibrate(model, &measurements, known, alpha, &config.calib)?;
+    let (calibration, dropped) = robust_calibrate(model, &mut measurements, known, alpha, config)?;
     if calibration.trust != Trust::Trusted {
         return Err(HomingError::NotUnique {
             reason: format!(
-                "{:?} after {} measurements (cost {:.1}, expected {:.0})",
+                "{:?} after {} measurements ({dropped} dropped as outliers; cost {:.1}, expected {:.0})",
                 calibration.trust,
                 measurements.len(),
                 calibration.cost,
@@ -338,6 +371,25 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     })
 }
 
+/// Where planned poses of model joint `m` (robot joint `r`) may go: its
+/// exploratory range shrunk by the planning margin, intersected with the
+/// safe box around the zero reference.
+fn planning_range<R: Actuators>(
+    robot: &Guarded<R>,
+    model: &KinematicModel,
+    r: usize,
+    m: usize,
+    config: &ArmHomingConfig,
+) -> (f64, f64) {
+    let (lo, hi) = inner(robot, r, config.planning_margin_rad);
+    let zero = model.joints[m].zero;
+    let (a, b) = (
+        lo.max(zero - config.safe_box_rad),
+        hi.min(zero + config.safe_box_rad),
+    );
+    if a <= b { (a, b) } else { (lo, hi) }
+}
+
 /// The exploratory range of robot joint `r` shrunk by `margin` (the
 /// midpoint if narrower than twice the margin).
 fn inner<R: Actuators>(robot: &Guarded<R>, r: usize, margin: f64) -> (f64, f64) {
@@ -357,6 +409,47 @@ fn model_readings<R: Actuators + ?Sized>(
 ) -> Result<Vec<f64>, HomingError> {
     let p = robot.read_positions()?.positions;
     Ok(index.iter().map(|&r| p[r]).collect())
+}
+
+/// Eq. 5.3 on all measurements; if the fit is poor (or no minimum lies in
+/// the offset box) and more than [`ArmHomingConfig::min_measurements`]
+/// remain, the measurement whose removal lowers the cost most is dropped
+/// (a wrong ICP placement), and the fit redone. Returns the calibration
+/// and how many measurements were dropped.
+fn robust_calibrate(
+    model: &KinematicModel,
+    measurements: &mut Vec<HandMeasurement>,
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &ArmHomingConfig,
+) -> Result<(Calibration, usize), HomingError> {
+    let mut dropped = 0;
+    loop {
+        let fit = calibrate(model, measurements, known, alpha, &config.calib);
+        let poor = match &fit {
+            Ok(c) => matches!(c.trust, Trust::PoorFit { .. }),
+            Err(HomingError::NotUnique { .. }) => true,
+            Err(_) => false,
+        };
+        if !poor || measurements.len() <= config.min_measurements {
+            return fit.map(|c| (c, dropped));
+        }
+        let mut best: Option<(f64, usize)> = None;
+        for k in 0..measurements.len() {
+            let mut rest = measurements.clone();
+            rest.remove(k);
+            if let Ok(c) = calibrate(model, &rest, known, alpha, &config.calib)
+                && best.is_none_or(|(cost, _)| c.cost < cost)
+            {
+                best = Some((c.cost, k));
+            }
+        }
+        let Some((_, k)) = best else {
+            return fit.map(|c| (c, dropped));
+        };
+        measurements.remove(k);
+        dropped += 1;
+    }
 }
 
 /// The best offsets the measurements so far support (trusted or not), for
@@ -389,6 +482,7 @@ fn choose_pose<R: Actuators + DepthCamera>(
     estimate: &[f64],
     known: &[Option<f64>],
     vis: &Visibility,
+    spread: f64,
     config: &ArmHomingConfig,
     rng: &mut Xoshiro256PlusPlus,
 ) -> Result<Option<Vec<f64>>, HomingError> {
@@ -400,9 +494,9 @@ fn choose_pose<R: Actuators + DepthCamera>(
                 if known[m].is_some() {
                     first[m]
                 } else {
-                    let (lo, hi) = inner(robot, index[m], config.planning_margin_rad);
-                    let a = (first[m] - config.spread_rad).max(lo);
-                    let b = (first[m] + config.spread_rad).min(hi);
+                    let (lo, hi) = planning_range(robot, model, index[m], m, config);
+                    let a = (first[m] - spread).max(lo);
+                    let b = (first[m] + spread).min(hi);
                     if b > a {
                         rng.random_range(a..=b)
                     } else {

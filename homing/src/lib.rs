@@ -25,7 +25,11 @@
 //!
 //! Stages: [`explore`] (5.1.1, the exploratory joint space and the guarded
 //! robot), [`poseset`] (5.1.3, exploratory pose sets, eq. 5.1 by PSO),
-//! [`calib`] (5.1.6, offset calibration, eq. 5.3).
+//! [`measure`] (5.1.5, the wrist frame by motion and the hand model placed
+//! by ICP), [`calib`] (5.1.6, offset calibration, eq. 5.3), and
+//! [`home::home_arm`] (5.1.3–5.1.6 end to end on a [`Guarded`] robot).
+//! Neck homing on a marker board (5.1.2) is not in this crate yet.
+//! docs/CHAPTER5.md is the guide.
 
 pub mod calib;
 mod error;

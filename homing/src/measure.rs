@@ -365,18 +365,25 @@ pub fn measure_axis<R: Actuators + DepthCamera + ?Sized>(
             .into());
         };
         let moved = e1 - e0;
-        let Some(r) = place(
+        // A last ICP on the settled frame refines the tracked pose; if it is
+        // refused (the turned hand shows other surfaces than the patch), the
+        // tracked pose stands unless tracking was lost at the end.
+        let refined = place(
             &after,
             &model,
             crop,
             tracker.camera_from_model(),
             &config.icp,
             config.min_matched_fraction,
-        ) else {
-            last_reason = "ICP did not place the hand patch after the motion".into();
+        )
+        .map(|r| r.camera_from_model);
+        let Some(pose) =
+            refined.or((tracker.lost_in_row() == 0).then(|| tracker.camera_from_model()))
+        else {
+            last_reason = "tracking of the hand patch was lost at the end of the motion".into();
             continue;
         };
-        let t = RigidTransform::from_affine_with_tolerance(r.camera_from_model.as_daffine3(), 1e-4)
+        let t = RigidTransform::from_affine_with_tolerance(pose.as_daffine3(), 1e-4)
             .map_err(|e| inconsistent(format!("tracked motion is not rigid: {e}")))?;
         let ScrewMotion::Screw(s) = Screw::decompose(&t) else {
             last_reason = "the tracked motion has no rotation".into();
