@@ -228,8 +228,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .fold(0.0, f64::max)
                     .to_degrees();
                 eprintln!(
-                    "trial {trial}: max err {err:.3}° poses {} K {} std {:?}",
+                    "trial {trial}: max err {err:.3}° poses {} failed moves {} dropped {} K {} std {:?}",
                     h.poses_tried,
+                    h.failed_moves,
+                    h.dropped,
                     h.measurements.len(),
                     h.calibration
                         .std

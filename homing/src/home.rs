@@ -120,6 +120,11 @@ pub struct ArmHoming {
     pub first: LocatedHand,
     /// Poses visited before the hand was found (1 = the first pose).
     pub poses_tried: usize,
+    /// Moves to a measurement pose on which the hand was lost (each was
+    /// undone and another pose chosen).
+    pub failed_moves: usize,
+    /// Measurements dropped as outliers by the calibration.
+    pub dropped: usize,
 }
 
 /// Model joint index → robot joint index, by name.
@@ -314,7 +319,13 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     )?;
     let mut estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
     let mut attempts = 0;
+    let mut failed_moves = 0;
     let mut spread = config.spread_rad;
+    let mut last_target = robot.read_positions()?.positions;
+    for (r, x) in last_target.iter_mut().enumerate() {
+        let (lo, hi) = robot.space().range(r);
+        *x = x.clamp(lo, hi);
+    }
     while measurements.len() < config.measurements && attempts < 3 * config.measurements {
         attempts += 1;
         let Some(next) = choose_pose(
@@ -336,8 +347,30 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             continue;
         };
         let Some(pose) = move_tracking(robot, &next, &mut tracker, hand, config)? else {
+            // Lost on the way: go back to the last measurement's pose, where
+            // the hand's pose is known, and find it again there.
+            failed_moves += 1;
+            command_all(robot, &last_target, config.speed_fraction)?;
+            let frame = settle(robot, config.settle_frames, "arm homing")?;
+            let last = measurements
+                .last()
+                .map(|m| m.camera_from_hand)
+                .unwrap_or(first.camera_from_hand);
+            let guess = (last * hand.model_from_hand.inverse()).as_affine3a();
+            match place(
+                &frame,
+                &hand.model,
+                &hand.crop_in_model,
+                guess,
+                &config.measure.icp,
+                config.measure.min_matched_fraction,
+            ) {
+                Some(r) => tracker.reset(r.camera_from_model),
+                None => tracker.reset(guess),
+            }
             continue;
         };
+        last_target = next.clone();
         measurements.push(HandMeasurement {
             readings: model_readings(robot, &index)?,
             camera_from_hand: pose,
@@ -368,6 +401,8 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         wrist,
         first,
         poses_tried: tried,
+        failed_moves,
+        dropped,
     })
 }
 
