@@ -81,9 +81,13 @@ pub struct PoseSetConfig {
     pub particles: usize,
     /// Iteration cap per swarm.
     pub max_iterations: usize,
-    /// A swarm has converged when its best cost has not improved for this
-    /// many iterations.
+    /// A swarm has converged when its best cost has not improved by more
+    /// than [`min_improvement`](Self::min_improvement) for this many
+    /// iterations.
     pub stall_iterations: usize,
+    /// Smallest improvement of the covered fraction (of the M offsets) that
+    /// resets the stall count.
+    pub min_improvement: f64,
     /// Seed of the offsets and the swarm.
     pub seed: u64,
 }
@@ -99,7 +103,8 @@ impl Default for PoseSetConfig {
             target_fraction: 0.9999,
             particles: 32,
             max_iterations: 150,
-            stall_iterations: 25,
+            stall_iterations: 20,
+            min_improvement: 0.0005,
             seed: 0,
         }
     }
@@ -314,21 +319,24 @@ pub fn optimise_pose_set(
         evaluations: 0,
         iterations: Vec::new(),
     };
-    let mut q = vec![0.0; n];
-    let mut covers = |pose: &[f64], i: usize| {
-        for ((qi, p), o) in q.iter_mut().zip(pose).zip(&offsets[i]) {
-            *qi = p + o;
-        }
-        vis.visible(&q)
+    let covers = |pose: &[f64], i: usize, q: &mut Vec<f64>| {
+        q.clear();
+        q.extend(pose.iter().zip(&offsets[i]).map(|(p, o)| p + o));
+        vis.visible(q)
     };
+    let mut q = Vec::with_capacity(n);
     while set.poses.len() < config.max_poses && !uncovered.is_empty() {
         let (pose, evaluations, iterations) = swarm(bounds, config, &mut rng, |pose| {
-            uncovered.iter().filter(|&&i| covers(pose, i)).count()
+            let mut q = Vec::with_capacity(n);
+            uncovered
+                .iter()
+                .filter(|&&i| covers(pose, i, &mut q))
+                .count()
         });
         set.evaluations += evaluations;
         set.iterations.push(iterations);
         let before = uncovered.len();
-        uncovered.retain(|&i| !covers(&pose, i));
+        uncovered.retain(|&i| !covers(&pose, i, &mut q));
         if uncovered.len() == before {
             break; // the swarm found nothing more to cover
         }
@@ -358,6 +366,13 @@ fn validate(c: &PoseSetConfig) -> Result<(), HomingError> {
             "need ≥ 1 sample, ≥ 2 particles, ≥ 1 iteration and ≥ 1 pose",
         ));
     }
+    if !(c.min_improvement.is_finite() && c.min_improvement >= 0.0) {
+        return Err(bad(
+            "PoseSetConfig::min_improvement",
+            c.min_improvement.to_string(),
+            "must be finite and ≥ 0",
+        ));
+    }
     if !(c.margin_px.is_finite() && c.margin_px >= 0.0) {
         return Err(bad(
             "PoseSetConfig::margin_px",
@@ -378,11 +393,14 @@ fn validate(c: &PoseSetConfig) -> Result<(), HomingError> {
 
 /// Global-best PSO maximising `score` (an integer count) over the box
 /// `bounds`; returns the best position, the evaluations and iterations.
+/// Synchronous: each iteration moves every particle, scores them all (in
+/// parallel on the machine's cores; `score` is pure, so the result does
+/// not depend on the thread count), then updates the bests.
 fn swarm(
     bounds: &[(f64, f64)],
     config: &PoseSetConfig,
     rng: &mut Xoshiro256PlusPlus,
-    mut score: impl FnMut(&[f64]) -> usize,
+    score: impl Fn(&[f64]) -> usize + Sync,
 ) -> (Vec<f64>, usize, usize) {
     const W: f64 = 0.7298;
     const C: f64 = 1.49618;
@@ -414,23 +432,19 @@ fn swarm(
                 .collect()
         })
         .collect();
-    let mut evaluations = 0;
-    let mut own: Vec<(usize, Vec<f64>)> = x
-        .iter()
-        .map(|p| {
-            evaluations += 1;
-            (score(p), p.clone())
-        })
-        .collect();
+    let first = score_all(&x, &score);
+    let mut evaluations = x.len();
+    let mut own: Vec<(usize, Vec<f64>)> = first.into_iter().zip(x.iter().cloned()).collect();
     let mut best = own
         .iter()
         .max_by_key(|(s, _)| *s)
         .cloned()
         .unwrap_or((0, sample(rng)));
     let (mut stall, mut iterations) = (0, 0);
+    let step = (config.min_improvement * config.samples as f64).ceil() as usize;
+    let mut reference = best.0;
     while iterations < config.max_iterations && stall < config.stall_iterations {
         iterations += 1;
-        let mut improved = false;
         for p in 0..config.particles {
             for d in 0..n {
                 let (r1, r2): (f64, f64) = (rng.random(), rng.random());
@@ -444,19 +458,46 @@ fn swarm(
                 }
                 x[p][d] = next.clamp(lo, hi);
             }
-            evaluations += 1;
-            let s = score(&x[p]);
+        }
+        let scores = score_all(&x, &score);
+        evaluations += x.len();
+        for (p, s) in scores.into_iter().enumerate() {
             if s > own[p].0 {
                 own[p] = (s, x[p].clone());
                 if s > best.0 {
                     best = own[p].clone();
-                    improved = true;
                 }
             }
         }
-        stall = if improved { 0 } else { stall + 1 };
+        if best.0 >= reference + step.max(1) {
+            reference = best.0;
+            stall = 0;
+        } else {
+            stall += 1;
+        }
     }
     (best.1, evaluations, iterations)
+}
+
+/// `score` of every position, split over the available cores.
+fn score_all(x: &[Vec<f64>], score: &(impl Fn(&[f64]) -> usize + Sync)) -> Vec<usize> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(x.len().max(1));
+    if threads <= 1 {
+        return x.iter().map(|p| score(p)).collect();
+    }
+    let chunk = x.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = x
+            .chunks(chunk)
+            .map(|part| scope.spawn(move || part.iter().map(|p| score(p)).collect::<Vec<_>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
 }
 
 #[cfg(test)]
