@@ -13,7 +13,7 @@
 
 use amb_hw::{Actuators, DepthCamera};
 use amb_icp::TrackerConfig;
-use amb_kinid::robot::{command_all, grab, settle};
+use amb_kinid::robot::{command_all, next_frame, settle};
 use amb_kinid::track::HandTracker;
 use amb_kinid::{KinematicModel, KinidError, WaveConfig, find_hand};
 use glam::DAffine3;
@@ -63,6 +63,9 @@ pub struct ArmHomingConfig {
     pub speed_fraction: f64,
     /// Frames a move may take before [`KinidError::NotSettled`].
     pub settle_frames: usize,
+    /// While moving between measurement poses, every this-many-th frame is
+    /// tracked (the hand moves at most about 3 mm a frame).
+    pub track_stride: usize,
     /// Half-width of the box around the model's zero reference (where
     /// `bootstrap` held the hand in view, clear of the robot and the table)
     /// inside which fallback and measurement poses are planned (rad).
@@ -98,6 +101,7 @@ impl Default for ArmHomingConfig {
             },
             speed_fraction: 1.0,
             settle_frames: 1200,
+            track_stride: 2,
             planning_margin_rad: 0.5f64.to_radians(),
             safe_box_rad: 35f64.to_radians(),
             seed: 0,
@@ -571,9 +575,12 @@ fn move_tracking<R: Actuators + DepthCamera>(
 ) -> Result<Option<DAffine3>, HomingError> {
     command_all(robot, target, config.speed_fraction)?;
     let mut settled_frame = None;
-    for _ in 0..config.settle_frames {
+    for i in 0..config.settle_frames {
         let settled = robot.is_settled()?;
-        let Some(frame) = (grab(robot))? else {
+        // Every `track_stride`-th frame is tracked while moving; the others
+        // are let go by (no rendering on a simulator, no ICP).
+        let wanted = settled || i % config.track_stride.max(1) == 0;
+        let Some(frame) = next_frame(robot, wanted)? else {
             continue;
         };
         tracker.track(&frame)?;
