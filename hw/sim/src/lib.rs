@@ -7,7 +7,8 @@
 //!   into registered 640x480 depth and colour, with a Kinect v1 depth model
 //!   (1/8-pixel disparity quantisation, σ(z) = 1.5 mm·z², dropouts at edges,
 //!   grazing angles and outside 0.5–4 m), procedural texture and lighting on
-//!   every surface, a wall, a floor and a moving distractor.
+//!   every surface, a wall, a floor and a moving distractor; optionally a
+//!   fiducial marker board of AprilTags ([`board`]) for neck homing.
 //! - **Actuators**: position control at bounded speed, stepped at the frame
 //!   rate in lock-step with the camera; incremental encoders that read
 //!   `true − power-on offset`; joint play; every joint-limit hit and every
@@ -30,6 +31,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod board;
 pub mod collision;
 mod error;
 mod gauss;
@@ -42,6 +44,7 @@ pub mod robot;
 mod sim;
 pub mod stage;
 
+pub use board::{MarkerBoard, TagFamily};
 pub use error::SimError;
 pub use iso9283::{Repeatability, measure_repeatability, repeatability};
 pub use kinect::DepthNoise;

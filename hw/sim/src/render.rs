@@ -17,6 +17,15 @@
 //! in the mesh's own frame along the triangle's dominant normal axis, so it
 //! moves rigidly with each object, as block matching and edge detection need.
 //!
+//! A *print* ([`Print`], drawn with [`Renderer::rasterise_printed`]) puts a
+//! black-and-white pattern (fiducial tags) on a mesh's `+z` face instead of
+//! the texture: each pixel there is shaded by the fraction of its footprint
+//! that is ink, found exactly where the footprint lies in one cell and by
+//! supersampling on an 89-point Fibonacci lattice where it straddles cell
+//! edges (every sample on its own sub-row and sub-column, so even an
+//! axis-aligned edge is placed to 1/89 px), so that edges and corners are
+//! anti-aliased and sub-pixel accurate.
+//!
 //! Nothing here is physically exact; it is what the sensor model in
 //! [`crate::kinect`] needs: exact geometry, per-pixel incidence, texture.
 
@@ -48,6 +57,137 @@ pub struct DrawItem<'a> {
     pub texture_seed: u32,
 }
 
+/// A black-and-white print on the `+z` face of a mesh (a fiducial marker
+/// board): a regular lattice of square tags, each a grid of ink or paper
+/// cells, on paper. Everything outside the squares is paper.
+///
+/// Coordinates are the mesh frame's x and y, metres; rows of the lattice go
+/// towards −y and columns towards +x, and inside a square cell rows go
+/// towards −y and cell columns towards +x (as read by someone facing the
+/// face from +z).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Print {
+    /// z of the printed face in the mesh frame, metres: triangles facing +z
+    /// in this plane carry the print.
+    pub face_z: f32,
+    /// Centre of the square at row 0, column 0 (x, y), metres.
+    pub first_centre: [f32; 2],
+    /// Rows of squares.
+    pub rows: u32,
+    /// Columns of squares.
+    pub cols: u32,
+    /// Centre-to-centre distance of neighbouring squares, metres.
+    pub pitch: f32,
+    /// Side of each square, metres (at most `pitch`).
+    pub side: f32,
+    /// Cells along a square's side (1 to 8).
+    pub cells: u32,
+    /// One entry per square, row-major: bit `row * cells + col` is set where
+    /// that cell is ink.
+    pub ink: Vec<u64>,
+    /// Reflectance of ink relative to paper, in `[0, 1]`.
+    pub ink_ratio: f32,
+}
+
+impl Print {
+    /// Whether the face point `(x, y)` (mesh frame, metres) is ink.
+    pub fn is_ink(&self, x: f32, y: f32) -> bool {
+        let (fc, fr) = (
+            (x - self.first_centre[0]) / self.pitch,
+            (self.first_centre[1] - y) / self.pitch,
+        );
+        let (c, r) = (fc.round(), fr.round());
+        if !(c >= 0.0 && r >= 0.0 && c < self.cols as f32 && r < self.rows as f32) {
+            return false;
+        }
+        let half = 0.5 * self.side;
+        let dx = (fc - c) * self.pitch + half; // from the square's left edge
+        let dy = (fr - r) * self.pitch + half; // from its top edge
+        if !(dx >= 0.0 && dy >= 0.0 && dx < self.side && dy < self.side) {
+            return false;
+        }
+        let n = self.cells as f32;
+        let col = ((dx / self.side * n) as u32).min(self.cells - 1);
+        let row = ((dy / self.side * n) as u32).min(self.cells - 1);
+        let square = r as usize * self.cols as usize + c as usize;
+        self.ink
+            .get(square)
+            .is_some_and(|bits| bits >> (row * self.cells + col) & 1 == 1)
+    }
+
+    /// The value of the whole axis-aligned face rectangle `[lo, hi]` if it
+    /// is uniform (all paper, or inside one cell), `None` if it may contain
+    /// an edge.
+    fn uniform(&self, lo: [f32; 2], hi: [f32; 2]) -> Option<bool> {
+        let half = 0.5 * self.side;
+        let p = self.pitch;
+        // Squares whose extent overlaps the rectangle, by lattice index.
+        let c_lo = ((lo[0] - half - self.first_centre[0]) / p).floor() + 1.0;
+        let c_hi = ((hi[0] + half - self.first_centre[0]) / p).ceil() - 1.0;
+        let r_lo = ((self.first_centre[1] - half - hi[1]) / p).floor() + 1.0;
+        let r_hi = ((self.first_centre[1] + half - lo[1]) / p).ceil() - 1.0;
+        let (c_lo, r_lo) = (c_lo.max(0.0), r_lo.max(0.0));
+        let (c_hi, r_hi) = (
+            c_hi.min(self.cols as f32 - 1.0),
+            r_hi.min(self.rows as f32 - 1.0),
+        );
+        if c_lo > c_hi || r_lo > r_hi {
+            return Some(false); // no square touches it: paper
+        }
+        if c_lo != c_hi || r_lo != r_hi {
+            return None;
+        }
+        // One square: uniform if both corners are inside it, in one cell.
+        let (cx, cy) = (
+            self.first_centre[0] + c_lo * p - half,
+            self.first_centre[1] - r_lo * p + half,
+        );
+        let cell = self.side / self.cells as f32;
+        let (x0, x1) = ((lo[0] - cx) / cell, (hi[0] - cx) / cell);
+        let (y0, y1) = ((cy - hi[1]) / cell, (cy - lo[1]) / cell);
+        let n = self.cells as f32;
+        if !(x0 > 0.0 && y0 > 0.0 && x1 < n && y1 < n) {
+            return None;
+        }
+        if x0.floor() != x1.floor() || y0.floor() != y1.floor() {
+            return None;
+        }
+        let square = r_lo as usize * self.cols as usize + c_lo as usize;
+        let bit = y0 as u32 * self.cells + x0 as u32;
+        Some(self.ink.get(square).is_some_and(|b| b >> bit & 1 == 1))
+    }
+}
+
+/// A mesh to draw with a [`Print`] on its `+z` face.
+#[derive(Clone, Copy, Debug)]
+pub struct PrintedItem<'a> {
+    /// The mesh, its pose and its albedo (the paper's colour).
+    pub item: DrawItem<'a>,
+    /// What is printed on it.
+    pub print: &'a Print,
+}
+
+/// No print on a triangle.
+const NO_PRINT: u32 = u32::MAX;
+
+/// Sub-samples of a printed pixel that straddles a cell edge: a Fibonacci
+/// lattice, sample `i` at `((i + ½) / N, frac(i · G / N + ½ / N))` of the
+/// pixel (N = 89 and G = 55 consecutive Fibonacci numbers).
+const PRINT_SAMPLES: usize = 89;
+/// Generator of the sample lattice.
+const PRINT_LATTICE_G: usize = 55;
+
+/// A printed triangle's plane, as the map from a camera ray
+/// `r = (rx, ry, 1)` to face coordinates: `x = a·r / n·r`, `y = b·r / n·r`.
+#[derive(Clone, Copy, Debug)]
+struct PrintPlane {
+    a: Vec3A,
+    b: Vec3A,
+    n: Vec3A,
+    /// Index into `Renderer::prints`.
+    print: u32,
+}
+
 /// Per-triangle data gathered in the visibility pass.
 #[derive(Clone, Copy, Debug)]
 struct TriInfo {
@@ -60,6 +200,8 @@ struct TriInfo {
     tex_u0: f32,
     tex_v: Vec3A,
     tex_v0: f32,
+    /// Index into `Renderer::print_planes`, or `NO_PRINT`.
+    print: u32,
 }
 
 /// Output of one render: ideal (noise-free) depth, incidence and colour.
@@ -84,6 +226,8 @@ pub struct Renderer {
     tri_id: Vec<u32>,
     tris: Vec<TriInfo>,
     cam_verts: Vec<Vec3A>,
+    prints: Vec<Print>,
+    print_planes: Vec<PrintPlane>,
     texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
     /// `(u − cx) / fx` for every column `u`.
     ray_x: Vec<f32>,
@@ -105,6 +249,8 @@ impl Renderer {
             tri_id: vec![u32::MAX; n],
             tris: Vec::new(),
             cam_verts: Vec::new(),
+            prints: Vec::new(),
+            print_planes: Vec::new(),
             texture: value_noise_texture(0x5eed_7e47),
             ray_x: (0..intrinsics.width)
                 .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
@@ -143,6 +289,17 @@ impl Renderer {
     /// Visibility pass: fills the z-buffer with the nearest triangle of
     /// `items` at every pixel. Follow with [`Renderer::shade_row`].
     pub fn rasterise(&mut self, items: &[DrawItem<'_>], light_in_camera: Vec3) {
+        self.rasterise_printed(items, &[], light_in_camera);
+    }
+
+    /// [`Renderer::rasterise`] with `printed` items as well, whose `+z`
+    /// faces show their [`Print`] instead of the texture.
+    pub fn rasterise_printed(
+        &mut self,
+        items: &[DrawItem<'_>],
+        printed: &[PrintedItem<'_>],
+        light_in_camera: Vec3,
+    ) {
         let n = self.intrinsics.pixel_count();
         self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
         self.inv_z.clear();
@@ -150,12 +307,20 @@ impl Renderer {
         self.tri_id.clear();
         self.tri_id.resize(n, u32::MAX);
         self.tris.clear();
+        self.prints.clear();
+        self.print_planes.clear();
         for item in items {
-            self.draw(item);
+            self.draw(item, None);
+        }
+        for p in printed {
+            self.prints.push(p.print.clone());
+            self.draw(&p.item, Some(self.prints.len() as u32 - 1));
         }
     }
 
-    fn draw(&mut self, item: &DrawItem<'_>) {
+    /// Adds one mesh's triangles to the z-buffer; `print` indexes
+    /// `self.prints` for a printed mesh.
+    fn draw(&mut self, item: &DrawItem<'_>, print: Option<u32>) {
         let m = item.mesh;
         self.cam_verts.clear();
         self.cam_verts.extend(
@@ -218,6 +383,26 @@ impl Renderer {
             } else {
                 (0, 1)
             };
+            let print_plane = match print {
+                Some(pi)
+                    if n_mesh.z > 0.999
+                        && (m.positions[t[0] as usize].z - self.prints[pi as usize].face_z)
+                            .abs()
+                            < 1e-5 =>
+                {
+                    // p = r · d / (n·r) on the plane n·p = d; the face
+                    // coordinates are rows 0 and 1 of mesh_from_camera · p.
+                    let d = normal.dot(a);
+                    self.print_planes.push(PrintPlane {
+                        a: rows[0] * d + normal * tr.x,
+                        b: rows[1] * d + normal * tr.y,
+                        n: normal,
+                        print: pi,
+                    });
+                    self.print_planes.len() as u32 - 1
+                }
+                _ => NO_PRINT,
+            };
             let tri_index = self.tris.len() as u32;
             self.tris.push(TriInfo {
                 normal,
@@ -226,6 +411,7 @@ impl Renderer {
                 tex_u0: tr[iu] / TEXEL_M + seed_off * 37.0,
                 tex_v: rows[iv] / TEXEL_M,
                 tex_v0: tr[iv] / TEXEL_M + seed_off * 61.0,
+                print: print_plane,
             });
             // Near-plane clipping (Sutherland–Hodgman against z = NEAR_PLANE).
             let verts = [a, b, c];
@@ -402,7 +588,63 @@ impl Renderer {
                 }
                 x += n;
             }
+            if t.print != NO_PRINT {
+                self.shade_printed(t, v, u..end, rgb);
+            }
             u = end;
+        }
+    }
+
+    /// Overwrites the colour of pixels `us` of row `v`, which show the
+    /// printed triangle `t`: paper × lighting, darkened by the ink fraction
+    /// of each pixel's footprint.
+    fn shade_printed(&self, t: &TriInfo, v: usize, us: std::ops::Range<usize>, rgb: &mut [u8]) {
+        let plane = &self.print_planes[t.print as usize];
+        let print = &self.prints[plane.print as usize];
+        let k = &self.intrinsics;
+        let face = |x: f32, y: f32| {
+            let r = Vec3A::new((x - k.cx) / k.fx, (y - k.cy) / k.fy, 1.0);
+            let nr = plane.n.dot(r);
+            [plane.a.dot(r) / nr, plane.b.dot(r) / nr]
+        };
+        let base =
+            t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
+        let y = v as f32;
+        let n = PRINT_SAMPLES;
+        let offset = |i: usize| (i as f32 + 0.5) / n as f32 - 0.5;
+        for u in us {
+            let x = u as f32;
+            let corners = [
+                face(x - 0.5, y - 0.5),
+                face(x + 0.5, y - 0.5),
+                face(x - 0.5, y + 0.5),
+                face(x + 0.5, y + 0.5),
+            ];
+            let lo = corners
+                .iter()
+                .fold([f32::MAX; 2], |m, c| [m[0].min(c[0]), m[1].min(c[1])]);
+            let hi = corners
+                .iter()
+                .fold([f32::MIN; 2], |m, c| [m[0].max(c[0]), m[1].max(c[1])]);
+            let ink = match print.uniform(lo, hi) {
+                Some(ink) => ink as u32 as f32,
+                None => {
+                    let count: u32 = (0..n)
+                        .map(|i| {
+                            let j = i * PRINT_LATTICE_G % n;
+                            let [fx, fy] = face(x + offset(i), y + offset(j));
+                            print.is_ink(fx, fy) as u32
+                        })
+                        .sum();
+                    count as f32 / n as f32
+                }
+            };
+            let level = ((1.0 - ink * (1.0 - print.ink_ratio)) * 255.0 + 0.5) as u64;
+            let p = base * level;
+            let px = &mut rgb[3 * u..3 * u + 3];
+            px[0] = (p >> 8) as u8;
+            px[1] = (p >> 24) as u8;
+            px[2] = (p >> 40) as u8;
         }
     }
 }

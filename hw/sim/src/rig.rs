@@ -8,6 +8,7 @@ use amb_hw::Intrinsics;
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;
+use crate::board::MarkerBoard;
 use crate::kinect::DepthNoise;
 
 /// The built-in rig's TOML (its URDF is [`DEFAULT_URDF`]).
@@ -149,6 +150,9 @@ pub struct Scene {
     pub distractor_period_s: f64,
     /// Extra static objects.
     pub objects: Vec<SceneObject>,
+    /// A fiducial marker board fixed in the URDF root frame, for neck
+    /// homing (5.1.2); `None` (the default) for no board.
+    pub marker_board: Option<MarkerBoard>,
 }
 
 impl Default for Scene {
@@ -161,6 +165,7 @@ impl Default for Scene {
             distractor_amplitude: 0.35,
             distractor_period_s: 4.3,
             objects: Vec::new(),
+            marker_board: None,
         }
     }
 }
@@ -321,6 +326,10 @@ impl Rig {
                     "must be positive".into(),
                 ));
             }
+        }
+        if let Some(b) = &self.scene.marker_board {
+            b.validate()
+                .map_err(|(field, reason)| bad(format!("scene.marker_board.{field}"), reason))?;
         }
         Ok(())
     }

@@ -18,7 +18,7 @@ use crate::SimError;
 use crate::collision::{CollisionChecker, Obstacle};
 use crate::kinect::KinectSensor;
 use crate::mesh::TriMesh;
-use crate::render::{DrawItem, Renderer};
+use crate::render::{DrawItem, Print, PrintedItem, Renderer};
 use crate::rig::{DEFAULT_URDF, Rig};
 use crate::robot::{JointType, MeshPaths, RobotModel};
 
@@ -118,6 +118,8 @@ struct SceneItem {
     mesh: Arc<TriMesh>,
     world_from_mesh: DAffine3,
     colour: Vec3,
+    /// What is printed on the mesh's +z face (the marker board).
+    print: Option<Arc<Print>>,
 }
 
 struct World {
@@ -335,18 +337,21 @@ impl Sim {
         // Scene: wall, floor, static objects (also collision obstacles).
         let mut scene = Vec::new();
         let mut obstacles = Vec::new();
-        let mut add_box = |name: String, size: DVec3, pose: DAffine3, colour: Vec3| {
-            let mesh = Arc::new(TriMesh::cuboid(size.as_vec3()));
-            if let Some(hull) = parry3d::shape::ConvexPolyhedron::from_convex_hull(&mesh.positions)
-            {
-                obstacles.push(Obstacle::new(name, pose, Arc::new(hull)));
-            }
-            scene.push(SceneItem {
-                mesh,
-                world_from_mesh: pose,
-                colour,
-            });
-        };
+        let mut add_box =
+            |name: String, size: DVec3, pose: DAffine3, colour: Vec3, print: Option<Arc<Print>>| {
+                let mesh = Arc::new(TriMesh::cuboid(size.as_vec3()));
+                if let Some(hull) =
+                    parry3d::shape::ConvexPolyhedron::from_convex_hull(&mesh.positions)
+                {
+                    obstacles.push(Obstacle::new(name, pose, Arc::new(hull)));
+                }
+                scene.push(SceneItem {
+                    mesh,
+                    world_from_mesh: pose,
+                    colour,
+                    print,
+                });
+            };
         let s = &rig.scene;
         // Wall and floor meet without hidden overlap (hidden geometry still
         // costs rasterisation): the wall stands on the floor, the floor ends
@@ -362,6 +367,7 @@ impl Sim {
                     0.5 * (wall_top + wall_bottom),
                 )),
                 Vec3::new(0.78, 0.76, 0.70),
+                None,
             );
         }
         if let Some(h) = s.floor_height {
@@ -371,6 +377,7 @@ impl Sim {
                 DVec3::new(far - near, 6.0, 0.05),
                 DAffine3::from_translation(DVec3::new(0.5 * (near + far), 0.0, h - 0.025)),
                 Vec3::new(0.42, 0.40, 0.38),
+                None,
             );
         }
         for (i, o) in s.objects.iter().enumerate() {
@@ -379,7 +386,30 @@ impl Sim {
                 DVec3::from_array(o.size),
                 DAffine3::from_rotation_translation(rpy_deg(o.rpy_deg), DVec3::from_array(o.xyz)),
                 Vec3::from_array(o.colour),
+                None,
             );
+        }
+        // The marker board sits beyond the arm's reach on the built-in rig
+        // (MarkerBoard::bert), so as an obstacle it only guards against
+        // rigs that put it in the way.
+        if let Some(b) = &s.marker_board {
+            let (size, pose) = b.box_pose();
+            add_box(
+                "marker board".into(),
+                size,
+                pose,
+                Vec3::new(0.90, 0.90, 0.88),
+                Some(Arc::new(b.print())),
+            );
+            if let Some((size, pose)) = b.post_pose() {
+                add_box(
+                    "marker board post".into(),
+                    size,
+                    pose,
+                    Vec3::new(0.30, 0.30, 0.32),
+                    None,
+                );
+            }
         }
         let poses = robot.link_poses(&q);
         let checker = CollisionChecker::new(&robot, obstacles, &poses);
@@ -593,7 +623,10 @@ impl World {
     fn render(&mut self) -> (DepthImage, RgbImage) {
         let world_from_camera = self.world_from_camera();
         let camera_from_world = world_from_camera.inverse();
-        let mut items: Vec<(Arc<TriMesh>, DAffine3, Vec3, u32)> = Vec::new();
+        // Mesh, camera_from_mesh, albedo, texture seed.
+        type Item = (Arc<TriMesh>, DAffine3, Vec3, u32);
+        let mut items: Vec<Item> = Vec::new();
+        let mut printed: Vec<(Item, Arc<Print>)> = Vec::new();
         for (li, link) in self.robot.links.iter().enumerate() {
             for (vi, v) in link.visuals.iter().enumerate() {
                 items.push((
@@ -605,12 +638,16 @@ impl World {
             }
         }
         for (i, s) in self.scene.iter().enumerate() {
-            items.push((
+            let item = (
                 s.mesh.clone(),
                 camera_from_world * s.world_from_mesh,
                 s.colour,
                 1000 + i as u32,
-            ));
+            );
+            match &s.print {
+                None => items.push(item),
+                Some(p) => printed.push((item, p.clone())),
+            }
         }
         let sc = &self.rig.scene;
         if sc.distractor {
@@ -646,10 +683,23 @@ impl World {
                 texture_seed: *seed,
             })
             .collect();
+        let printed: Vec<PrintedItem<'_>> = printed
+            .iter()
+            .map(|((m, pose, colour, seed), print)| PrintedItem {
+                item: DrawItem {
+                    mesh: m,
+                    camera_from_mesh: affine_f32(pose),
+                    albedo: *colour,
+                    texture_seed: *seed,
+                },
+                print,
+            })
+            .collect();
         // Light from above, behind and to the left of the robot (it lights the wall).
         let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
         let light_cam = camera_from_world.matrix3 * light_world;
-        self.renderer.rasterise(&draw, light_cam.as_vec3());
+        self.renderer
+            .rasterise_printed(&draw, &printed, light_cam.as_vec3());
         let k = self.rig.camera.intrinsics;
         let (w, h) = (k.width, k.height);
         let (depth, colour) = self.sensor.capture(&self.renderer);
