@@ -26,8 +26,12 @@
 //! Stages: [`explore`] (5.1.1, the exploratory joint space and the guarded
 //! robot).
 
+pub mod board;
 mod error;
 pub mod explore;
 
+pub use board::{
+    BoardConfig, BoardDetection, BoardDetector, BoardLayout, BoardPose, board_pose, detect_board,
+};
 pub use error::HomingError;
 pub use explore::{ExploratorySpace, Guarded, Homed};
