@@ -153,7 +153,7 @@ impl BoardLayout {
 ///
 /// ```
 /// let c = amb_homing::board::BoardConfig::default();
-/// assert_eq!((c.min_tags, c.max_hamming, c.decimation), (2, 1, 1.0));
+/// assert_eq!((c.min_tags, c.max_hamming, c.decimation), (2, 1, 2.0));
 /// ```
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoardConfig {
@@ -166,8 +166,9 @@ pub struct BoardConfig {
     /// Smallest AprilTag decision margin kept (mean difference of the
     /// sampled bits from the black/white threshold, 8-bit grey levels).
     pub min_decision_margin: f32,
-    /// Decimation of the image for quad finding (1 = full resolution; tags
-    /// are decoded and refined at full resolution either way).
+    /// Decimation of the image for quad finding (1 = full resolution, 4.5x
+    /// slower on the simulated Kinect; tags are decoded and refined at full
+    /// resolution either way).
     pub decimation: f32,
     /// Gaussian blur before quad finding, standard deviation in pixels
     /// (0 = none).
@@ -202,7 +203,7 @@ impl Default for BoardConfig {
             min_tags: 2,
             max_hamming: 1,
             min_decision_margin: 25.0,
-            decimation: 1.0,
+            decimation: 2.0,
             blur_sigma_px: 0.0,
             refine_iterations: 10,
             refinement: Refinement::Edges,
@@ -384,8 +385,10 @@ impl BoardDetector {
     /// the detector accepted, unless the image is degenerate).
     ///
     /// # Performance
-    /// About 5 ms for a 640x480 frame showing 12 tags (release build, one
-    /// core), nearly all of it AprilTag's quad search.
+    /// About 9 ms for a 640x480 frame of the simulated BERT showing 12 tags
+    /// (release build, one core, default config), nearly all of it
+    /// AprilTag's quad search; the edge refinement adds about 1 ms
+    /// (`cargo bench -p amb-homing --bench board`).
     pub fn detect(&mut self, image: &RgbImage) -> Result<Option<BoardDetection>, HomingError> {
         let (w, h) = (image.width() as usize, image.height() as usize);
         if w == 0 || h == 0 {

@@ -194,7 +194,7 @@ impl MarkerBoard {
     /// [−40°, 0°]) the board faces the camera 0.95 m away with its centre on
     /// the principal point, and its tags are 27–28 px wide. All of it stays
     /// in view over true tilt [−36°, −4°] at pan 0° and pan [−20°, 20°] at
-    /// tilt −20° (`tests/board.rs` checks the corners). It is about 0.86 m
+    /// tilt −20° (`tests/board.rs` checks the corners). It is about 0.87 m
     /// from the right shoulder, beyond the arm's reach (about 0.72 m), and
     /// behind the hand's working volume 0.4–0.8 m in front of the camera.
     pub fn bert() -> Self {
