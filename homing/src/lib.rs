@@ -27,17 +27,22 @@
 //! robot), [`poseset`] (5.1.3, exploratory pose sets, eq. 5.1 by PSO),
 //! [`measure`] (5.1.5, the wrist frame by motion and the hand model placed
 //! by ICP), [`calib`] (5.1.6, offset calibration, eq. 5.3), and
-//! [`home::home_arm`] (5.1.3–5.1.6 end to end on a [`Guarded`] robot).
-//! Neck homing on a marker board (5.1.2) is not in this crate yet.
+//! [`home::home_arm`] (5.1.3–5.1.6 end to end on a [`Guarded`] robot);
+//! [`board`] and [`neck`] (5.1.2, the marker board and neck homing).
 //! docs/CHAPTER5.md is the guide.
 
+pub mod board;
 pub mod calib;
 mod error;
 pub mod explore;
 pub mod home;
 pub mod measure;
+pub mod neck;
 pub mod poseset;
 
+pub use board::{
+    BoardConfig, BoardDetection, BoardDetector, BoardLayout, BoardPose, board_pose, detect_board,
+};
 pub use calib::{CalibConfig, Calibration, HandMeasurement, Trust, calibrate};
 pub use error::HomingError;
 pub use explore::{ExploratorySpace, Guarded, Homed};
