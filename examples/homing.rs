@@ -17,6 +17,7 @@ use std::time::Instant;
 use amb_examples::{Args, progress, rig_from_args, write_metrics};
 use amb_homing::home::{ArmHomingConfig, home_arm, robot_indices};
 use amb_homing::measure::HandReference;
+use amb_homing::neck::{NeckConfig, home_neck, record_reference};
 use amb_homing::poseset::{PoseSetConfig, optimise_pose_set};
 use amb_homing::{ExploratorySpace, Guarded};
 use amb_hw::{
@@ -93,7 +94,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let trials: usize = args.get("trials", 100);
     let out = args.path("out").unwrap_or_else(|| "out/homing".into());
     std::fs::create_dir_all(&out)?;
-    let (rig, dir) = rig_from_args(&args, seed)?;
+    let (mut rig, dir) = rig_from_args(&args, seed)?;
+    // The marker board of 5.1.2 on BERT's table (a rig file may place its
+    // own under [scene.marker_board]).
+    if rig.scene.marker_board.is_none() && rig.name == "bert" {
+        rig.scene.marker_board = Some(amb_sim::MarkerBoard::bert());
+    }
+    let neck_config = NeckConfig::default();
 
     // Chapter 4 on the homed robot.
     let mut sim = Sim::new(rig.clone(), &dir)?;
@@ -101,6 +108,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
     eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
     let model = boot.model.clone();
+    // 5.1.2: where the board appears with the neck at pan 0°, tilt −20°
+    // (recorded once, on the homed robot).
+    let reference = record_reference(&mut sim, [0.0, -20f64.to_radians()], &neck_config)?;
+    eprintln!("board reference {:?}", reference);
     let hand = HandReference::from_bootstrap(&boot);
     let joints: Vec<JointInfo> = sim.joints().to_vec();
     let alpha_robot: Vec<f64> = joints.iter().map(|j| alpha_of(&j.name)).collect();
@@ -160,16 +171,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for trial in 0..trials {
         let mut r = rig.clone();
         r.noise.seed = seed * 1000 + trial as u64 + 1;
+        // Within ±α, and where the joint can physically be.
         let truth: Vec<f64> = joints
             .iter()
             .map(|j| {
-                if j.name.starts_with("neck") {
-                    0.0
-                } else {
-                    // Within ±α, and where the joint can physically be.
-                    let a = alpha_of(&j.name);
-                    rng.random_range((-a).max(j.limits.lower)..=a.min(j.limits.upper))
-                }
+                let a = alpha_of(&j.name);
+                rng.random_range((-a).max(j.limits.lower)..=a.min(j.limits.upper))
             })
             .collect();
         for (rj, o) in r.joints.iter_mut().zip(&truth) {
@@ -182,24 +189,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             device_s: 0.0,
         };
         let mut robot = Guarded::new(timed, space.clone())?;
-        let known: Vec<Option<f64>> = model
-            .joints
-            .iter()
-            .map(|j| j.name.starts_with("neck").then_some(0.0))
-            .collect();
         let wall = Instant::now();
-        let result = home_arm(
-            &mut robot,
-            &model,
-            &hand,
-            &set.poses,
-            &known,
-            &alpha_model,
-            &ArmHomingConfig {
+        let result = home_neck(&mut robot, &reference, &neck_config).and_then(|neck| {
+            // The neck's offsets are known from here on (5.1.2).
+            let known: Vec<Option<f64>> = model
+                .joints
+                .iter()
+                .map(|j| {
+                    neck_config
+                        .joints
+                        .iter()
+                        .position(|n| *n == j.name)
+                        .map(|i| neck.offsets[i])
+                })
+                .collect();
+            let arm = ArmHomingConfig {
                 seed: trial as u64,
                 ..ArmHomingConfig::default()
-            },
-        );
+            };
+            home_arm(
+                &mut robot,
+                &model,
+                &hand,
+                &set.poses,
+                &known,
+                &alpha_model,
+                &arm,
+            )
+            .map(|arm| (neck, arm))
+        });
         let device = robot.inner().device_s;
         refused += robot.refused();
         compute.push(wall.elapsed().as_secs_f64() - device);
@@ -219,7 +237,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         match result {
-            Ok(h) => {
+            Ok((neck, h)) => {
+                eprintln!(
+                    "trial {trial}: neck after {} search poses, {} steps, {:.2} px",
+                    neck.search_poses, neck.steps, neck.final_error_px
+                );
                 let err = h
                     .offsets
                     .iter()

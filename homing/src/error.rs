@@ -46,6 +46,13 @@ pub enum HomingError {
         /// Neck poses searched.
         poses: usize,
     },
+    /// The board was found but the neck servo could not bring its centre
+    /// to the recorded position (5.1.2).
+    #[error("neck servo failed: {reason}")]
+    NeckServoFailed {
+        /// What went wrong, with figures.
+        reason: String,
+    },
     /// The hand was not found at any exploratory pose or fallback pose
     /// (5.1.3, 5.1.4).
     #[error("hand not seen at {poses} exploratory pose(s)")]

@@ -189,7 +189,11 @@ pub fn home_neck<R: Actuators + DepthCamera>(
         (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n.max(1) as f64)
     };
     let mut grid = vec![(base[p], base[t])];
-    for tilt in steps_of(tr, config.raster_step_rad[1]).collect::<Vec<_>>().into_iter().rev() {
+    for tilt in steps_of(tr, config.raster_step_rad[1])
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+    {
         for pan in steps_of(pr, config.raster_step_rad[0]) {
             grid.push((pan, tilt));
         }
@@ -215,32 +219,46 @@ pub fn home_neck<R: Actuators + DepthCamera>(
 
     // Image Jacobian by two test motions (towards the middle of the range).
     let mut jac = Matrix2::zeros();
+    // A test motion that takes the board out of view is tried the other
+    // way (the board may have been found at the image border).
+    let start = robot.read_positions()?.positions;
     for (col, (i, (lo, hi))) in [(p, pr), (t, tr)].into_iter().enumerate() {
         let here = base[i];
-        let probe = if here + config.probe_rad <= hi || here - config.probe_rad < lo {
-            config.probe_rad
+        let first = if here + config.probe_rad <= hi {
+            1.0
         } else {
-            -config.probe_rad
+            -1.0
         };
-        let mut q = base.clone();
-        q[i] = (here + probe).clamp(lo, hi);
-        command_all(robot, &q, config.speed_fraction)?;
-        let moved = robot.read_positions()?.positions[i] - here;
-        let Some((c, _)) = measure(robot, &mut detector, config)? else {
-            return Err(HomingError::BoardNotFound {
-                poses: search_poses,
+        let mut column = None;
+        for sign in [first, -first] {
+            let mut q = base.clone();
+            q[i] = (here + sign * config.probe_rad).clamp(lo, hi);
+            if q[i] == here {
+                continue;
+            }
+            command_all(robot, &q, config.speed_fraction)?;
+            // Measured on the settled frames; the reading after them.
+            let seen = measure(robot, &mut detector, config)?;
+            let moved = robot.read_positions()?.positions[i] - start[i];
+            if let Some((c, _)) = seen {
+                column = Some((c - centre) / moved);
+                break;
+            }
+        }
+        let Some(d) = column else {
+            return Err(HomingError::NeckServoFailed {
+                reason: format!("the board left the view on both test motions of joint {i}"),
             });
         };
-        let d = (c - centre) / moved;
         jac[(0, col)] = d.x;
         jac[(1, col)] = d.y;
     }
     command_all(robot, &base, config.speed_fraction)?;
-    centre = measure(robot, &mut detector, config)?
-        .map(|m| m.0)
-        .ok_or(HomingError::BoardNotFound {
-            poses: search_poses,
-        })?;
+    centre = measure(robot, &mut detector, config)?.map(|m| m.0).ok_or(
+        HomingError::NeckServoFailed {
+            reason: "the board was not seen again after the test motions".into(),
+        },
+    )?;
 
     // Servo to (x_b, y_b) with Broyden updates of the Jacobian.
     let mut steps = 0;
@@ -250,8 +268,8 @@ pub fn home_neck<R: Actuators + DepthCamera>(
         if err.length() <= config.tolerance_px || steps >= config.max_steps {
             break;
         }
-        let inv = jac.try_inverse().ok_or(HomingError::BoardNotFound {
-            poses: search_poses,
+        let inv = jac.try_inverse().ok_or(HomingError::NeckServoFailed {
+            reason: format!("singular image Jacobian {jac:?}"),
         })?;
         let dq = inv * Vector2::new(err.x, err.y);
         let mut q = base.clone();
@@ -261,8 +279,8 @@ pub fn home_neck<R: Actuators + DepthCamera>(
         base = q;
         steps += 1;
         let Some((c, n)) = measure(robot, &mut detector, config)? else {
-            return Err(HomingError::BoardNotFound {
-                poses: search_poses,
+            return Err(HomingError::NeckServoFailed {
+                reason: format!("the board left the view at servo step {steps}"),
             });
         };
         let now = robot.read_positions()?.positions;
@@ -277,8 +295,11 @@ pub fn home_neck<R: Actuators + DepthCamera>(
     }
     let err = target - centre;
     if err.length() > 10.0 * config.tolerance_px.max(1.0) {
-        return Err(HomingError::BoardNotFound {
-            poses: search_poses,
+        return Err(HomingError::NeckServoFailed {
+            reason: format!(
+                "the board centre is still {:.1} px from its reference after {steps} steps",
+                err.length()
+            ),
         });
     }
     // The residual, converted to angle through the Jacobian.
