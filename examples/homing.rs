@@ -89,7 +89,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("seed", "noise and offset seed (default 0)"),
         ("rig", "rig TOML file (default: the built-in BERT rig)"),
         ("trials", "power-on trials (default 100)"),
+        (
+            "study-offsets",
+            "random offsets per point of the Figs. 5.4/5.5 study (default 100; 0 skips it)",
+        ),
     ]);
+    let study_offsets: usize = args.get("study-offsets", 100);
     let seed: u64 = args.get("seed", 0);
     let trials: usize = args.get("trials", 100);
     let out = args.path("out").unwrap_or_else(|| "out/homing".into());
@@ -160,6 +165,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     let pose_set_s = t.elapsed().as_secs_f64();
     eprintln!("pose set {:?} in {pose_set_s:.1} s", set.visible_fraction);
+
+    // Figs. 5.4 and 5.5: the simulation study of 5.2.
+    let ks = [1usize, 2, 3, 4, 5, 6, 8, 10];
+    let levels = [
+        (0.0005, 0.1f64.to_radians()),
+        (0.001, 0.25f64.to_radians()),
+        (0.002, 0.5f64.to_radians()),
+    ];
+    let mut study_json = serde_json::Map::new();
+    if study_offsets > 0 {
+        let t = Instant::now();
+        for (neck_first, file, title) in [
+            (
+                false,
+                "fig5_4_whole_chain.png",
+                "Fig. 5.4: homing the whole chain from the hand",
+            ),
+            (true, "fig5_5_neck_first.png", "Fig. 5.5: neck homed first"),
+        ] {
+            let mut lines = Vec::new();
+            for &noise in &levels {
+                lines.push(study(
+                    &model,
+                    &set.poses[0],
+                    &alpha_model,
+                    &ks,
+                    noise,
+                    neck_first,
+                    study_offsets,
+                    seed,
+                )?);
+            }
+            plot_study(&out.join(file), title, &ks, &lines)?;
+            study_json.insert(
+                if neck_first { "neck_first" } else { "whole_chain" }.into(),
+                serde_json::json!(lines.iter().map(|l| serde_json::json!({
+                    "noise": l.label, "within_1deg_pct_by_k": l.within_1deg, "confident_wrong": l.confident_wrong
+                })).collect::<Vec<_>>()),
+            );
+        }
+        eprintln!("study in {:.1} s", t.elapsed().as_secs_f64());
+    }
 
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5eed);
     let bar = progress(trials as u64, "homing");
@@ -306,6 +353,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "compute_s_per_homing": compute.iter().sum::<f64>() / trials.max(1) as f64,
         "sim_s_per_homing": sim_time.iter().sum::<f64>() / trials.max(1) as f64,
         "trials": trials,
+        "study_k": ks,
+        "study": study_json,
         "seed": seed,
     });
     let mut report = String::new();
@@ -332,5 +381,193 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     report.push_str(&format!("\nNot homed (typed refusal): {}. Faults: {limit_faults} limit hits, {collisions} collisions.\n", failures.len()));
     std::fs::write(out.join("report.md"), report)?;
     write_metrics(&out, &metrics)?;
+    Ok(())
+}
+
+/// One line of Figs. 5.4 / 5.5: a noise level and the fraction of offsets
+/// recovered within 1° for each K.
+struct StudyLine {
+    label: String,
+    within_1deg: Vec<f64>,
+    confident_wrong: usize,
+}
+
+/// The simulation study of 5.2 (Figs. 5.4 and 5.5): `offsets` random
+/// power-on offsets; for each, K hand measurements at random poses within
+/// ±20° of the first exploratory pose, each corrupted by zero-mean Gaussian
+/// noise (σ_p per position axis, σ_R per rotation axis), calibrated by
+/// eq. 5.3 homing the whole chain (`neck_first` false: the neck's offsets
+/// are unknowns too) or with the neck homed first.
+#[allow(clippy::too_many_arguments)]
+fn study(
+    model: &amb_kinid::KinematicModel,
+    pose: &[f64],
+    alpha: &[f64],
+    ks: &[usize],
+    noise: (f64, f64),
+    neck_first: bool,
+    offsets: usize,
+    seed: u64,
+) -> Result<StudyLine, Box<dyn std::error::Error>> {
+    use amb_homing::calib::{CalibConfig, HandMeasurement, calibrate};
+    use glam::{DAffine3, DMat3, DVec3};
+    use rand_distr::{Distribution, Normal};
+    let (sp, sr) = noise;
+    let np = Normal::new(0.0, sp)?;
+    let nr = Normal::new(0.0, sr)?;
+    let neck: Vec<bool> = model
+        .joints
+        .iter()
+        .map(|j| j.name.starts_with("neck"))
+        .collect();
+    let config = CalibConfig {
+        position_sigma_m: sp,
+        rotation_sigma_rad: sr,
+        restarts: 8,
+        ..CalibConfig::default()
+    };
+    let mut within = vec![0usize; ks.len()];
+    let mut confident_wrong = 0;
+    for i in 0..offsets {
+        let mut rng =
+            Xoshiro256PlusPlus::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9e37_79b9));
+        let truth: Vec<f64> = model
+            .joints
+            .iter()
+            .zip(alpha)
+            .map(|(j, &a)| rng.random_range((-a).max(j.limits.lower)..=a.min(j.limits.upper)))
+            .collect();
+        let kmax = ks.iter().copied().max().unwrap_or(1);
+        let mut all = Vec::with_capacity(kmax);
+        for k in 0..kmax {
+            let readings: Vec<f64> = pose
+                .iter()
+                .zip(&neck)
+                .map(|(p, &is_neck)| {
+                    if k == 0 || is_neck {
+                        *p
+                    } else {
+                        p + rng.random_range(-20f64..20.0).to_radians()
+                    }
+                })
+                .collect();
+            let q: Vec<f64> = readings.iter().zip(&truth).map(|(e, o)| e + o).collect();
+            let x = model.forward(&q)?;
+            let dp = DVec3::new(
+                np.sample(&mut rng),
+                np.sample(&mut rng),
+                np.sample(&mut rng),
+            );
+            let dr = DVec3::new(
+                nr.sample(&mut rng),
+                nr.sample(&mut rng),
+                nr.sample(&mut rng),
+            );
+            let rot = DMat3::from_axis_angle(dr.normalize_or(DVec3::X), dr.length());
+            all.push(HandMeasurement {
+                readings,
+                camera_from_hand: DAffine3::from_mat3_translation(
+                    rot * x.matrix3,
+                    x.translation + dp,
+                ),
+            });
+        }
+        let known: Vec<Option<f64>> = neck
+            .iter()
+            .zip(&truth)
+            .map(|(&is_neck, o)| (neck_first && is_neck).then_some(*o))
+            .collect();
+        for (slot, &k) in ks.iter().enumerate() {
+            let fit = match calibrate(model, &all[..k], &known, alpha, &config) {
+                Ok(fit) => fit,
+                // No minimum inside the offset box: not homed.
+                Err(amb_homing::HomingError::NotUnique { .. }) => continue,
+                Err(e) => return Err(e.into()),
+            };
+            let err = fit
+                .offsets
+                .iter()
+                .zip(&truth)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                .to_degrees();
+            if err <= 1.0 {
+                within[slot] += 1;
+            } else if fit.trust.is_trusted() {
+                confident_wrong += 1;
+            }
+        }
+    }
+    Ok(StudyLine {
+        label: format!("σ = {:.1} mm, {:.2}°", sp * 1000.0, sr.to_degrees()),
+        within_1deg: within
+            .iter()
+            .map(|&w| 100.0 * w as f64 / offsets.max(1) as f64)
+            .collect(),
+        confident_wrong,
+    })
+}
+
+/// Figs. 5.4 / 5.5 as a PNG: % of offsets within 1° against K.
+fn plot_study(
+    path: &std::path::Path,
+    title: &str,
+    ks: &[usize],
+    lines: &[StudyLine],
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let font = std::fs::read("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf").map_err(|e| {
+        format!("the plots need /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf (apt fonts-dejavu-core): {e}")
+    })?;
+    plotters::style::register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        Box::leak(font.into_boxed_slice()),
+    )
+    .map_err(|_| "the DejaVu font could not be registered")?;
+    let (w, h) = (900u32, 600u32);
+    let mut buffer = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let kmax = ks.iter().copied().max().unwrap_or(1) as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.5..kmax + 0.5, 0.0..100.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("wrist pose measurements K")
+            .y_desc("offsets within 1° (%)")
+            .draw()?;
+        let colours = [BLUE, RED, GREEN, MAGENTA, CYAN];
+        for (i, line) in lines.iter().enumerate() {
+            let colour = colours[i % colours.len()];
+            let points: Vec<(f64, f64)> = ks
+                .iter()
+                .zip(&line.within_1deg)
+                .map(|(&k, &v)| (k as f64, v))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
+                .label(line.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+    }
+    image::RgbImage::from_raw(w, h, buffer)
+        .ok_or("plot buffer size")?
+        .save(path)?;
     Ok(())
 }
