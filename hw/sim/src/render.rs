@@ -172,10 +172,14 @@ const NO_PRINT: u32 = u32::MAX;
 
 /// Sub-samples of a printed pixel that straddles a cell edge: a Fibonacci
 /// lattice, sample `i` at `((i + ½) / N, frac(i · G / N + ½ / N))` of the
-/// pixel (N = 89 and G = 55 consecutive Fibonacci numbers).
-const PRINT_SAMPLES: usize = 89;
+/// pixel (N = 34 and G = 21 consecutive Fibonacci numbers). With them
+/// amb-homing's board fit puts the noise-free board centre within 0.010 px
+/// of its projection (corners 0.020 px; `tests/board_sim.rs`); 89 samples
+/// gave 0.003 px but made a frame with the board 6× slower to render
+/// (27 ms against 4.4 ms without it) instead of 3× (13 ms).
+const PRINT_SAMPLES: usize = 34;
 /// Generator of the sample lattice.
-const PRINT_LATTICE_G: usize = 55;
+const PRINT_LATTICE_G: usize = 21;
 
 /// A printed triangle's plane, as the map from a camera ray
 /// `r = (rx, ry, 1)` to face coordinates: `x = a·r / n·r`, `y = b·r / n·r`.
