@@ -19,10 +19,12 @@ use amb_homing::home::{ArmHomingConfig, home_arm, robot_indices};
 use amb_homing::measure::HandReference;
 use amb_homing::neck::{NeckConfig, home_neck, record_reference};
 use amb_homing::poseset::{PoseSetConfig, optimise_pose_set};
+use amb_homing::support::{Clearance, PlaneConfig, fit_support_plane};
 use amb_homing::{ExploratorySpace, Guarded};
 use amb_hw::{
     Actuators, DepthCamera, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame,
 };
+use amb_kinid::robot::{command_all, settle};
 use amb_kinid::{BootstrapConfig, bootstrap};
 use amb_sim::Sim;
 use rand::{RngExt, SeedableRng};
@@ -117,6 +119,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // (recorded once, on the homed robot).
     let reference = record_reference(&mut sim, [0.0, -20f64.to_radians()], &neck_config)?;
     eprintln!("board reference {:?}", reference);
+    // Beyond the thesis: the table top, seen with the neck tilted down (true
+    // +20°), in the zero-reference camera frame; poses keep the hand centre
+    // 15 cm above it.
+    let clearance = {
+        let mut q = sim.read_positions()?.positions;
+        let tilt = sim.joint_index("neck_tilt")?;
+        let pan = sim.joint_index("neck_pan")?;
+        q[pan] = 0.0;
+        q[tilt] = 20f64.to_radians();
+        command_all(&mut sim, &q, 1.0)?;
+        let frame = settle(&mut sim, 600, "table")?;
+        let plane = fit_support_plane(&frame, &PlaneConfig::default())?;
+        let now = sim.read_positions()?.positions;
+        let readings: Vec<f64> = model
+            .joints
+            .iter()
+            .map(|j| sim.joint_index(&j.name).map(|r| now[r]))
+            .collect::<Result<_, _>>()?;
+        let plane = plane.to_zero_reference(&model, &readings)?;
+        eprintln!("table plane {plane:?}");
+        Clearance { plane, min_m: 0.15 }
+    };
     let hand = HandReference::from_bootstrap(&boot);
     let joints: Vec<JointInfo> = sim.joints().to_vec();
     let alpha_robot: Vec<f64> = joints.iter().map(|j| alpha_of(&j.name)).collect();
@@ -160,6 +184,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &sampling,
         &PoseSetConfig {
             max_poses: 3,
+            clearance: Some(clearance),
             ..PoseSetConfig::default()
         },
     )?;
@@ -252,6 +277,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .collect();
             let arm = ArmHomingConfig {
                 seed: trial as u64,
+                clearance: Some(clearance),
                 ..ArmHomingConfig::default()
             };
             home_arm(

@@ -28,6 +28,7 @@ use crate::measure::{
     measure_wrist_frame, place,
 };
 use crate::poseset::Visibility;
+use crate::support::Clearance;
 use crate::{Guarded, HomingError};
 
 /// Parameters of [`home_arm`].
@@ -38,6 +39,13 @@ pub struct ArmHomingConfig {
     pub wrist: [String; 2],
     /// K, hand measurements for the calibration (thesis: 5).
     pub measurements: usize,
+    /// Most measurements taken while an offset's 1-σ exceeds
+    /// [`target_std_rad`](Self::target_std_rad).
+    pub max_measurements: usize,
+    /// Measurements continue past K until every free offset's Gauss–Newton
+    /// 1-σ is below this (rad), up to
+    /// [`max_measurements`](Self::max_measurements).
+    pub target_std_rad: f64,
     /// Fewest measurements left after dropping outliers; a fit that is
     /// still poor then is refused.
     pub min_measurements: usize,
@@ -72,6 +80,9 @@ pub struct ArmHomingConfig {
     /// amb-homing has no model of the robot's surroundings: this box is
     /// what keeps its own choices clear of them.
     pub safe_box_rad: f64,
+    /// Keep the predicted hand this far from the table at every planned
+    /// pose ([`crate::support`]); `None` trusts the safe box alone.
+    pub clearance: Option<Clearance>,
     /// Margin kept inside the exploratory ranges when planning (rad):
     /// readings carry joint play, and stages that command back what they
     /// read must stay inside.
@@ -85,6 +96,8 @@ impl Default for ArmHomingConfig {
         Self {
             wrist: ["r_wrist_pitch".into(), "r_wrist_yaw".into()],
             measurements: 5,
+            max_measurements: 10,
+            target_std_rad: 0.15f64.to_radians(),
             min_measurements: 4,
             spread_rad: 20f64.to_radians(),
             candidates: 40,
@@ -104,6 +117,7 @@ impl Default for ArmHomingConfig {
             track_stride: 2,
             planning_margin_rad: 0.5f64.to_radians(),
             safe_box_rad: 35f64.to_radians(),
+            clearance: None,
             seed: 0,
         }
     }
@@ -231,7 +245,8 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     // Random fallback poses (5.1.3), drawn where the model would show the
     // hand were the offsets zero, inside the safe box.
     let vis = Visibility::new(model, intrinsics, config.view_margin_px, (0.5, 2.0))
-        .with_view_limit(Some(45f64.to_radians()));
+        .with_view_limit(Some(45f64.to_radians()))
+        .with_clearance(config.clearance);
     let mut fallback = Vec::new();
     for _ in 0..200 * config.fallback_poses {
         if fallback.len() == config.fallback_poses {
@@ -321,7 +336,8 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         Some(hand.crop_in_model),
         TrackerConfig::default(),
     )?;
-    let mut estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
+    let (mut estimate, mut worst_std) =
+        offsets_so_far(model, &measurements, known, alpha, &config.calib);
     let mut attempts = 0;
     let mut failed_moves = 0;
     let mut spread = config.spread_rad;
@@ -330,7 +346,13 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         let (lo, hi) = robot.space().range(r);
         *x = x.clamp(lo, hi);
     }
-    while measurements.len() < config.measurements && attempts < 3 * config.measurements {
+    // K measurements, and more (up to the maximum) while some offset is
+    // still less certain than the target.
+    let wanted = |len: usize, worst: f64| {
+        len < config.measurements
+            || (len < config.max_measurements && worst > config.target_std_rad)
+    };
+    while wanted(measurements.len(), worst_std) && attempts < 3 * config.max_measurements {
         attempts += 1;
         let Some(next) = choose_pose(
             robot,
@@ -379,7 +401,7 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             readings: model_readings(robot, &index)?,
             camera_from_hand: pose,
         });
-        estimate = offsets_so_far(model, &measurements, known, alpha, &config.calib);
+        (estimate, worst_std) = offsets_so_far(model, &measurements, known, alpha, &config.calib);
     }
 
     let (calibration, dropped) = robust_calibrate(model, &mut measurements, known, alpha, config)?;
@@ -492,21 +514,29 @@ fn robust_calibrate(
 }
 
 /// The best offsets the measurements so far support (trusted or not), for
-/// planning only.
+/// planning only, and the largest 1-σ of a free offset (infinite when the
+/// fit failed).
 fn offsets_so_far(
     model: &KinematicModel,
     measurements: &[HandMeasurement],
     known: &[Option<f64>],
     alpha: &[f64],
     config: &CalibConfig,
-) -> Vec<f64> {
+) -> (Vec<f64>, f64) {
     let quick = CalibConfig {
         restarts: 4,
         ..config.clone()
     };
-    calibrate(model, measurements, known, alpha, &quick)
-        .map(|c| c.offsets)
-        .unwrap_or_else(|_| known.iter().map(|k| k.unwrap_or(0.0)).collect())
+    match calibrate(model, measurements, known, alpha, &quick) {
+        Ok(c) => {
+            let worst = c.std.iter().copied().fold(0.0, f64::max);
+            (c.offsets, worst)
+        }
+        Err(_) => (
+            known.iter().map(|k| k.unwrap_or(0.0)).collect(),
+            f64::INFINITY,
+        ),
+    }
 }
 
 /// The next measurement pose (robot order encoder targets), or `None` if

@@ -28,7 +28,8 @@
 //! [`measure`] (5.1.5, the wrist frame by motion and the hand model placed
 //! by ICP), [`calib`] (5.1.6, offset calibration, eq. 5.3), and
 //! [`home::home_arm`] (5.1.3–5.1.6 end to end on a [`Guarded`] robot);
-//! [`board`] and [`neck`] (5.1.2, the marker board and neck homing).
+//! [`board`] and [`neck`] (5.1.2, the marker board and neck homing);
+//! [`support`] (beyond the thesis: keeping the hand clear of the table).
 //! docs/CHAPTER5.md is the guide.
 
 pub mod board;
@@ -39,6 +40,7 @@ pub mod home;
 pub mod measure;
 pub mod neck;
 pub mod poseset;
+pub mod support;
 
 pub use board::{
     BoardConfig, BoardDetection, BoardDetector, BoardLayout, BoardPose, board_pose, detect_board,

@@ -56,6 +56,11 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::HomingError;
+use crate::support::{Clearance, camera_side_joints};
+
+/// Covered offsets a candidate pose loses per sampled offset that would put
+/// the hand too close to the table.
+pub const UNSAFE_PENALTY: i64 = 20;
 
 /// Parameters of [`optimise_pose_set`].
 #[derive(Clone, Debug, PartialEq)]
@@ -75,6 +80,11 @@ pub struct PoseSetConfig {
     /// for the thesis's test (the centre's pixel only). A hand seen from
     /// behind its forearm cannot be measured by ICP against its model.
     pub max_view_angle_rad: Option<f64>,
+    /// Keep the hand this far from the table for every sampled offset
+    /// ([`crate::support`]); `None` for the thesis's joint limits only. A
+    /// candidate pose loses [`UNSAFE_PENALTY`] covered offsets per offset
+    /// that would put the hand too close.
+    pub clearance: Option<Clearance>,
     /// Stop adding poses once this fraction of offsets is covered.
     pub target_fraction: f64,
     /// Particles per swarm.
@@ -100,6 +110,7 @@ impl Default for PoseSetConfig {
             depth_range_m: (0.5, 4.0),
             max_poses: 5,
             max_view_angle_rad: Some(45f64.to_radians()),
+            clearance: None,
             target_fraction: 0.9999,
             particles: 32,
             max_iterations: 150,
@@ -128,6 +139,8 @@ pub struct PoseSet {
 #[derive(Clone, Debug)]
 pub struct HandPoint {
     joints: Vec<(JointKind, DVec3, DVec3, f64)>,
+    /// Leading camera-side joints (the neck).
+    camera_side: usize,
     hand: DVec3,
     /// Unit direction from the hand to the camera at the zero reference.
     view: DVec3,
@@ -142,6 +155,7 @@ impl HandPoint {
                 .iter()
                 .map(|j| (j.kind, j.axis, j.point, j.zero))
                 .collect(),
+            camera_side: camera_side_joints(model),
             hand: model.camera_from_hand_zero.translation,
             view: (-model.camera_from_hand_zero.translation).normalize_or_zero(),
         }
@@ -151,8 +165,20 @@ impl HandPoint {
     /// camera at the zero reference (unit), in the camera at true readings
     /// `q` (model order, unchecked).
     pub fn with_view(&self, q: &[f64]) -> (DVec3, DVec3) {
+        let (x, d, _) = self.evaluate(q);
+        (x, d)
+    }
+
+    /// As [`with_view`](Self::with_view), and the hand centre in the camera
+    /// frame of the zero reference (the hand-side joints applied, not the
+    /// camera-side ones: where the hand is relative to the robot's base).
+    pub fn evaluate(&self, q: &[f64]) -> (DVec3, DVec3, DVec3) {
         let (mut x, mut d) = (self.hand, self.view);
-        for (&(kind, axis, point, zero), &qi) in self.joints.iter().zip(q).rev() {
+        let mut base = x;
+        for (i, (&(kind, axis, point, zero), &qi)) in self.joints.iter().zip(q).enumerate().rev() {
+            if i + 1 == self.camera_side {
+                base = x;
+            }
             let delta = qi - zero;
             if kind == JointKind::Revolute {
                 let (s, c) = delta.sin_cos();
@@ -163,7 +189,10 @@ impl HandPoint {
                 x += axis * delta;
             }
         }
-        (x, d)
+        if self.camera_side == 0 {
+            base = x;
+        }
+        (x, d, base)
     }
 
     /// The hand centre in the camera (m) at true readings `q` (model order;
@@ -193,6 +222,7 @@ pub struct Visibility {
     margin_px: f64,
     depth_range_m: (f64, f64),
     min_view_cos: Option<f64>,
+    clearance: Option<Clearance>,
 }
 
 impl Visibility {
@@ -209,7 +239,15 @@ impl Visibility {
             margin_px,
             depth_range_m,
             min_view_cos: None,
+            clearance: None,
         }
+    }
+
+    /// Also requires the hand centre to keep `clearance` from the table
+    /// (see [`crate::support`]).
+    pub fn with_clearance(mut self, clearance: Option<Clearance>) -> Self {
+        self.clearance = clearance;
+        self
     }
 
     /// Also requires the hand to show the camera the side it showed at the
@@ -221,27 +259,37 @@ impl Visibility {
         self
     }
 
-    /// Whether the hand centre at true readings `q` projects at least
-    /// `margin_px` inside the image at a depth inside the range (and, with
-    /// [`with_view_limit`](Self::with_view_limit), faces the camera).
+    /// Whether the hand is visible at true readings `q` and clear of the
+    /// table (see [`assess`](Self::assess)).
     pub fn visible(&self, q: &[f64]) -> bool {
-        let (p, view) = match self.min_view_cos {
-            Some(_) => self.chain.with_view(q),
-            None => (self.chain.at(q), DVec3::ZERO),
-        };
+        self.assess(q) == (true, true)
+    }
+
+    /// `(visible, clear)` at true readings `q`: visible when the hand
+    /// centre projects at least `margin_px` inside the image at a depth
+    /// inside the range (and, with [`with_view_limit`](Self::with_view_limit),
+    /// faces the camera); clear when it keeps the
+    /// [`with_clearance`](Self::with_clearance) distance from the table
+    /// (always, without one).
+    pub fn assess(&self, q: &[f64]) -> (bool, bool) {
+        let (p, view, base) = self.chain.evaluate(q);
+        let clear = self
+            .clearance
+            .is_none_or(|c| c.plane.distance(base) >= c.min_m);
         if !(p.z >= self.depth_range_m.0 && p.z <= self.depth_range_m.1) {
-            return false;
+            return (false, clear);
         }
         if let Some(min_cos) = self.min_view_cos
             && view.dot(-p.normalize_or_zero()) < min_cos
         {
-            return false;
+            return (false, clear);
         }
         let k = &self.intrinsics;
         let u = f64::from(k.fx) * p.x / p.z + f64::from(k.cx);
         let v = f64::from(k.fy) * p.y / p.z + f64::from(k.cy);
         let m = self.margin_px;
-        u >= m && u <= f64::from(k.width) - m && v >= m && v <= f64::from(k.height) - m
+        let seen = u >= m && u <= f64::from(k.width) - m && v >= m && v <= f64::from(k.height) - m;
+        (seen, clear)
     }
 
     /// The hand centre's pixel at true readings `q`, if in front of the camera.
@@ -295,7 +343,8 @@ pub fn optimise_pose_set(
         });
     }
     let vis = Visibility::new(model, intrinsics, config.margin_px, config.depth_range_m)
-        .with_view_limit(config.max_view_angle_rad);
+        .with_view_limit(config.max_view_angle_rad)
+        .with_clearance(config.clearance);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
     let offsets: Vec<Vec<f64>> = (0..config.samples)
         .map(|_| {
@@ -319,26 +368,49 @@ pub fn optimise_pose_set(
         evaluations: 0,
         iterations: Vec::new(),
     };
-    let covers = |pose: &[f64], i: usize, q: &mut Vec<f64>| {
+    let assess = |pose: &[f64], i: usize, q: &mut Vec<f64>| {
         q.clear();
         q.extend(pose.iter().zip(&offsets[i]).map(|(p, o)| p + o));
-        vis.visible(q)
+        vis.assess(q)
     };
+    let covers = |pose: &[f64], i: usize, q: &mut Vec<f64>| assess(pose, i, q) == (true, true);
+    let mut open = vec![true; offsets.len()];
     let mut q = Vec::with_capacity(n);
     while set.poses.len() < config.max_poses && !uncovered.is_empty() {
+        let open_now = &open;
         let (pose, evaluations, iterations) = swarm(bounds, config, &mut rng, |pose| {
             let mut q = Vec::with_capacity(n);
-            uncovered
-                .iter()
-                .filter(|&&i| covers(pose, i, &mut q))
-                .count()
+            if config.clearance.is_none() {
+                return uncovered
+                    .iter()
+                    .filter(|&&i| covers(pose, i, &mut q))
+                    .count() as i64;
+            }
+            // One pass over every offset: the still uncovered ones count
+            // when seen and clear, every one that is not clear costs.
+            let mut score = 0i64;
+            for (i, &is_open) in open_now.iter().enumerate() {
+                match assess(pose, i, &mut q) {
+                    (_, false) => score -= UNSAFE_PENALTY,
+                    (true, true) if is_open => score += 1,
+                    _ => {}
+                }
+            }
+            score
         });
         set.evaluations += evaluations;
         set.iterations.push(iterations);
         let before = uncovered.len();
+        let unsafe_ = (0..offsets.len())
+            .filter(|&i| !assess(&pose, i, &mut q).1)
+            .count();
         uncovered.retain(|&i| !covers(&pose, i, &mut q));
-        if uncovered.len() == before {
-            break; // the swarm found nothing more to cover
+        open.iter_mut().for_each(|o| *o = false);
+        for &i in &uncovered {
+            open[i] = true;
+        }
+        if uncovered.len() == before || unsafe_ > 0 {
+            break; // nothing more to cover, or only at a risk of hitting the table
         }
         set.poses.push(pose);
         let fraction = 1.0 - uncovered.len() as f64 / offsets.len() as f64;
@@ -391,7 +463,7 @@ fn validate(c: &PoseSetConfig) -> Result<(), HomingError> {
     Ok(())
 }
 
-/// Global-best PSO maximising `score` (an integer count) over the box
+/// Global-best PSO maximising `score` (an integer) over the box
 /// `bounds`; returns the best position, the evaluations and iterations.
 /// Synchronous: each iteration moves every particle, scores them all (in
 /// parallel on the machine's cores; `score` is pure, so the result does
@@ -400,7 +472,7 @@ fn swarm(
     bounds: &[(f64, f64)],
     config: &PoseSetConfig,
     rng: &mut Xoshiro256PlusPlus,
-    score: impl Fn(&[f64]) -> usize + Sync,
+    score: impl Fn(&[f64]) -> i64 + Sync,
 ) -> (Vec<f64>, usize, usize) {
     const W: f64 = 0.7298;
     const C: f64 = 1.49618;
@@ -434,14 +506,14 @@ fn swarm(
         .collect();
     let first = score_all(&x, &score);
     let mut evaluations = x.len();
-    let mut own: Vec<(usize, Vec<f64>)> = first.into_iter().zip(x.iter().cloned()).collect();
+    let mut own: Vec<(i64, Vec<f64>)> = first.into_iter().zip(x.iter().cloned()).collect();
     let mut best = own
         .iter()
         .max_by_key(|(s, _)| *s)
         .cloned()
         .unwrap_or((0, sample(rng)));
     let (mut stall, mut iterations) = (0, 0);
-    let step = (config.min_improvement * config.samples as f64).ceil() as usize;
+    let step = (config.min_improvement * config.samples as f64).ceil() as i64;
     let mut reference = best.0;
     while iterations < config.max_iterations && stall < config.stall_iterations {
         iterations += 1;
@@ -480,7 +552,7 @@ fn swarm(
 }
 
 /// `score` of every position, split over the available cores.
-fn score_all(x: &[Vec<f64>], score: &(impl Fn(&[f64]) -> usize + Sync)) -> Vec<usize> {
+fn score_all(x: &[Vec<f64>], score: &(impl Fn(&[f64]) -> i64 + Sync)) -> Vec<i64> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(x.len().max(1));
