@@ -188,8 +188,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..PoseSetConfig::default()
         },
     )?;
+    let safe_set_s = t.elapsed().as_secs_f64();
+    eprintln!(
+        "safe pose set {:?} in {safe_set_s:.1} s",
+        set.visible_fraction
+    );
+    // Table 5.1 as the thesis defines it: the hand centre 30 px inside the
+    // image, nothing else (no facing test, no table clearance), 1 to 5 poses.
+    let t = Instant::now();
+    let thesis_set = optimise_pose_set(
+        &model,
+        sim.intrinsics(),
+        &bounds,
+        &sampling,
+        &PoseSetConfig {
+            max_poses: 5,
+            max_view_angle_rad: None,
+            target_fraction: 1.0,
+            ..PoseSetConfig::default()
+        },
+    )?;
     let pose_set_s = t.elapsed().as_secs_f64();
-    eprintln!("pose set {:?} in {pose_set_s:.1} s", set.visible_fraction);
+    eprintln!(
+        "Table 5.1 pose sets {:?} in {pose_set_s:.1} s",
+        thesis_set.visible_fraction
+    );
 
     // Figs. 5.4 and 5.5: the simulation study of 5.2.
     let ks = [1usize, 2, 3, 4, 5, 6, 8, 10];
@@ -365,7 +388,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * errors_deg.iter().filter(|&&e| e <= limit).count() as f64 / trials.max(1) as f64
     };
     let metrics = serde_json::json!({
-        "visible_pct_by_pose_count": set.visible_fraction.iter().map(|f| 100.0 * f).collect::<Vec<_>>(),
+        "visible_pct_by_pose_count": thesis_set.visible_fraction.iter().map(|f| 100.0 * f).collect::<Vec<_>>(),
+        "safe_visible_pct_by_pose_count": set.visible_fraction.iter().map(|f| 100.0 * f).collect::<Vec<_>>(),
+        "safe_pose_set_opt_s": safe_set_s,
         "pose_set_opt_s": pose_set_s,
         "within_0_5deg_pct": pct(0.5),
         "within_1deg_pct": pct(1.0),
@@ -386,21 +411,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut report = String::new();
     report.push_str("# Visual homing (thesis Chapter 5) on the simulated BERT\n\n");
     report.push_str(&format!(
-        "{trials} power-on trials, seed {seed}, all noise on, the model from `bootstrap`.\n\
-         The neck is powered on homed in these trials (marker-board homing of the neck is not yet\n\
-         wired in): the arm's seven offsets are random within ±α and homed by vision.\n\n"
+        "{trials} power-on trials, seed {seed}, all noise on, the model from `bootstrap`; every joint\n\
+         powered on within ±α of its zero (20° neck, 25° shoulder and elbow, 30° wrist, inside its\n\
+         range); the neck homed on the marker board, then the arm from hand measurements.\n\n"
     ));
-    report.push_str("## Table 5.1: exploratory pose sets\n\n| poses | visible offsets (%) | thesis (%) |\n|---|---|---|\n");
+    report.push_str("## Table 5.1: exploratory pose sets\n\n| poses | visible offsets, thesis definition (%) | safe set used for homing (%) | thesis (%) |\n|---|---|---|---|\n");
     let thesis_51 = [89.52, 95.34, 99.47, 99.98, 99.98];
-    for (k, f) in set.visible_fraction.iter().enumerate() {
+    for (k, thesis) in thesis_51.iter().enumerate() {
+        let cell = |v: &[f64]| {
+            v.get(k)
+                .map_or("—".to_owned(), |f| format!("{:.2}", 100.0 * f))
+        };
         report.push_str(&format!(
-            "| {} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {thesis:.2} |\n",
             k + 1,
-            100.0 * f,
-            thesis_51[k.min(4)]
+            cell(&thesis_set.visible_fraction),
+            cell(&set.visible_fraction),
         ));
     }
-    report.push_str(&format!("\nOptimised in {pose_set_s:.1} s.\n\n## Table 5.2: offsets by maximum joint error\n\n| max joint error | offsets (%) | thesis, real BERT (%) |\n|---|---|---|\n"));
+    report.push_str(&format!(
+        "\nThe thesis definition counts the hand as visible when its centre is 30 px inside the image\n\
+         (optimised in {pose_set_s:.1} s). The safe set used for homing also needs the hand to face the\n\
+         camera within 45° of how it was modelled and to stay 15 cm above the table for every sampled\n\
+         offset; it stops where no further pose is safe (optimised in {safe_set_s:.1} s).\n\n\
+         ## Table 5.2: offsets by maximum joint error\n\n| max joint error | offsets (%) | thesis, real BERT (%) |\n|---|---|---|\n"
+    ));
     for (limit, thesis) in [(0.5, 23), (1.0, 74), (2.5, 92), (5.0, 100)] {
         report.push_str(&format!("| ≤ {limit}° | {:.0} | {thesis} |\n", pct(limit)));
     }
