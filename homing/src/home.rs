@@ -11,7 +11,7 @@
 //! of eq. 5.3 ([`crate::calib`]). It answers with offsets only when the
 //! calibration trusts them.
 
-use amb_hw::{Actuators, DepthCamera};
+use amb_hw::{Actuators, DepthCamera, Intrinsics};
 use amb_icp::TrackerConfig;
 use amb_kinid::robot::{command_all, next_frame, settle};
 use amb_kinid::track::HandTracker;
@@ -72,7 +72,7 @@ pub struct ArmHomingConfig {
     /// Frames a move may take before [`KinidError::NotSettled`].
     pub settle_frames: usize,
     /// While moving between measurement poses, every this-many-th frame is
-    /// tracked (the hand moves at most about 3 mm a frame).
+    /// tracked (at 10°/s, 1° between tracked frames).
     pub track_stride: usize,
     /// Half-width of the box around the model's zero reference (where
     /// `bootstrap` held the hand in view, clear of the robot and the table)
@@ -114,7 +114,7 @@ impl Default for ArmHomingConfig {
             },
             speed_fraction: 1.0,
             settle_frames: 1200,
-            track_stride: 2,
+            track_stride: 3,
             planning_margin_rad: 0.5f64.to_radians(),
             safe_box_rad: 35f64.to_radians(),
             clearance: None,
@@ -363,6 +363,7 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             &estimate,
             known,
             &vis,
+            intrinsics,
             spread,
             config,
             &mut rng,
@@ -551,6 +552,7 @@ fn choose_pose<R: Actuators + DepthCamera>(
     estimate: &[f64],
     known: &[Option<f64>],
     vis: &Visibility,
+    intrinsics: Intrinsics,
     spread: f64,
     config: &ArmHomingConfig,
     rng: &mut Xoshiro256PlusPlus,
@@ -575,7 +577,13 @@ fn choose_pose<R: Actuators + DepthCamera>(
             })
             .collect();
         let q: Vec<f64> = candidate.iter().zip(estimate).map(|(e, o)| e + o).collect();
-        if !vis.visible(&q) {
+        // Clear of the table under the estimate; in view as predicted from
+        // the last measured hand pose by the model's relative motion (which
+        // the estimate's errors, large while the offsets are still barely
+        // observed, hardly affect over ±20°).
+        if !vis.assess(&q).1
+            || !predicted_in_view(model, measurements, estimate, &q, intrinsics, config)?
+        {
             continue;
         }
         readings.push(candidate.clone());
@@ -592,6 +600,57 @@ fn choose_pose<R: Actuators + DepthCamera>(
         }
         q
     }))
+}
+
+/// Whether the hand, moved from the last measurement to true readings `q`
+/// by the model's relative motion `FK(q) · FK(θ_last + ô)⁻¹`, is 0.5–2 m
+/// away, at least [`ArmHomingConfig::view_margin_px`] inside the image and
+/// facing the camera within 45° of how it was modelled, or, where the hand
+/// stands now falls short of those, no more than 15 px nearer the border
+/// and 5° further turned than now (at least 20 px inside).
+fn predicted_in_view(
+    model: &KinematicModel,
+    measurements: &[HandMeasurement],
+    estimate: &[f64],
+    q: &[f64],
+    k: Intrinsics,
+    config: &ArmHomingConfig,
+) -> Result<bool, HomingError> {
+    let Some(last) = measurements.last() else {
+        return Ok(false);
+    };
+    let zero = model.camera_from_hand_zero;
+    let facing_in_hand = zero.matrix3.transpose() * (-zero.translation).normalize_or_zero();
+    // Border margin (px) and facing angle (rad) of a hand pose.
+    let view = |pose: &DAffine3| -> Option<(f64, f64)> {
+        let p = pose.translation;
+        if !(0.5..=2.0).contains(&p.z) {
+            return None;
+        }
+        let u = f64::from(k.fx) * p.x / p.z + f64::from(k.cx);
+        let v = f64::from(k.fy) * p.y / p.z + f64::from(k.cy);
+        let margin = u
+            .min(f64::from(k.width) - u)
+            .min(v)
+            .min(f64::from(k.height) - v);
+        let facing = (pose.matrix3 * facing_in_hand).angle_between(-p);
+        Some((margin, facing))
+    };
+    let q_last: Vec<f64> = last
+        .readings
+        .iter()
+        .zip(estimate)
+        .map(|(e, o)| e + o)
+        .collect();
+    let moved = model.forward(q)? * model.forward(&q_last)?.inverse() * last.camera_from_hand;
+    let Some((margin, facing)) = view(&moved) else {
+        return Ok(false);
+    };
+    // The limits, relaxed to where the hand is now (it was measured there).
+    let (margin_now, facing_now) = view(&last.camera_from_hand).unwrap_or((0.0, 0.0));
+    let min_margin = config.view_margin_px.min(margin_now - 15.0).max(20.0);
+    let max_facing = 45f64.to_radians().max(facing_now + 5f64.to_radians());
+    Ok(margin >= min_margin && facing <= max_facing)
 }
 
 /// Moves to `target` (robot order) while tracking the hand; the hand pose
