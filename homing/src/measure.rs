@@ -467,7 +467,8 @@ pub struct LocatedHand {
 /// surfels (then the lowest residual) wins.
 ///
 /// # Errors
-/// [`HomingError::HandNotSeen`] if no start leads to an accepted fit;
+/// [`HomingError::HandNotSeen`] (with `poses: 1`, this pose) if no start
+/// leads to an accepted fit;
 /// [`HomingError::InvalidInput`] for bad indices.
 #[allow(clippy::too_many_arguments)]
 pub fn locate_hand(

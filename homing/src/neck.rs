@@ -34,7 +34,10 @@ pub struct NeckConfig {
     pub probe_rad: f64,
     /// The servo stops within this distance of `(x_b, y_b)` (px).
     pub tolerance_px: f64,
-    /// Servo steps before [`HomingError::BoardNotFound`]-style refusal.
+    /// Servo steps at most; a centre still more than ten times
+    /// [`tolerance_px`](Self::tolerance_px) (at least 10 px) from
+    /// `(x_b, y_b)` after them is [`HomingError::NeckServoFailed`], a
+    /// smaller residual is converted to angle through the Jacobian.
     pub max_steps: usize,
     /// Frames whose board centres are averaged per measurement.
     pub frames: usize,
@@ -165,8 +168,10 @@ fn clamped_readings<R: Actuators + ?Sized>(robot: &mut R) -> Result<Vec<f64>, Ho
 /// are.
 ///
 /// # Errors
-/// [`HomingError::BoardNotFound`] if the raster search never sees the board
-/// or the servo loses it or does not converge; device errors.
+/// [`HomingError::BoardNotFound`] if the raster search never sees the
+/// board; [`HomingError::NeckServoFailed`] if the test motions or the servo
+/// lose it, the image Jacobian is singular, or the servo does not converge;
+/// device errors.
 pub fn home_neck<R: Actuators + DepthCamera>(
     robot: &mut Guarded<R>,
     reference: &NeckReference,
