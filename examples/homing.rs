@@ -91,6 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("seed", "noise and offset seed (default 0)"),
         ("rig", "rig TOML file (default: the built-in BERT rig)"),
         ("trials", "power-on trials (default 100)"),
+        ("first-trial", "index of the first trial (default 0): replays trial N of a longer run"),
         (
             "study-offsets",
             "random offsets per point of the Figs. 5.4/5.5 study (default 100; 0 skips it)",
@@ -99,6 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let study_offsets: usize = args.get("study-offsets", 100);
     let seed: u64 = args.get("seed", 0);
     let trials: usize = args.get("trials", 100);
+    let first_trial: usize = args.get("first-trial", 0);
     let out = args.path("out").unwrap_or_else(|| "out/homing".into());
     std::fs::create_dir_all(&out)?;
     let (mut rig, dir) = rig_from_args(&args, seed)?;
@@ -263,7 +265,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut sim_time = Vec::new();
     let mut failures = Vec::new();
     let (mut limit_faults, mut collisions, mut refused) = (0, 0, 0);
-    for trial in 0..trials {
+    for trial in 0..first_trial + trials {
         let mut r = rig.clone();
         r.noise.seed = seed * 1000 + trial as u64 + 1;
         // Within ±α, and where the joint can physically be.
@@ -274,6 +276,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 rng.random_range((-a).max(j.limits.lower)..=a.min(j.limits.upper))
             })
             .collect();
+        if trial < first_trial {
+            continue; // its offsets were drawn: the next trials match a longer run
+        }
         for (rj, o) in r.joints.iter_mut().zip(&truth) {
             rj.power_on_deg = o.to_degrees();
         }
