@@ -91,7 +91,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("seed", "noise and offset seed (default 0)"),
         ("rig", "rig TOML file (default: the built-in BERT rig)"),
         ("trials", "power-on trials (default 100)"),
-        ("first-trial", "index of the first trial (default 0): replays trial N of a longer run"),
+        (
+            "first-trial",
+            "index of the first trial (default 0): replays trial N of a longer run",
+        ),
         (
             "study-offsets",
             "random offsets per point of the Figs. 5.4/5.5 study (default 100; 0 skips it)",
