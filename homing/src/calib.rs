@@ -213,7 +213,9 @@ pub struct Calibration {
     pub runs: usize,
 }
 
-/// The calibration problem with the free offsets as parameters.
+/// The calibration problem with the free offsets as parameters (cheap to
+/// clone: argmin takes it by value).
+#[derive(Clone)]
 struct Problem<'a> {
     model: &'a KinematicModel,
     measurements: &'a [HandMeasurement],
@@ -532,7 +534,7 @@ fn bfgs(problem: &Problem<'_>, start: Vec<f64>, max_iterations: u64) -> Option<(
         .ok()?
         .with_tolerance_cost(1e-12)
         .ok()?;
-    let result = Executor::new(problem_ref(problem), solver)
+    let result = Executor::new(problem.clone(), solver)
         .configure(|state| {
             state
                 .param(start)
@@ -545,29 +547,6 @@ fn bfgs(problem: &Problem<'_>, start: Vec<f64>, max_iterations: u64) -> Option<(
     let cost = state.get_best_cost();
     let x = state.get_best_param()?.clone();
     cost.is_finite().then_some((cost, x))
-}
-
-/// argmin takes the problem by value; a reference wrapper avoids cloning.
-fn problem_ref<'a>(p: &'a Problem<'a>) -> ProblemRef<'a> {
-    ProblemRef(p)
-}
-
-struct ProblemRef<'a>(&'a Problem<'a>);
-
-impl CostFunction for ProblemRef<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Self::Param) -> Result<f64, argmin::core::Error> {
-        self.0.cost(x)
-    }
-}
-
-impl Gradient for ProblemRef<'_> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, x: &Self::Param) -> Result<Vec<f64>, argmin::core::Error> {
-        self.0.gradient(x)
-    }
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {

@@ -177,6 +177,22 @@ impl ExploratorySpace {
     }
 }
 
+/// The robot's encoder readings clamped into the ranges its `joints()`
+/// report (for a [`Guarded`] robot, the exploratory ranges). Raw readings
+/// carry joint play and may sit a hair outside a range that a stage then
+/// commands back; planning from the clamped values keeps every target
+/// inside.
+///
+/// # Errors
+/// The robot's.
+pub(crate) fn clamped_readings<R: Actuators + ?Sized>(robot: &mut R) -> Result<Vec<f64>, HwError> {
+    let mut q = robot.read_positions()?.positions;
+    for (x, j) in q.iter_mut().zip(robot.joints()) {
+        *x = x.clamp(j.limits.lower, j.limits.upper);
+    }
+    Ok(q)
+}
+
 /// A robot whose joints are confined to an [`ExploratorySpace`]: it reports
 /// the exploratory ranges as its joint limits and refuses (with
 /// [`HwError::LimitViolation`], sending nothing) any command that has a

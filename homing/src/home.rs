@@ -23,6 +23,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use crate::calib::{
     CalibConfig, Calibration, HandMeasurement, Trust, calibrate, log_det_information,
 };
+use crate::explore::clamped_readings;
 use crate::measure::{
     HandReference, LocatedHand, MeasureConfig, WristFrame, hand_crop, locate_hand,
     measure_wrist_frame, place,
@@ -341,11 +342,7 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     let mut attempts = 0;
     let mut failed_moves = 0;
     let mut spread = config.spread_rad;
-    let mut last_target = robot.read_positions()?.positions;
-    for (r, x) in last_target.iter_mut().enumerate() {
-        let (lo, hi) = robot.space().range(r);
-        *x = x.clamp(lo, hi);
-    }
+    let mut last_target = clamped_readings(robot)?;
     // K measurements, and more (up to the maximum) while some offset is
     // still less certain than the target.
     let wanted = |len: usize, worst: f64| {

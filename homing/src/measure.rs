@@ -34,6 +34,7 @@ use amb_surfel::{CloudConfig, FusionConfig, OrganisedCloud, OrientedBox, SurfelM
 use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec2, Vec3};
 
 use crate::HomingError;
+use crate::explore::clamped_readings;
 
 /// The hand model from Chapter 4 and where the model's hand frame sits in
 /// it.
@@ -308,12 +309,7 @@ pub fn measure_axis<R: Actuators + DepthCamera + ?Sized>(
         joint: info.name.clone(),
         reason,
     };
-    // Plan from the targets the robot holds, clamped into its range: raw
-    // readings carry joint play and may sit a hair outside it.
-    let mut start = robot.read_positions()?.positions;
-    for (x, j) in start.iter_mut().zip(robot.joints()) {
-        *x = x.clamp(j.limits.lower, j.limits.upper);
-    }
+    let start = clamped_readings(robot)?;
     let here = start[joint];
     let phi = if info.limits.contains(here + config.phi_rad) {
         config.phi_rad
@@ -518,10 +514,10 @@ pub fn locate_hand(
         let Some(r) = r else {
             continue;
         };
-        let better = best.as_ref().is_none_or(|b| {
-            (r.inliers, -r.rms_residual) > (b.icp.inliers, -b.icp.rms_residual)
-                && r.inliers >= b.icp.inliers
-        });
+        // Most matched surfels, then the lowest residual.
+        let better = best
+            .as_ref()
+            .is_none_or(|b| (r.inliers, -r.rms_residual) > (b.icp.inliers, -b.icp.rms_residual));
         if better {
             best = Some(LocatedHand {
                 camera_from_hand: r.camera_from_model.as_daffine3() * hand.model_from_hand,

@@ -17,6 +17,7 @@ use glam::DVec2;
 use nalgebra::{Matrix2, Vector2};
 
 use crate::board::{BoardConfig, BoardDetector, BoardLayout};
+use crate::explore::clamped_readings;
 use crate::{Guarded, HomingError};
 
 /// Parameters of neck homing.
@@ -152,16 +153,6 @@ pub fn record_reference<R: Actuators + DepthCamera + ?Sized>(
         angles,
         centre_px: [centre.x, centre.y],
     })
-}
-
-/// The current readings clamped into the joint ranges (readings carry
-/// joint play and may sit a hair outside).
-fn clamped_readings<R: Actuators + ?Sized>(robot: &mut R) -> Result<Vec<f64>, HomingError> {
-    let mut q = robot.read_positions()?.positions;
-    for (x, j) in q.iter_mut().zip(robot.joints()) {
-        *x = x.clamp(j.limits.lower, j.limits.upper);
-    }
-    Ok(q)
 }
 
 /// Homes the neck (see the module docs). The other joints stay where they

@@ -198,19 +198,7 @@ impl HandPoint {
     /// The hand centre in the camera (m) at true readings `q` (model order;
     /// not checked: the caller passes one finite value per joint).
     pub fn at(&self, q: &[f64]) -> DVec3 {
-        let mut x = self.hand;
-        for (&(kind, axis, point, zero), &qi) in self.joints.iter().zip(q).rev() {
-            let d = qi - zero;
-            match kind {
-                JointKind::Revolute => {
-                    let v = x - point;
-                    let (s, c) = d.sin_cos();
-                    x = point + v * c + axis.cross(v) * s + axis * (axis.dot(v) * (1.0 - c));
-                }
-                JointKind::Prismatic => x += axis * d,
-            }
-        }
-        x
+        self.evaluate(q).0
     }
 }
 

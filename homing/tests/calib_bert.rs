@@ -9,19 +9,8 @@ use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-fn bert() -> KinematicModel {
-    KinematicModel::from_json(include_str!("data/bert_model.json")).unwrap()
-}
-
-fn alpha_deg(name: &str) -> f64 {
-    if name.starts_with("neck") {
-        20.0
-    } else if name.contains("wrist") {
-        30.0
-    } else {
-        25.0
-    }
-}
+mod common;
+use common::{alpha_deg, bert};
 
 /// A hand pose in front of the camera (the zero reference, where the
 /// bootstrap left the hand centred).

@@ -11,20 +11,15 @@ use amb_homing::neck::{NeckConfig, NeckReference, home_neck};
 use amb_homing::{ExploratorySpace, Guarded, HomingError};
 use amb_hw::{Actuators, JointInfo};
 use amb_kinid::robot::settle;
-use amb_kinid::{KinematicModel, WaveConfig, find_hand};
+use amb_kinid::{WaveConfig, find_hand};
 use amb_sim::{Injection, Rig, Sim};
 use amb_surfel::{OrientedBox, SurfelModel};
 use glam::{Affine3A, DAffine3, Vec3};
 
+mod common;
+
 fn alpha(name: &str) -> f64 {
-    if name.starts_with("neck") {
-        20f64
-    } else if name.contains("wrist") {
-        30.0
-    } else {
-        25.0
-    }
-    .to_radians()
+    common::alpha_deg(name).to_radians()
 }
 
 fn guarded(sim: Sim) -> Guarded<Sim> {
@@ -53,7 +48,7 @@ fn a_board_never_seen_is_board_not_found_after_the_whole_raster() {
 
 #[test]
 fn a_hand_never_seen_is_hand_not_seen() {
-    let model = KinematicModel::from_json(include_str!("data/bert_model.json")).unwrap();
+    let model = common::bert();
     let sim = Sim::new(Rig::default_rig(), Path::new(".")).unwrap();
     let clock = sim.clone();
     let mut robot = guarded(sim);

@@ -6,21 +6,8 @@ use amb_homing::poseset::{PoseSetConfig, Visibility, optimise_pose_set};
 use amb_hw::{Intrinsics, JointInfo};
 use amb_kinid::KinematicModel;
 
-fn bert() -> KinematicModel {
-    KinematicModel::from_json(include_str!("data/bert_model.json")).unwrap()
-}
-
-/// Power-on uncertainty per joint as on BERT: 20° for the neck, 25° for
-/// the shoulder and elbow, 30° for the wrist.
-fn alpha_deg(name: &str) -> f64 {
-    if name.starts_with("neck") {
-        20.0
-    } else if name.contains("wrist") {
-        30.0
-    } else {
-        25.0
-    }
-}
+mod common;
+use common::{alpha_deg, bert};
 
 fn space(model: &KinematicModel) -> ExploratorySpace {
     let joints: Vec<JointInfo> = model
