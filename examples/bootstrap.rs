@@ -26,7 +26,8 @@
 //! axes at the zero reference, the true hand mesh, and the true position
 //! of the point the centring servoes.
 //!
-//! Writes `hand.ply`, `model.json`, `model.urdf`, `dh.csv`, `errors.png`
+//! Writes `hand.ply`, `model.json`, `hand_reference.{ply,json}` (for
+//! `homing --model DIR`), `model.urdf`, `dh.csv`, `errors.png`
 //! (histograms of the grid errors), `report.md` and `metrics.json`.
 
 use std::fmt::Write as _;
@@ -97,6 +98,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         PlyEncoding::BinaryLittleEndian,
     )?;
     std::fs::write(out.join("model.json"), model.to_json()?)?;
+    // What `homing --model DIR` needs besides the model.
+    amb_homing::measure::HandReference::from_bootstrap(&result).save(&out)?;
     std::fs::write(out.join("model.urdf"), model.to_urdf(&sim.rig().name))?;
     std::fs::write(out.join("dh.csv"), model.to_dh_csv()?)?;
 

@@ -25,7 +25,7 @@ use amb_hw::{
     Actuators, DepthCamera, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame,
 };
 use amb_kinid::robot::{command_all, settle};
-use amb_kinid::{BootstrapConfig, bootstrap};
+use amb_kinid::{BootstrapConfig, KinematicModel, bootstrap};
 use amb_sim::Sim;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -90,6 +90,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("out", "output folder (default out/homing)"),
         ("seed", "noise and offset seed (default 0)"),
         ("rig", "rig TOML file (default: the built-in BERT rig)"),
+        (
+            "model",
+            "folder with model.json and hand_reference.{ply,json} (from bootstrap or an earlier homing run; default: bootstrap now)",
+        ),
         ("trials", "power-on trials (default 100)"),
         (
             "first-trial",
@@ -116,10 +120,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Chapter 4 on the homed robot.
     let mut sim = Sim::new(rig.clone(), &dir)?;
-    let t = Instant::now();
-    let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
-    eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
-    let model = boot.model.clone();
+    // The model and hand reference: loaded from an earlier run (`--model
+    // DIR` holding `model.json` and the hand reference), or built now by
+    // Chapter 4 on the homed robot and saved under --out for the next run.
+    let (model, hand) = match args.path("model") {
+        Some(from) => {
+            let model =
+                KinematicModel::from_json(&std::fs::read_to_string(from.join("model.json"))?)?;
+            (model, HandReference::load(&from)?)
+        }
+        None => {
+            let t = Instant::now();
+            let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
+            eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
+            let hand = HandReference::from_bootstrap(&boot);
+            std::fs::write(out.join("model.json"), boot.model.to_json()?)?;
+            hand.save(&out)?;
+            (boot.model, hand)
+        }
+    };
     // 5.1.2: where the board appears with the neck at pan 0°, tilt −20°
     // (recorded once, on the homed robot).
     let reference = record_reference(&mut sim, [0.0, -20f64.to_radians()], &neck_config)?;
@@ -146,7 +165,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         eprintln!("table plane {plane:?}");
         Clearance { plane, min_m: 0.15 }
     };
-    let hand = HandReference::from_bootstrap(&boot);
     let joints: Vec<JointInfo> = sim.joints().to_vec();
     let alpha_robot: Vec<f64> = joints.iter().map(|j| alpha_of(&j.name)).collect();
     let space = ExploratorySpace::new(&joints, &alpha_robot)?;

@@ -78,6 +78,15 @@ pub enum HomingError {
         /// their distance.
         reason: String,
     },
+    /// A saved result (e.g. a [`HandReference`](crate::measure::HandReference))
+    /// could not be written or read.
+    #[error("{path}: {reason}")]
+    Persist {
+        /// The file or folder.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// An error from the robot.
     #[error(transparent)]
     Hw(#[from] amb_hw::HwError),

@@ -30,8 +30,11 @@ use amb_kinid::WaveDetection;
 use amb_kinid::robot::{command_all, grab, settle};
 use amb_kinid::track::HandTracker;
 use amb_screw::{RigidTransform, Screw, ScrewMotion};
-use amb_surfel::{CloudConfig, FusionConfig, OrganisedCloud, OrientedBox, SurfelModel, fuse};
+use amb_surfel::{
+    CloudConfig, FusionConfig, OrganisedCloud, OrientedBox, PlyEncoding, SurfelModel, fuse,
+};
 use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec2, Vec3};
+use std::path::Path;
 
 use crate::HomingError;
 use crate::explore::clamped_readings;
@@ -61,6 +64,84 @@ impl HandReference {
             model_from_hand: camera_from_model.inverse() * b.model.camera_from_hand_zero,
         }
     }
+
+    /// Writes the reference to `dir` (created if missing) as
+    /// [`HAND_PLY`] (the surfel model, binary PLY in the model frame,
+    /// loadable by MeshLab, CloudCompare and Open3D) and [`HAND_JSON`]
+    /// (the crop box and `model_from_hand`, metres), so that a robot
+    /// bootstraps once and homes at every power-on from the saved result.
+    ///
+    /// # Errors
+    /// [`HomingError::Persist`] if a file cannot be written.
+    pub fn save(&self, dir: &Path) -> Result<(), HomingError> {
+        let persist = |path: &Path, reason: String| HomingError::Persist {
+            path: path.display().to_string(),
+            reason,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| persist(dir, e.to_string()))?;
+        let ply = dir.join(HAND_PLY);
+        amb_surfel::save_model(&ply, &self.model, PlyEncoding::BinaryLittleEndian)
+            .map_err(|e| persist(&ply, e.to_string()))?;
+        let file = HandReferenceFile {
+            model_from_hand: self.model_from_hand,
+            crop_model_from_box: self.crop_in_model.camera_from_box(),
+            crop_half_extents: self.crop_in_model.half_extents(),
+        };
+        let json = dir.join(HAND_JSON);
+        let text =
+            serde_json::to_string_pretty(&file).map_err(|e| persist(&json, e.to_string()))?;
+        std::fs::write(&json, text).map_err(|e| persist(&json, e.to_string()))
+    }
+
+    /// Reads a reference written by [`save`](Self::save) from `dir`.
+    ///
+    /// # Errors
+    /// [`HomingError::Persist`] if a file is missing or malformed, its
+    /// crop box is degenerate, its `model_from_hand` is not a rigid
+    /// transform, or the model has fewer than 100 surfels.
+    pub fn load(dir: &Path) -> Result<Self, HomingError> {
+        let persist = |path: &Path, reason: String| HomingError::Persist {
+            path: path.display().to_string(),
+            reason,
+        };
+        let ply = dir.join(HAND_PLY);
+        let model = amb_surfel::load_model(&ply).map_err(|e| persist(&ply, e.to_string()))?;
+        if model.len() < 100 {
+            return Err(persist(
+                &ply,
+                format!("{} surfels, too few for a hand model", model.len()),
+            ));
+        }
+        let json = dir.join(HAND_JSON);
+        let text = std::fs::read_to_string(&json).map_err(|e| persist(&json, e.to_string()))?;
+        let file: HandReferenceFile =
+            serde_json::from_str(&text).map_err(|e| persist(&json, e.to_string()))?;
+        let crop_in_model = OrientedBox::new(file.crop_model_from_box, file.crop_half_extents)
+            .map_err(|e| persist(&json, format!("crop box: {e}")))?;
+        RigidTransform::from_affine_with_tolerance(file.model_from_hand, 1e-6)
+            .map_err(|e| persist(&json, format!("model_from_hand: {e}")))?;
+        Ok(Self {
+            model,
+            crop_in_model,
+            model_from_hand: file.model_from_hand,
+        })
+    }
+}
+
+/// File name of a saved [`HandReference`]'s surfel model.
+pub const HAND_PLY: &str = "hand_reference.ply";
+/// File name of a saved [`HandReference`]'s frames.
+pub const HAND_JSON: &str = "hand_reference.json";
+
+/// The JSON half of a saved [`HandReference`].
+#[derive(serde::Serialize, serde::Deserialize)]
+struct HandReferenceFile {
+    /// The kinematic model's hand frame in the surfel model's frame (m).
+    model_from_hand: DAffine3,
+    /// The crop box's pose in the model frame (m).
+    crop_model_from_box: Affine3A,
+    /// The crop box's half extents (m).
+    crop_half_extents: Vec3,
 }
 
 /// Parameters of the hand measurements.
@@ -566,5 +647,56 @@ mod tests {
             wrist_frame_from_axes(a, (DVec3::X, DVec3::ZERO)),
             Err(HomingError::InvalidInput { .. })
         ));
+    }
+
+    #[test]
+    fn a_saved_hand_reference_loads_back_and_bad_files_are_typed_errors() {
+        let mut model = SurfelModel::new();
+        for i in 0..150 {
+            let t = i as f32 * 0.01;
+            model
+                .try_push(amb_surfel::Surfel {
+                    position: Vec3::new(t.cos() * 0.05, t.sin() * 0.05, 0.6 + 0.001 * t),
+                    normal: Vec3::new(0.0, 0.0, -1.0),
+                    radius: 0.002,
+                    colour: [200, 150, 120],
+                    observations: 3,
+                    view_cos: 1.0,
+                })
+                .unwrap();
+        }
+        let reference = HandReference {
+            model,
+            crop_in_model: OrientedBox::new(
+                Affine3A::from_translation(Vec3::new(0.0, 0.0, 0.6)),
+                Vec3::new(0.08, 0.08, 0.05),
+            )
+            .unwrap(),
+            model_from_hand: DAffine3::from_rotation_y(0.3)
+                * DAffine3::from_translation(DVec3::new(0.01, -0.02, 0.6)),
+        };
+        let dir = std::env::temp_dir().join(format!("amb-hand-ref-{}", std::process::id()));
+        reference.save(&dir).unwrap();
+        let back = HandReference::load(&dir).unwrap();
+        assert_eq!(back.model.positions(), reference.model.positions());
+        assert_eq!(back.model.normals(), reference.model.normals());
+        assert_eq!(back.crop_in_model, reference.crop_in_model);
+        assert_eq!(back.model_from_hand, reference.model_from_hand);
+
+        // A hand frame that is not rigid is refused, as is a missing file.
+        let json = std::fs::read_to_string(dir.join(HAND_JSON)).unwrap();
+        let bent = json.replacen("0.955336", "1.955336", 1);
+        assert_ne!(bent, json, "the test edits the rotation's first entry");
+        std::fs::write(dir.join(HAND_JSON), bent).unwrap();
+        assert!(matches!(
+            HandReference::load(&dir),
+            Err(HomingError::Persist { .. })
+        ));
+        std::fs::remove_file(dir.join(HAND_PLY)).unwrap();
+        assert!(matches!(
+            HandReference::load(&dir),
+            Err(HomingError::Persist { .. })
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
