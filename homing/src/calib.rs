@@ -101,6 +101,13 @@ pub struct CalibConfig {
     /// Largest Gauss–Newton 1-σ of any free offset (rad or m) that is
     /// trusted ([`Trust::IllConditioned`] beyond).
     pub max_std_rad: f64,
+    /// Cauchy scale c² of [`find_outliers`]'s robust cost (χ² units): a
+    /// measurement's pull fades beyond a term of about c².
+    pub cauchy_c2: f64,
+    /// [`find_outliers`] flags a measurement whose term exceeds this
+    /// (χ² units, scaled by the inliers' noise; default 22.46, the 99.9%
+    /// point of a χ² with 6 degrees of freedom).
+    pub outlier_chi2: f64,
     /// Seed of the restarts.
     pub seed: u64,
 }
@@ -116,6 +123,8 @@ impl Default for CalibConfig {
             ambiguity_margin: 25.0,
             max_cost_ratio: 10.0,
             max_std_rad: 0.5f64.to_radians(),
+            cauchy_c2: 25.0,
+            outlier_chi2: 22.46,
             seed: 0,
         }
     }
@@ -140,6 +149,8 @@ impl CalibConfig {
         positive("CalibConfig::ambiguity_margin", self.ambiguity_margin)?;
         positive("CalibConfig::max_cost_ratio", self.max_cost_ratio)?;
         positive("CalibConfig::max_std_rad", self.max_std_rad)?;
+        positive("CalibConfig::cauchy_c2", self.cauchy_c2)?;
+        positive("CalibConfig::outlier_chi2", self.outlier_chi2)?;
         if self.restarts == 0 || self.max_iterations == 0 {
             return Err(HomingError::InvalidConfig {
                 field: "CalibConfig::restarts / max_iterations",
@@ -225,6 +236,9 @@ struct Problem<'a> {
     base: Vec<f64>,
     wp: f64,
     wr: f64,
+    /// Cauchy scale c² (χ² units) of [`find_outliers`]'s robust cost
+    /// `Σₖ c² ln(1 + eₖ/c²)`; `None` for eq. 5.3's plain sum.
+    robust_c2: Option<f64>,
 }
 
 impl Problem<'_> {
@@ -252,7 +266,13 @@ impl Problem<'_> {
             let r_hat = pose.matrix3;
             let r_meas = m.camera_from_hand.matrix3;
             let dr = r_hat - r_meas;
-            cost += self.wp * dp.length_squared() + 0.5 * self.wr * frobenius2(dr);
+            let e = self.wp * dp.length_squared() + 0.5 * self.wr * frobenius2(dr);
+            // Cauchy: ρ(e) = c² ln(1 + e/c²), ρ'(e) = 1 / (1 + e/c²).
+            let (rho, weight) = match self.robust_c2 {
+                Some(c2) => (c2 * (e / c2).ln_1p(), 1.0 / (1.0 + e / c2)),
+                None => (e, 1.0),
+            };
+            cost += rho;
             if want_grad {
                 let j = self.model.hand_jacobian(&q)?;
                 for (g, &i) in grad.iter_mut().zip(&self.free) {
@@ -260,11 +280,25 @@ impl Problem<'_> {
                     let lin = DVec3::new(j[(3, i)], j[(4, i)], j[(5, i)]);
                     // d|p̂ − p|² = 2 (p̂ − p)·ṗ;  d|R̂ − R|² = −2 ⟨R, [ω]× R̂⟩.
                     let d_rot = skew(omega) * r_hat;
-                    *g += 2.0 * self.wp * dp.dot(lin) - self.wr * inner(r_meas, d_rot);
+                    *g += weight * (2.0 * self.wp * dp.dot(lin) - self.wr * inner(r_meas, d_rot));
                 }
             }
         }
         Ok((cost, grad))
+    }
+
+    /// Eq. 5.3's term of each measurement at `x` (χ² units).
+    fn terms(&self, x: &[f64]) -> Result<Vec<f64>, HomingError> {
+        let o = self.offsets(x);
+        self.measurements
+            .iter()
+            .map(|m| {
+                let pose = self.model.forward(&self.shifted(m, &o))?;
+                let dp = pose.translation - m.camera_from_hand.translation;
+                let dr = pose.matrix3 - m.camera_from_hand.matrix3;
+                Ok(self.wp * dp.length_squared() + 0.5 * self.wr * frobenius2(dr))
+            })
+            .collect()
     }
 
     /// Stacked whitened residuals (position 3, rotation 3 per measurement)
@@ -329,53 +363,9 @@ pub fn calibrate(
     alpha: &[f64],
     config: &CalibConfig,
 ) -> Result<Calibration, HomingError> {
-    config.validate()?;
+    let problem = checked_problem(model, measurements, known, alpha, config, None)?;
+    let free = problem.free.clone();
     let n = model.len();
-    let bad = |reason: String| HomingError::InvalidInput {
-        stage: "offset calibration",
-        reason,
-    };
-    if measurements.is_empty() {
-        return Err(bad("no measurements".into()));
-    }
-    if known.len() != n || alpha.len() != n {
-        return Err(bad(format!(
-            "{} known offsets and {} α for {n} model joints",
-            known.len(),
-            alpha.len()
-        )));
-    }
-    if alpha.iter().any(|a| !(a.is_finite() && *a >= 0.0)) {
-        return Err(bad("every α must be finite and ≥ 0".into()));
-    }
-    for (k, m) in measurements.iter().enumerate() {
-        if m.readings.len() != n || m.readings.iter().any(|v| !v.is_finite()) {
-            return Err(bad(format!(
-                "measurement {k}: {} readings (all finite) for {n} joints",
-                m.readings.len()
-            )));
-        }
-        if !(m.camera_from_hand.matrix3.is_finite() && m.camera_from_hand.translation.is_finite()) {
-            return Err(bad(format!("measurement {k}: pose is not finite")));
-        }
-    }
-    let free: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
-    if free.is_empty() {
-        return Err(bad("every offset is known: nothing to calibrate".into()));
-    }
-    let base: Vec<f64> = known.iter().map(|k| k.unwrap_or(0.0)).collect();
-    if base.iter().any(|v| !v.is_finite()) {
-        return Err(bad("a known offset is not finite".into()));
-    }
-    let problem = Problem {
-        model,
-        measurements,
-        free: free.clone(),
-        base,
-        wp: config.position_sigma_m.powi(-2),
-        wr: config.rotation_sigma_rad.powi(-2),
-    };
-
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
     let mut minima: Vec<(f64, Vec<f64>)> = Vec::new();
     let mut runs = 0;
@@ -475,6 +465,159 @@ pub fn calibrate(
     })
 }
 
+/// Checks the inputs of [`calibrate`] and [`find_outliers`] and builds the
+/// problem.
+fn checked_problem<'a>(
+    model: &'a KinematicModel,
+    measurements: &'a [HandMeasurement],
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &CalibConfig,
+    robust_c2: Option<f64>,
+) -> Result<Problem<'a>, HomingError> {
+    config.validate()?;
+    let n = model.len();
+    let bad = |reason: String| HomingError::InvalidInput {
+        stage: "offset calibration",
+        reason,
+    };
+    if measurements.is_empty() {
+        return Err(bad("no measurements".into()));
+    }
+    if known.len() != n || alpha.len() != n {
+        return Err(bad(format!(
+            "{} known offsets and {} α for {n} model joints",
+            known.len(),
+            alpha.len()
+        )));
+    }
+    if alpha.iter().any(|a| !(a.is_finite() && *a >= 0.0)) {
+        return Err(bad("every α must be finite and ≥ 0".into()));
+    }
+    for (k, m) in measurements.iter().enumerate() {
+        if m.readings.len() != n || m.readings.iter().any(|v| !v.is_finite()) {
+            return Err(bad(format!(
+                "measurement {k}: {} readings (all finite) for {n} joints",
+                m.readings.len()
+            )));
+        }
+        if !(m.camera_from_hand.matrix3.is_finite() && m.camera_from_hand.translation.is_finite()) {
+            return Err(bad(format!("measurement {k}: pose is not finite")));
+        }
+    }
+    let free: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
+    if free.is_empty() {
+        return Err(bad("every offset is known: nothing to calibrate".into()));
+    }
+    let base: Vec<f64> = known.iter().map(|k| k.unwrap_or(0.0)).collect();
+    if base.iter().any(|v| !v.is_finite()) {
+        return Err(bad("a known offset is not finite".into()));
+    }
+    Ok(Problem {
+        model,
+        measurements,
+        free,
+        base,
+        wp: config.position_sigma_m.powi(-2),
+        wr: config.rotation_sigma_rad.powi(-2),
+        robust_c2,
+    })
+}
+
+/// What [`find_outliers`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outliers {
+    /// The robust fit's offsets (rad or m, model joint order).
+    pub offsets: Vec<f64>,
+    /// Eq. 5.3's term of each measurement at those offsets (χ² units;
+    /// about 6 for a measurement as noisy as σ_p, σ_R say).
+    pub terms: Vec<f64>,
+    /// The threshold the terms were held to (χ² units):
+    /// [`CalibConfig::outlier_chi2`] times the inliers' noise scale
+    /// `max(1, median term / 5.35)` (5.35 is the median of a χ² with 6
+    /// degrees of freedom).
+    pub threshold: f64,
+    /// Indices of the measurements whose term exceeds it, ascending.
+    pub outliers: Vec<usize>,
+}
+
+/// Beyond the thesis: the measurements that contradict the others, found by
+/// a robust version of eq. 5.3, `Σₖ c² ln(1 + eₖ/c²)` (Cauchy's loss on
+/// each measurement's term eₖ, c² = [`CalibConfig::cauchy_c2`]), minimised
+/// by BFGS from the same random restarts as [`calibrate`]. A tracker that
+/// slipped during a move (a hand pose off by centimetres and degrees) pulls
+/// a least-squares fit far from the truth, and with two such measurements
+/// no leave-one-out fit is good either; the robust fit ignores them, and
+/// their terms at its optimum stand out. Calibrate again without them.
+///
+/// # Errors
+/// As [`calibrate`]; [`HomingError::NotUnique`] when no run converges
+/// inside the offset box.
+pub fn find_outliers(
+    model: &KinematicModel,
+    measurements: &[HandMeasurement],
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &CalibConfig,
+) -> Result<Outliers, HomingError> {
+    let problem = checked_problem(
+        model,
+        measurements,
+        known,
+        alpha,
+        config,
+        Some(config.cauchy_c2),
+    )?;
+    let free = problem.free.clone();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for run in 0..config.restarts {
+        let start: Vec<f64> = free
+            .iter()
+            .map(|&i| {
+                if run == 0 || alpha[i] == 0.0 {
+                    0.0
+                } else {
+                    rng.random_range(-alpha[i]..=alpha[i])
+                }
+            })
+            .collect();
+        let Some((cost, x)) = bfgs(&problem, start, config.max_iterations) else {
+            continue;
+        };
+        let inside = free
+            .iter()
+            .zip(&x)
+            .all(|(&i, v)| v.abs() <= alpha[i] + config.distinct_rad);
+        if inside && best.as_ref().is_none_or(|(c, _)| cost < *c) {
+            best = Some((cost, x));
+        }
+    }
+    let Some((_, x)) = best else {
+        return Err(HomingError::NotUnique {
+            reason: format!(
+                "none of {} robust BFGS runs converged inside the offset box",
+                config.restarts
+            ),
+        });
+    };
+    let terms = problem.terms(&x)?;
+    let mut sorted = terms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let threshold = config.outlier_chi2 * (median / CHI2_6_MEDIAN).max(1.0);
+    let outliers = (0..terms.len()).filter(|&k| terms[k] > threshold).collect();
+    Ok(Outliers {
+        offsets: problem.offsets(&x),
+        terms,
+        threshold,
+        outliers,
+    })
+}
+
+/// Median of a χ² distribution with 6 degrees of freedom.
+const CHI2_6_MEDIAN: f64 = 5.348;
+
 /// log det of the information `JᵀJ` (whitened as in [`calibrate`]) that
 /// measurements at encoder readings `readings` (model order) would give
 /// about the free offsets (`known[i]` `None`), evaluated at offsets
@@ -512,6 +655,7 @@ pub fn log_det_information(
         base: offsets.to_vec(),
         wp: config.position_sigma_m.powi(-2),
         wr: config.rotation_sigma_rad.powi(-2),
+        robust_c2: None,
     };
     let x: Vec<f64> = free.iter().map(|&i| offsets[i]).collect();
     let (_, jac) = problem.residuals(&x)?;

@@ -21,7 +21,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::calib::{
-    CalibConfig, Calibration, HandMeasurement, Trust, calibrate, log_det_information,
+    CalibConfig, Calibration, HandMeasurement, Trust, calibrate, find_outliers, log_det_information,
 };
 use crate::explore::clamped_readings;
 use crate::measure::{
@@ -342,7 +342,11 @@ pub fn home_arm<R: Actuators + DepthCamera>(
     let mut attempts = 0;
     let mut failed_moves = 0;
     let mut spread = config.spread_rad;
+    // Where the robot last stood with the hand's pose known: the lost-track
+    // recovery goes back there.
     let mut last_target = clamped_readings(robot)?;
+    let mut last_pose = first.camera_from_hand;
+    let mut dropped = 0;
     // K measurements, and more (up to the maximum) while some offset is
     // still less certain than the target.
     let wanted = |len: usize, worst: f64| {
@@ -376,11 +380,7 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             failed_moves += 1;
             command_all(robot, &last_target, config.speed_fraction)?;
             let frame = settle(robot, config.settle_frames, "arm homing")?;
-            let last = measurements
-                .last()
-                .map(|m| m.camera_from_hand)
-                .unwrap_or(first.camera_from_hand);
-            let guess = (last * hand.model_from_hand.inverse()).as_affine3a();
+            let guess = (last_pose * hand.model_from_hand.inverse()).as_affine3a();
             match place(
                 &frame,
                 &hand.model,
@@ -395,14 +395,44 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             continue;
         };
         last_target = next.clone();
+        last_pose = pose;
+        let readings_now = model_readings(robot, &index)?;
         measurements.push(HandMeasurement {
-            readings: model_readings(robot, &index)?,
+            readings: readings_now.clone(),
             camera_from_hand: pose,
         });
+        // A tracker that slipped on the way carries its error into this
+        // measurement and the next ones: screen them now, and if this one
+        // is an outlier, place the hand model again where the others
+        // predict it.
+        if let Some(robust) = screen(model, &mut measurements, known, alpha, config, &mut dropped) {
+            let predicted = model.forward(
+                &readings_now
+                    .iter()
+                    .zip(&robust)
+                    .map(|(e, o)| e + o)
+                    .collect::<Vec<_>>(),
+            )?;
+            let guess = (predicted * hand.model_from_hand.inverse()).as_affine3a();
+            let frame = settle(robot, config.settle_frames, "arm homing")?;
+            let placed = place(
+                &frame,
+                &hand.model,
+                &hand.crop_in_model,
+                guess,
+                &config.measure.icp,
+                config.measure.min_matched_fraction,
+            )
+            .map_or(guess, |r| r.camera_from_model);
+            tracker.reset(placed);
+            last_pose = placed.as_daffine3() * hand.model_from_hand;
+        }
         (estimate, worst_std) = offsets_so_far(model, &measurements, known, alpha, &config.calib);
     }
 
-    let (calibration, dropped) = robust_calibrate(model, &mut measurements, known, alpha, config)?;
+    let (calibration, dropped_last) =
+        robust_calibrate(model, &mut measurements, known, alpha, config)?;
+    let dropped = dropped + dropped_last;
     if calibration.trust != Trust::Trusted {
         return Err(HomingError::NotUnique {
             reason: format!(
@@ -475,6 +505,49 @@ fn model_readings<R: Actuators + ?Sized>(
 /// remain, the measurement whose removal lowers the cost most is dropped
 /// (a wrong ICP placement), and the fit redone. Returns the calibration
 /// and how many measurements were dropped.
+/// Screens the measurements for gross outliers once there are enough to
+/// outvote one (4): if the least-squares fit is poor, the robust fit's
+/// outliers are dropped (while at least 3 remain) and `dropped` counts
+/// them. Returns the robust offsets if the newest measurement was one.
+fn screen(
+    model: &KinematicModel,
+    measurements: &mut Vec<HandMeasurement>,
+    known: &[Option<f64>],
+    alpha: &[f64],
+    config: &ArmHomingConfig,
+    dropped: &mut usize,
+) -> Option<Vec<f64>> {
+    if measurements.len() < 4 {
+        return None;
+    }
+    let quick = CalibConfig {
+        restarts: 4,
+        ..config.calib.clone()
+    };
+    let poor = match calibrate(model, measurements, known, alpha, &quick) {
+        Ok(c) => matches!(c.trust, Trust::PoorFit { .. }),
+        Err(HomingError::NotUnique { .. }) => true,
+        Err(_) => false,
+    };
+    if !poor {
+        return None;
+    }
+    let found = find_outliers(model, measurements, known, alpha, &quick).ok()?;
+    if found.outliers.is_empty() || measurements.len() - found.outliers.len() < 3 {
+        return None;
+    }
+    let newest = measurements.len() - 1;
+    for &k in found.outliers.iter().rev() {
+        measurements.remove(k);
+        *dropped += 1;
+    }
+    found.outliers.contains(&newest).then_some(found.offsets)
+}
+
+/// The calibration of the measurements, with outliers dropped while the
+/// fit is poor: first those of the robust fit ([`find_outliers`]), then one
+/// at a time the one whose removal lowers the cost most, down to
+/// [`ArmHomingConfig::min_measurements`].
 fn robust_calibrate(
     model: &KinematicModel,
     measurements: &mut Vec<HandMeasurement>,
@@ -492,6 +565,16 @@ fn robust_calibrate(
         };
         if !poor || measurements.len() <= config.min_measurements {
             return fit.map(|c| (c, dropped));
+        }
+        if let Ok(found) = find_outliers(model, measurements, known, alpha, &config.calib)
+            && !found.outliers.is_empty()
+            && measurements.len() - found.outliers.len() >= config.min_measurements
+        {
+            for &k in found.outliers.iter().rev() {
+                measurements.remove(k);
+                dropped += 1;
+            }
+            continue;
         }
         let mut best: Option<(f64, usize)> = None;
         for k in 0..measurements.len() {

@@ -2,7 +2,7 @@
 //! identified, with simulated noisy hand measurements (the protocol of
 //! Figs. 5.4 and 5.5, on a few offsets).
 
-use amb_homing::calib::{CalibConfig, HandMeasurement, Trust, calibrate};
+use amb_homing::calib::{CalibConfig, HandMeasurement, Trust, calibrate, find_outliers};
 use amb_kinid::KinematicModel;
 use glam::{DAffine3, DMat3, DVec3};
 use rand::{RngExt, SeedableRng};
@@ -212,4 +212,73 @@ fn one_measurement_cannot_home_seven_joints_and_a_bad_one_is_a_poor_fit() {
         "{:?}",
         fit.trust
     );
+}
+
+#[test]
+fn two_slipped_measurements_of_ten_are_found_by_the_robust_fit_and_the_rest_home_the_arm() {
+    let model = bert();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(88);
+    let alpha: Vec<f64> = model
+        .joints
+        .iter()
+        .map(|j| alpha_deg(&j.name).to_radians())
+        .collect();
+    let known: Vec<Option<f64>> = model
+        .joints
+        .iter()
+        .map(|j| j.name.starts_with("neck").then_some(0.0))
+        .collect();
+    let offsets: Vec<f64> = model
+        .joints
+        .iter()
+        .map(|j| {
+            if j.name.starts_with("neck") {
+                0.0
+            } else {
+                rng.random_range(-0.3..0.3)
+            }
+        })
+        .collect();
+    let config = CalibConfig {
+        position_sigma_m: 0.0005,
+        rotation_sigma_rad: 0.1f64.to_radians(),
+        ..CalibConfig::default()
+    };
+    let mut ten = measurements(
+        &model,
+        &offsets,
+        10,
+        15.0,
+        0.0005,
+        0.1f64.to_radians(),
+        &mut rng,
+    );
+    // As in trial 88 of `homing --seed 0`: a tracker that slipped by 46 mm
+    // and 10°, then by 89 mm and 25°, on two consecutive measurements.
+    for (k, (dp, angle_deg)) in [(2, (0.046, 10.0)), (3, (0.089, 25.0))] {
+        let m = &mut ten[k].camera_from_hand;
+        let axis = DVec3::new(0.49, 0.19, 0.85).normalize();
+        m.matrix3 = DMat3::from_axis_angle(axis, f64::to_radians(angle_deg)) * m.matrix3;
+        m.translation += DVec3::new(0.6, -0.3, 0.74).normalize() * dp;
+    }
+    // Least squares is pulled away by them.
+    let plain = calibrate(&model, &ten, &known, &alpha, &config);
+    assert!(
+        plain.as_ref().map_or(true, |c| !c.trust.is_trusted()),
+        "{plain:?}"
+    );
+    let found = find_outliers(&model, &ten, &known, &alpha, &config).unwrap();
+    assert_eq!(found.outliers, vec![2, 3], "terms {:?}", found.terms);
+    ten.remove(3);
+    ten.remove(2);
+    let fit = calibrate(&model, &ten, &known, &alpha, &config).unwrap();
+    assert!(fit.trust.is_trusted(), "{:?}", fit.trust);
+    let worst = fit
+        .offsets
+        .iter()
+        .zip(&offsets)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        .to_degrees();
+    assert!(worst < 0.5, "worst offset error {worst}°");
 }
