@@ -1,0 +1,197 @@
+//! The crate's error type.
+
+/// Why an input to this crate was refused. Each variant says which quantity
+/// was wrong (which coordinate, vertex, edge or hinge) and its value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BoxModelError {
+    // ---- DIRECT-L (`direct`) ----
+    /// The search box has no coordinates (n = 0).
+    #[error("the search box has no dimensions (n = 0)")]
+    EmptyBounds,
+    /// `lower` and `upper` have different lengths.
+    #[error("lower bounds have {lower} entries but upper bounds have {upper}")]
+    BoundsLengthMismatch {
+        /// Length of `lower`.
+        lower: usize,
+        /// Length of `upper`.
+        upper: usize,
+    },
+    /// A bound is NaN or infinite.
+    #[error("bound {index} is [{lower}, {upper}], which is not finite")]
+    NonFiniteBound {
+        /// The coordinate.
+        index: usize,
+        /// Its lower bound.
+        lower: f64,
+        /// Its upper bound.
+        upper: f64,
+    },
+    /// A coordinate's interval is empty or a single point (lower ≥ upper),
+    /// or so wide that its width overflows.
+    #[error("bound {index} is [{lower}, {upper}]: DIRECT needs lower < upper with a finite width")]
+    EmptyInterval {
+        /// The coordinate.
+        index: usize,
+        /// Its lower bound.
+        lower: f64,
+        /// Its upper bound.
+        upper: f64,
+    },
+    /// The evaluation budget is 0: DIRECT needs at least the centre.
+    #[error("the evaluation budget is 0; DIRECT needs at least one evaluation")]
+    ZeroBudget,
+    /// A field of [`DirectConfig`](crate::direct::DirectConfig) is out of
+    /// its documented range.
+    #[error("DirectConfig::{field} = {value} is invalid: {reason}")]
+    InvalidConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// Every evaluation of the objective returned NaN or ±∞, so there is no
+    /// best point to report.
+    #[error("all {evaluations} evaluations of the objective were NaN or infinite")]
+    NoFiniteValue {
+        /// How many evaluations were made.
+        evaluations: usize,
+    },
+
+    // ---- box model (`model`) ----
+    /// The outline polygon has fewer than 3 vertices.
+    #[error("the outline has {count} vertices; a polygon needs at least 3")]
+    TooFewVertices {
+        /// The number of vertices given.
+        count: usize,
+    },
+    /// An outline vertex has a NaN or infinite coordinate.
+    #[error("outline vertex {index} is ({x}, {y}), which is not finite")]
+    NonFiniteVertex {
+        /// The vertex index in the input.
+        index: usize,
+        /// Its x (m).
+        x: f64,
+        /// Its y (m).
+        y: f64,
+    },
+    /// Two consecutive outline vertices coincide (a zero-length side).
+    #[error("outline vertices {index} and {next} coincide (zero-length side)")]
+    DegenerateSide {
+        /// The vertex index in the input.
+        index: usize,
+        /// The next vertex index (cyclically).
+        next: usize,
+    },
+    /// Two sides of the outline intersect or overlap: the polygon is not
+    /// simple.
+    #[error("outline sides {first} and {second} intersect: the outline is not a simple polygon")]
+    SelfIntersecting {
+        /// The first side (from input vertex `first` to `first + 1`).
+        first: usize,
+        /// The second side.
+        second: usize,
+    },
+    /// The outline encloses no area.
+    #[error("the outline encloses an area of {area:e} m², not a face")]
+    ZeroArea {
+        /// The absolute signed area (m²).
+        area: f64,
+    },
+    /// The edge-point spacing is not a positive finite length.
+    #[error("edge-point spacing {spacing} m is not a positive finite length")]
+    InvalidSpacing {
+        /// The spacing given (m).
+        spacing: f64,
+    },
+    /// Sampling the outline at the given spacing would give more edge
+    /// points than [`MAX_EDGE_POINTS`](crate::model::MAX_EDGE_POINTS).
+    #[error(
+        "sampling the outline ({perimeter} m) every {spacing} m gives more than {limit} edge points"
+    )]
+    TooManyEdgePoints {
+        /// The outline's perimeter (m).
+        perimeter: f64,
+        /// The spacing (m).
+        spacing: f64,
+        /// The limit.
+        limit: usize,
+    },
+    /// A hinge names an edge point that does not exist.
+    #[error("hinge ({start}, {end}) names an edge point beyond the {count} of the outline")]
+    HingeIndexOutOfRange {
+        /// The start index given.
+        start: usize,
+        /// The end index given.
+        end: usize,
+        /// The number of edge points.
+        count: usize,
+    },
+    /// A hinge (j, k) does not have j < k (thesis 6.4.1).
+    #[error("hinge ({start}, {end}) is not an ordered pair j < k (thesis 6.4.1)")]
+    HingeNotOrdered {
+        /// The start index given.
+        start: usize,
+        /// The end index given.
+        end: usize,
+    },
+    /// A hinge's segment leaves the outline, touches it between its ends,
+    /// or runs along it (so it would cut nothing off).
+    #[error("hinge ({start}, {end}) does not stay inside the outline")]
+    HingeOutsideOutline {
+        /// The start edge point.
+        start: usize,
+        /// The end edge point.
+        end: usize,
+    },
+    /// Two hinges cross or overlap (they may only share an end point).
+    #[error("hinge ({start}, {end}) crosses hinge {other} ({other_start}, {other_end})")]
+    HingesCross {
+        /// The new hinge's start edge point.
+        start: usize,
+        /// The new hinge's end edge point.
+        end: usize,
+        /// The index of the hinge it crosses.
+        other: usize,
+        /// That hinge's start edge point.
+        other_start: usize,
+        /// That hinge's end edge point.
+        other_end: usize,
+    },
+    /// The same hinge was given twice.
+    #[error("hinge ({start}, {end}) is already hinge {other}")]
+    DuplicateHinge {
+        /// The start edge point.
+        start: usize,
+        /// The end edge point.
+        end: usize,
+        /// The existing hinge's index.
+        other: usize,
+    },
+    /// The number of hinge angles does not match the number of hinges.
+    #[error("{got} hinge angles given for {expected} hinges")]
+    HingeAngleCount {
+        /// The number of hinges L.
+        expected: usize,
+        /// The number of angles given.
+        got: usize,
+    },
+    /// A hinge angle is NaN or infinite.
+    #[error("hinge angle {index} is {value}, not a finite angle (rad)")]
+    NonFiniteAngle {
+        /// The hinge index.
+        index: usize,
+        /// The value given (rad).
+        value: f64,
+    },
+    /// The root-face reference point is NaN or infinite.
+    #[error("root-face reference point ({x}, {y}) is not finite")]
+    NonFiniteRootPoint {
+        /// Its x (m).
+        x: f64,
+        /// Its y (m).
+        y: f64,
+    },
+}
