@@ -14,10 +14,28 @@
 //! # Ok::<(), amb_boxmodel::BoxModelError>(())
 //! ```
 //!
-//! Modules: [`direct`] (DIRECT-L, Gablonsky & Kelley 2001, the optimiser of
-//! 6.4.2.3).
+//! ```
+//! use amb_boxmodel::model::{BoxModel, BoxModelConfig};
+//! use glam::DVec2;
+//! // The box model of 6.4.1: a 0.3 m square outline, canonical pose.
+//! let square = [DVec2::new(0.0, 0.0), DVec2::new(0.3, 0.0), DVec2::new(0.3, 0.3), DVec2::new(0.0, 0.3)];
+//! let model = BoxModel::from_polygon(&square, &BoxModelConfig::default())?;
+//! assert_eq!(model.len(), 4 * 60); // 5 mm apart
+//! assert!(model.edge_points().iter().sum::<DVec2>().length() < 1e-12); // mean at the origin
+//! # Ok::<(), amb_boxmodel::BoxModelError>(())
+//! ```
+//!
+//! Modules: [`model`] (6.4.1, the box model: edge points, normals, hinges,
+//! faces and their poses) and [`direct`] (DIRECT-L, Gablonsky & Kelley 2001,
+//! the optimiser of the frame-to-frame tracking of 6.4.2.3, eq. 6.10).
+//! Faces are not triangulated: nothing here renders them yet (the edge and
+//! colour fitness of 6.4.2 need edge points and face outlines only).
+//!
+//! With the cargo feature `nlopt` (needs cmake), `tests/nlopt_cross_check.rs`
+//! and `benches/direct.rs` also run NLopt's own `NLOPT_GN_DIRECT_L`.
 
 pub mod direct;
 mod error;
+pub mod model;
 
 pub use error::BoxModelError;
