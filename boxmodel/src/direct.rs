@@ -86,13 +86,22 @@
 //!   divides the largest rectangle when a round divided nothing; with
 //!   DIRECT-L's rule that the largest class is always divided this cannot
 //!   happen, so there is no such code here.
+//! - **Measured against NLopt 2.9.1** (`tests/nlopt_cross_check.rs`, feature
+//!   `nlopt`): with [`DirectConfig::nlopt`], budgets 100/300/1000 on nine
+//!   test functions give NLopt's best f every time. The evaluated points
+//!   are identical for all 1000 evaluations on Hartmann 3/6 and Shekel
+//!   5/7/10, for 943 on Goldstein–Price, 259 on the six-hump camel and 61
+//!   on Branin and 2-D Rosenbrock, where NLopt divides one rectangle more
+//!   in a round (on Branin: a (level 4, 4) rectangle that the standard
+//!   monotone chain drops from the hull). The cause is not found yet.
 //! - `ftol`, `maxtime` and forced stops are not offered; a round limit
 //!   ([`DirectConfig::max_iterations`]) is, which NLopt lacks.
 //!
 //! # Performance
 //!
 //! Each round costs O(R log R) bookkeeping for R rectangles plus the
-//! evaluations; `benches/direct.rs` times Hartmann 6 (docs/BENCHMARKS.md).
+//! evaluations. `benches/direct.rs`: 1000 evaluations of Hartmann 6 take
+//! about 0.41 ms here, NLopt's about 0.51 ms (2-core machine, shared).
 //!
 //! # Example
 //!

@@ -35,8 +35,9 @@ fn evaluations_to_reach_one_hundredth_percent() {
 }
 
 /// Each test function's minimum is found to Jones's 0.01 % within a
-/// budget about twice what DIRECT-L needs (table above; Gablonsky & Kelley
-/// 2001 report 100–300 evaluations for these problems).
+/// budget about twice what this implementation needs (the table above:
+/// 104–282 evaluations, 756 for Rosenbrock; not compared number for number
+/// with Gablonsky & Kelley's table, which was not at hand).
 #[test]
 fn known_minima_within_budget() {
     for p in problems() {
