@@ -194,4 +194,73 @@ pub enum BoxModelError {
         /// Its y (m).
         y: f64,
     },
+
+    // ---- outline extraction (`outline`) ----
+    /// The image has no pixels, or not the size the intrinsics say.
+    #[error("image is {width}x{height}, expected {expected_width}x{expected_height} (non-empty)")]
+    EmptyImage {
+        /// Its width (pixels).
+        width: u32,
+        /// Its height (pixels).
+        height: u32,
+        /// The intrinsics' width (pixels).
+        expected_width: u32,
+        /// The intrinsics' height (pixels).
+        expected_height: u32,
+    },
+    /// A field of [`OutlineConfig`](crate::outline::OutlineConfig) is out
+    /// of its documented range.
+    #[error("OutlineConfig::{field} = {value} is invalid: {reason}")]
+    InvalidOutlineConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// No region stands out from the background colour.
+    #[error(
+        "no region of at least {min_area_px} px differs from the background by more than {threshold}"
+    )]
+    NoBoxFound {
+        /// The colour-distance threshold used (0–255).
+        threshold: u8,
+        /// The smallest region counted (pixels²).
+        min_area_px: f64,
+    },
+    /// More than one region stands out (6.4.4: such boxes are rejected).
+    #[error(
+        "{count} separate regions of at least {min_area_px} px differ from the background; a box outline is one contour"
+    )]
+    SeveralContours {
+        /// Regions found.
+        count: usize,
+        /// The smallest region counted (pixels²).
+        min_area_px: f64,
+    },
+    /// The box region has a hole (the model of 6.4.1 is simply connected).
+    #[error("the box outline has a hole of {area_px:.0} px")]
+    OutlineHasHole {
+        /// The hole's area (pixels²).
+        area_px: f64,
+    },
+    /// The box touches the image border strip whose colour is taken as the
+    /// background, so its outline may be cut off.
+    #[error("the box reaches within {border_px} px of the image border")]
+    OutlineTouchesBorder {
+        /// The border strip's width (pixels).
+        border_px: u32,
+    },
+    /// A pixel's viewing ray does not meet the table plane in front of the
+    /// camera.
+    #[error(
+        "the ray of pixel ({u:.1}, {v:.1}) does not meet the table plane in front of the camera"
+    )]
+    RayMissesTable {
+        /// Its column (pixels).
+        u: f64,
+        /// Its row (pixels).
+        v: f64,
+    },
 }

@@ -37,5 +37,6 @@
 pub mod direct;
 mod error;
 pub mod model;
+pub mod outline;
 
 pub use error::BoxModelError;
