@@ -263,4 +263,49 @@ pub enum BoxModelError {
         /// Its row (pixels).
         v: f64,
     },
+
+    // ---- fitness (`fitness`) ----
+    /// A field of [`FitnessConfig`](crate::fitness::FitnessConfig) is out
+    /// of its documented range.
+    #[error("FitnessConfig::{field} = {value} is invalid: {reason}")]
+    InvalidFitnessConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// A colour histogram has no positive count (or a negative or
+    /// non-finite one).
+    #[error(
+        "the colour histogram is empty (no positive count) or has a negative or non-finite bin"
+    )]
+    EmptyHistogram,
+    /// A colour model's histogram has a different number of bins than the
+    /// fitness settings.
+    #[error("the colour model has {got} bins, the settings {expected}")]
+    HistogramSize {
+        /// Bins the settings make.
+        expected: usize,
+        /// Bins the model has.
+        got: usize,
+    },
+    /// A box pose has a NaN or infinite entry.
+    #[error("the box pose is not finite")]
+    NonFinitePose,
+    /// A frame's size differs from the camera's.
+    #[error(
+        "frame is {width}x{height}, the camera's intrinsics {expected_width}x{expected_height}"
+    )]
+    FrameSize {
+        /// Frame width (pixels).
+        width: u32,
+        /// Frame height (pixels).
+        height: u32,
+        /// The intrinsics' width (pixels).
+        expected_width: u32,
+        /// The intrinsics' height (pixels).
+        expected_height: u32,
+    },
 }

@@ -36,6 +36,7 @@
 
 pub mod direct;
 mod error;
+pub mod fitness;
 pub mod model;
 pub mod outline;
 

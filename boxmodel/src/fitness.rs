@@ -1,0 +1,676 @@
+//! # How well a box state explains an image (thesis 6.4.2.1–6.4.2.2)
+//!
+//! A box state `b = (E, θ)` (eq. 6.1: the root face's pose in the camera
+//! and the hinge angles) is scored against an image by
+//!
+//! ```text
+//! boxfit(b, I)    = (1 − λ) edgefit(b, I) + λ colourfit(b, I)              (6.5)
+//! edgefit(b, I)   = 1/V Σᵢ | (1 − |dᵢ|/Dᵢ) n̂'(eᵢ)ᵀ ôᵢ |                     (6.6)
+//! colourfit(b, I) = (1 − d(B, I) + η d(B, E)) / (1 + η)                     (6.7)
+//! d(H₁, H₂)       = sqrt(1 − Σ_b sqrt(H₁(b) H₂(b)) / sqrt(H̄₁ H̄₂ B²))         (6.8, 6.9)
+//! ```
+//!
+//! with λ = 0.3 and η = 1.5 as in the thesis. `edgefit` is directional
+//! chamfer matching (Liu et al. 2010): each of the V edge points that
+//! project into the image (pinhole, eqs. 6.2–6.4) searches along its
+//! projected normal `n̂'`, up to `Dᵢ` pixels (the projection of 2.5 cm in
+//! model space), for the nearest Canny edgel, at distance `dᵢ`, whose
+//! gradient direction is `ôᵢ`. `colourfit` compares the hue–saturation
+//! histogram `B` of the box (a [`ColourModel`]) with the histograms `I` of
+//! sample points inside the projected box and `E` of sample points just
+//! outside it, along the edge normals (Fig. 6.5), by the normalised
+//! Hellinger distance.
+//!
+//! [`FrameFeatures`] holds what the image contributes (edgels, their
+//! gradient directions, every pixel's histogram bin), computed once per
+//! image; [`Fitness`] holds the model's sample points; scoring a state then
+//! costs a few microseconds, which the tracker's global search needs.
+//!
+//! ```
+//! use amb_boxmodel::fitness::{ColourModel, Fitness, FitnessConfig, FrameFeatures};
+//! use amb_boxmodel::model::{BoxModel, BoxModelConfig};
+//! use amb_hw::Intrinsics;
+//! use glam::{DAffine3, DVec2, DVec3};
+//! // A 0.2 m square card, 0.6 m below a camera looking straight down.
+//! let square = [DVec2::new(-0.1, -0.1), DVec2::new(0.1, -0.1), DVec2::new(0.1, 0.1), DVec2::new(-0.1, 0.1)];
+//! let model = BoxModel::from_polygon(&square, &BoxModelConfig::default())?;
+//! let k = Intrinsics::kinect_v1();
+//! let pose = DAffine3::from_translation(DVec3::new(0.0, 0.0, 0.6)) * DAffine3::from_rotation_x(std::f64::consts::PI);
+//! // Its image: card-coloured where the square projects, table elsewhere.
+//! let image = image::RgbImage::from_fn(k.width, k.height, |u, v| {
+//!     let (x, y) = ((u as f64 + 0.5 - k.cx as f64) * 0.6 / k.fx as f64, (v as f64 + 0.5 - k.cy as f64) * 0.6 / k.fy as f64);
+//!     if x.abs() < 0.1 && y.abs() < 0.1 { image::Rgb([210, 60, 40]) } else { image::Rgb([40, 90, 60]) }
+//! });
+//! let config = FitnessConfig::default();
+//! let frame = FrameFeatures::new(&image, &config)?;
+//! let colour = ColourModel::from_state(&frame, &model, &k, &pose, &[], &config)?;
+//! let fitness = Fitness::new(&model, colour, &config)?;
+//! let right = fitness.boxfit(&frame, &k, &pose, &[])?;
+//! let shifted = DAffine3::from_translation(DVec3::new(0.03, 0.0, 0.0)) * pose;
+//! assert!(right > 0.9 && fitness.boxfit(&frame, &k, &shifted, &[])? < right - 0.2);
+//! # Ok::<(), amb_boxmodel::BoxModelError>(())
+//! ```
+
+use amb_hw::Intrinsics;
+use glam::{DAffine3, DVec2, DVec3};
+use image::{GrayImage, RgbImage};
+
+use crate::BoxModelError;
+use crate::model::BoxModel;
+
+/// Parameters of the fitness functions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitnessConfig {
+    /// λ of eq. 6.5, the weight of `colourfit`. Thesis: 0.3.
+    pub lambda: f64,
+    /// η of eq. 6.7, the weight of the outside histogram. Thesis: 1.5.
+    pub eta: f64,
+    /// Search distance along each projected normal, in model space (m):
+    /// `Dᵢ` of eq. 6.6 is its projection. Thesis: 2.5 cm.
+    pub search_m: f64,
+    /// Canny's low and high hysteresis thresholds (imageproc's gradient
+    /// scale, at most 1140).
+    pub canny: (f32, f32),
+    /// Hue bins of the histograms (over 360°).
+    pub hue_bins: usize,
+    /// Saturation bins of the histograms (over [0, 1]).
+    pub saturation_bins: usize,
+    /// Spacing of the interior sample points in each face (m).
+    pub interior_spacing_m: f64,
+    /// At most this many interior sample points (the spacing grows to fit).
+    pub max_interior_samples: usize,
+    /// Distance of the exterior sample points outside the edge, along the
+    /// edge normals (m).
+    pub exterior_offset_m: f64,
+    /// Every this-many-th edge point gets an exterior sample point.
+    pub exterior_stride: usize,
+}
+
+impl Default for FitnessConfig {
+    fn default() -> Self {
+        Self {
+            lambda: 0.3,
+            eta: 1.5,
+            search_m: 0.025,
+            canny: (15.0, 40.0),
+            hue_bins: 18,
+            saturation_bins: 8,
+            interior_spacing_m: 0.01,
+            max_interior_samples: 600,
+            exterior_offset_m: 0.015,
+            exterior_stride: 2,
+        }
+    }
+}
+
+impl FitnessConfig {
+    fn validate(&self) -> Result<(), BoxModelError> {
+        let bad = |field: &'static str, value: f64, reason: &'static str| {
+            Err(BoxModelError::InvalidFitnessConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        if !(0.0..=1.0).contains(&self.lambda) {
+            return bad("lambda", self.lambda, "must be in [0, 1]");
+        }
+        if !(self.eta.is_finite() && self.eta >= 0.0) {
+            return bad("eta", self.eta, "must be finite and ≥ 0");
+        }
+        for (field, v) in [
+            ("search_m", self.search_m),
+            ("interior_spacing_m", self.interior_spacing_m),
+            ("exterior_offset_m", self.exterior_offset_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, v, "must be finite and > 0");
+            }
+        }
+        if !(self.canny.0 >= 0.0 && self.canny.0 <= self.canny.1 && self.canny.1.is_finite()) {
+            return bad(
+                "canny",
+                self.canny.0 as f64,
+                "needs 0 ≤ low ≤ high, both finite",
+            );
+        }
+        for (field, v) in [
+            ("hue_bins", self.hue_bins),
+            ("saturation_bins", self.saturation_bins),
+            ("max_interior_samples", self.max_interior_samples),
+            ("exterior_stride", self.exterior_stride),
+        ] {
+            if v == 0 || v > 4096 {
+                return bad(field, v as f64, "must be in 1..=4096");
+            }
+        }
+        Ok(())
+    }
+
+    fn bins(&self) -> usize {
+        self.hue_bins * self.saturation_bins
+    }
+}
+
+/// What an image contributes to the fitness (computed once per image):
+/// Canny edgels with their unit gradient directions `ô`, and the
+/// hue–saturation bin of every pixel.
+#[derive(Debug, Clone)]
+pub struct FrameFeatures {
+    width: u32,
+    height: u32,
+    /// Unit gradient direction at edgels, `None` elsewhere; row-major.
+    edgels: Vec<Option<[f32; 2]>>,
+    /// Histogram bin of each pixel, row-major.
+    bins: Vec<u16>,
+    bin_count: usize,
+}
+
+impl FrameFeatures {
+    /// Edgels (Canny on the luminance, `imageproc`) with Sobel gradient
+    /// directions, and hue–saturation bins (HSV, value ignored: resilient to
+    /// illumination, as the thesis says).
+    ///
+    /// # Errors
+    /// [`BoxModelError::EmptyImage`] for an image without pixels;
+    /// [`BoxModelError::InvalidFitnessConfig`].
+    pub fn new(image: &RgbImage, config: &FitnessConfig) -> Result<Self, BoxModelError> {
+        config.validate()?;
+        let (w, h) = image.dimensions();
+        if w == 0 || h == 0 {
+            return Err(BoxModelError::EmptyImage {
+                width: w,
+                height: h,
+                expected_width: w.max(1),
+                expected_height: h.max(1),
+            });
+        }
+        let grey = GrayImage::from_fn(w, h, |u, v| {
+            let p = image.get_pixel(u, v).0;
+            image::Luma([
+                (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32).round() as u8,
+            ])
+        });
+        let edges = imageproc::edges::canny(&grey, config.canny.0, config.canny.1);
+        let gx = imageproc::gradients::horizontal_sobel(&grey);
+        let gy = imageproc::gradients::vertical_sobel(&grey);
+        let edgels = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                if edges.get_pixel(u, v).0[0] == 0 {
+                    return None;
+                }
+                let (x, y) = (
+                    gx.get_pixel(u, v).0[0] as f32,
+                    gy.get_pixel(u, v).0[0] as f32,
+                );
+                let len = (x * x + y * y).sqrt();
+                (len > 0.0).then(|| [x / len, y / len])
+            })
+            .collect();
+        let bins = image.pixels().map(|p| hs_bin(p.0, config) as u16).collect();
+        Ok(Self {
+            width: w,
+            height: h,
+            edgels,
+            bins,
+            bin_count: config.bins(),
+        })
+    }
+
+    /// Image width (pixels).
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Image height (pixels).
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Number of edgels.
+    pub fn edgel_count(&self) -> usize {
+        self.edgels.iter().filter(|e| e.is_some()).count()
+    }
+
+    /// The pixel (column, row) containing continuous image point `p`, if
+    /// inside the image.
+    fn pixel(&self, p: DVec2) -> Option<usize> {
+        (p.x >= 0.0 && p.y >= 0.0 && p.x < self.width as f64 && p.y < self.height as f64)
+            .then(|| p.y as usize * self.width as usize + p.x as usize)
+    }
+}
+
+/// The hue–saturation bin of an RGB colour.
+fn hs_bin(p: [u8; 3], config: &FitnessConfig) -> usize {
+    let (r, g, b) = (p[0] as f32, p[1] as f32, p[2] as f32);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let delta = max - min;
+    let saturation = if max > 0.0 { delta / max } else { 0.0 };
+    let hue = if delta <= 0.0 {
+        0.0
+    } else if max == r {
+        60.0 * ((g - b) / delta).rem_euclid(6.0)
+    } else if max == g {
+        60.0 * ((b - r) / delta + 2.0)
+    } else {
+        60.0 * ((r - g) / delta + 4.0)
+    };
+    let hb = ((hue / 360.0 * config.hue_bins as f32) as usize).min(config.hue_bins - 1);
+    let sb =
+        ((saturation * config.saturation_bins as f32) as usize).min(config.saturation_bins - 1);
+    hb * config.saturation_bins + sb
+}
+
+/// Normalised Hellinger distance (eqs. 6.8–6.9) of two histograms of the
+/// same length; 1 when either is empty.
+pub fn hellinger(h1: &[f64], h2: &[f64]) -> f64 {
+    let (s1, s2): (f64, f64) = (h1.iter().sum(), h2.iter().sum());
+    if !(s1 > 0.0 && s2 > 0.0) || h1.len() != h2.len() {
+        return 1.0;
+    }
+    // sqrt(H̄₁ H̄₂ B²) = sqrt(Σ H₁ · Σ H₂).
+    let bc: f64 = h1.iter().zip(h2).map(|(a, b)| (a * b).sqrt()).sum::<f64>() / (s1 * s2).sqrt();
+    (1.0 - bc).max(0.0).sqrt()
+}
+
+/// `B`, the hue–saturation histogram of a box (6.4.2.2). The thesis built
+/// it from frames in which the box had been marked by hand; here it is
+/// built from any frame and a state known to be right (e.g. the outline
+/// image with the pose it gave).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColourModel {
+    histogram: Vec<f64>,
+}
+
+impl ColourModel {
+    /// A model from a histogram (bin `h · saturation_bins + s`).
+    ///
+    /// # Errors
+    /// [`BoxModelError::EmptyHistogram`] if it has no positive count or a
+    /// negative or non-finite one.
+    pub fn from_histogram(histogram: Vec<f64>) -> Result<Self, BoxModelError> {
+        if histogram.iter().any(|v| !(v.is_finite() && *v >= 0.0))
+            || !(histogram.iter().sum::<f64>() > 0.0)
+        {
+            return Err(BoxModelError::EmptyHistogram);
+        }
+        Ok(Self { histogram })
+    }
+
+    /// The histogram of the interior sample points of `model` in state
+    /// (`camera_from_box`, `angles`) in `frame`.
+    ///
+    /// # Errors
+    /// [`BoxModelError::EmptyHistogram`] if no sample point falls in the
+    /// image; the errors of [`BoxModel::face_motions`].
+    pub fn from_state(
+        frame: &FrameFeatures,
+        model: &BoxModel,
+        intrinsics: &Intrinsics,
+        camera_from_box: &DAffine3,
+        angles: &[f64],
+        config: &FitnessConfig,
+    ) -> Result<Self, BoxModelError> {
+        config.validate()?;
+        let samples = Samples::new(model, config)?;
+        let motions = posed_motions(model, camera_from_box, angles)?;
+        let mut histogram = vec![0.0; config.bins()];
+        samples.interior_histogram(frame, intrinsics, &motions, &mut histogram);
+        Self::from_histogram(histogram)
+    }
+
+    /// The histogram (bin `h · saturation_bins + s`).
+    pub fn histogram(&self) -> &[f64] {
+        &self.histogram
+    }
+}
+
+/// The model's sample points in canonical (flat) coordinates, by face.
+#[derive(Debug, Clone)]
+struct Samples {
+    /// (face, point) inside the faces.
+    interior: Vec<(usize, DVec3)>,
+    /// (face, point) just outside the outline along the edge normals.
+    exterior: Vec<(usize, DVec3)>,
+}
+
+impl Samples {
+    fn new(model: &BoxModel, config: &FitnessConfig) -> Result<Self, BoxModelError> {
+        let points = model.edge_points();
+        let normals = model.normals();
+        let faces: Vec<Vec<DVec2>> = model
+            .faces()
+            .iter()
+            .map(|f| f.boundary.iter().map(|&i| points[i]).collect())
+            .collect();
+        let (lo, hi) = points.iter().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let area: f64 = faces.iter().map(|f| polygon_area(f).abs()).sum();
+        let spacing = config
+            .interior_spacing_m
+            .max((area / config.max_interior_samples as f64).sqrt());
+        let mut interior = Vec::new();
+        let mut y = lo.y + 0.5 * spacing;
+        while y < hi.y {
+            let mut x = lo.x + 0.5 * spacing;
+            while x < hi.x {
+                let p = DVec2::new(x, y);
+                if let Some(f) = faces.iter().position(|f| point_in_polygon(p, f)) {
+                    interior.push((f, p.extend(0.0)));
+                }
+                x += spacing;
+            }
+            y += spacing;
+        }
+        let exterior = (0..points.len())
+            .step_by(config.exterior_stride)
+            .filter_map(|i| {
+                let face = model.face_of(i)?;
+                Some((
+                    face,
+                    (points[i] + config.exterior_offset_m * normals[i]).extend(0.0),
+                ))
+            })
+            .collect();
+        Ok(Self { interior, exterior })
+    }
+
+    fn interior_histogram(
+        &self,
+        frame: &FrameFeatures,
+        k: &Intrinsics,
+        motions: &[DAffine3],
+        histogram: &mut [f64],
+    ) {
+        accumulate(&self.interior, frame, k, motions, histogram);
+    }
+
+    fn exterior_histogram(
+        &self,
+        frame: &FrameFeatures,
+        k: &Intrinsics,
+        motions: &[DAffine3],
+        histogram: &mut [f64],
+    ) {
+        accumulate(&self.exterior, frame, k, motions, histogram);
+    }
+}
+
+fn accumulate(
+    points: &[(usize, DVec3)],
+    frame: &FrameFeatures,
+    k: &Intrinsics,
+    motions: &[DAffine3],
+    histogram: &mut [f64],
+) {
+    for (face, p) in points {
+        if let Some(px) = project(k, motions[*face].transform_point3(*p))
+            && let Some(i) = frame.pixel(px)
+        {
+            histogram[frame.bins[i] as usize] += 1.0;
+        }
+    }
+}
+
+/// Pinhole projection (eqs. 6.3–6.4) of a camera-frame point (m) to
+/// continuous pixel coordinates; `None` behind or too near the camera.
+pub fn project(k: &Intrinsics, p: DVec3) -> Option<DVec2> {
+    (p.z > 1e-3).then(|| {
+        DVec2::new(
+            k.fx as f64 * p.x / p.z + k.cx as f64,
+            k.fy as f64 * p.y / p.z + k.cy as f64,
+        )
+    })
+}
+
+/// Camera-frame motion of each face's canonical points.
+fn posed_motions(
+    model: &BoxModel,
+    camera_from_box: &DAffine3,
+    angles: &[f64],
+) -> Result<Vec<DAffine3>, BoxModelError> {
+    if !(camera_from_box.matrix3.is_finite() && camera_from_box.translation.is_finite()) {
+        return Err(BoxModelError::NonFinitePose);
+    }
+    Ok(model
+        .face_motions(angles)?
+        .into_iter()
+        .map(|m| *camera_from_box * m)
+        .collect())
+}
+
+/// The fitness of box states (eqs. 6.5–6.9) for one box model.
+#[derive(Debug, Clone)]
+pub struct Fitness<'a> {
+    model: &'a BoxModel,
+    colour: ColourModel,
+    samples: Samples,
+    config: FitnessConfig,
+}
+
+/// The three scores of a state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scores {
+    /// eq. 6.6, in [0, 1].
+    pub edgefit: f64,
+    /// eq. 6.7, in [0, 1].
+    pub colourfit: f64,
+    /// eq. 6.5, in [0, 1].
+    pub boxfit: f64,
+    /// V, the edge points that projected into the image.
+    pub projected: usize,
+}
+
+impl<'a> Fitness<'a> {
+    /// The fitness of `model`'s states with colour model `colour`.
+    ///
+    /// # Errors
+    /// [`BoxModelError::InvalidFitnessConfig`];
+    /// [`BoxModelError::HistogramSize`] if `colour` has a different number
+    /// of bins than `config`.
+    pub fn new(
+        model: &'a BoxModel,
+        colour: ColourModel,
+        config: &FitnessConfig,
+    ) -> Result<Self, BoxModelError> {
+        config.validate()?;
+        if colour.histogram.len() != config.bins() {
+            return Err(BoxModelError::HistogramSize {
+                expected: config.bins(),
+                got: colour.histogram.len(),
+            });
+        }
+        Ok(Self {
+            model,
+            colour,
+            samples: Samples::new(model, config)?,
+            config: config.clone(),
+        })
+    }
+
+    /// The box model.
+    pub fn model(&self) -> &BoxModel {
+        self.model
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &FitnessConfig {
+        &self.config
+    }
+
+    /// eq. 6.5 for state (`camera_from_box`, `angles`) in `frame`, seen
+    /// through `intrinsics`.
+    ///
+    /// # Errors
+    /// [`BoxModelError::NonFinitePose`], the errors of
+    /// [`BoxModel::face_motions`], [`BoxModelError::FrameSize`] when the
+    /// frame is not the intrinsics' size, [`BoxModelError::HistogramSize`]
+    /// when the frame's features were made with other histogram bins.
+    pub fn boxfit(
+        &self,
+        frame: &FrameFeatures,
+        intrinsics: &Intrinsics,
+        camera_from_box: &DAffine3,
+        angles: &[f64],
+    ) -> Result<f64, BoxModelError> {
+        Ok(self
+            .scores(frame, intrinsics, camera_from_box, angles)?
+            .boxfit)
+    }
+
+    /// eqs. 6.5–6.7 for a state, each term reported.
+    ///
+    /// # Errors
+    /// As [`Fitness::boxfit`].
+    pub fn scores(
+        &self,
+        frame: &FrameFeatures,
+        intrinsics: &Intrinsics,
+        camera_from_box: &DAffine3,
+        angles: &[f64],
+    ) -> Result<Scores, BoxModelError> {
+        if frame.width != intrinsics.width || frame.height != intrinsics.height {
+            return Err(BoxModelError::FrameSize {
+                width: frame.width,
+                height: frame.height,
+                expected_width: intrinsics.width,
+                expected_height: intrinsics.height,
+            });
+        }
+        if frame.bin_count != self.config.bins() {
+            return Err(BoxModelError::HistogramSize {
+                expected: self.config.bins(),
+                got: frame.bin_count,
+            });
+        }
+        let motions = posed_motions(self.model, camera_from_box, angles)?;
+        let (edgefit, projected) = self.edgefit_with(frame, intrinsics, &motions);
+        let colourfit = self.colourfit_with(frame, intrinsics, &motions);
+        let l = self.config.lambda;
+        Ok(Scores {
+            edgefit,
+            colourfit,
+            boxfit: (1.0 - l) * edgefit + l * colourfit,
+            projected,
+        })
+    }
+
+    /// eq. 6.6 and V.
+    fn edgefit_with(
+        &self,
+        frame: &FrameFeatures,
+        k: &Intrinsics,
+        motions: &[DAffine3],
+    ) -> (f64, usize) {
+        let points = self.model.edge_points();
+        let normals = self.model.normals();
+        let mut sum = 0.0;
+        let mut v = 0;
+        for (i, (p, n)) in points.iter().zip(normals).enumerate() {
+            let Some(face) = self.model.face_of(i) else {
+                continue;
+            };
+            let m = &motions[face];
+            let p3 = m.transform_point3(p.extend(0.0));
+            let n3 = m.transform_vector3(n.extend(0.0));
+            let (Some(at), Some(reach)) =
+                (project(k, p3), project(k, p3 + self.config.search_m * n3))
+            else {
+                continue;
+            };
+            if frame.pixel(at).is_none() {
+                continue;
+            }
+            v += 1;
+            let offset = reach - at;
+            let d_max = offset.length();
+            if !(d_max >= 1.0) {
+                continue; // seen edge-on: no search line
+            }
+            let dir = offset / d_max;
+            // The nearest edgel along ±n̂', in 1 px steps.
+            let steps = d_max.floor() as usize;
+            let found = (0..=steps).find_map(|s| {
+                [1.0, -1.0].iter().find_map(|&sign| {
+                    let q = at + sign * s as f64 * dir;
+                    let o = frame.edgels[frame.pixel(q)?]?;
+                    Some((s as f64, o))
+                })
+            });
+            if let Some((d, o)) = found {
+                let dot = dir.x * o[0] as f64 + dir.y * o[1] as f64;
+                sum += ((1.0 - d / d_max) * dot).abs();
+            }
+        }
+        (if v > 0 { sum / v as f64 } else { 0.0 }, v)
+    }
+
+    /// eq. 6.7: 0 when no interior sample point is in the image; `d(B, E)`
+    /// counts as 0 when no exterior one is.
+    fn colourfit_with(&self, frame: &FrameFeatures, k: &Intrinsics, motions: &[DAffine3]) -> f64 {
+        let bins = self.config.bins();
+        let mut inside = vec![0.0; bins];
+        let mut outside = vec![0.0; bins];
+        self.samples
+            .interior_histogram(frame, k, motions, &mut inside);
+        self.samples
+            .exterior_histogram(frame, k, motions, &mut outside);
+        if inside.iter().sum::<f64>() == 0.0 {
+            return 0.0;
+        }
+        let d_in = hellinger(&self.colour.histogram, &inside);
+        let d_out = if outside.iter().sum::<f64>() > 0.0 {
+            hellinger(&self.colour.histogram, &outside)
+        } else {
+            0.0
+        };
+        let eta = self.config.eta;
+        (1.0 - d_in + eta * d_out) / (1.0 + eta)
+    }
+}
+
+fn polygon_area(p: &[DVec2]) -> f64 {
+    let n = p.len();
+    0.5 * (0..n).map(|i| p[i].perp_dot(p[(i + 1) % n])).sum::<f64>()
+}
+
+fn point_in_polygon(p: DVec2, poly: &[DVec2]) -> bool {
+    let n = poly.len();
+    let mut c = false;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
+            c = !c;
+        }
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hellinger_is_zero_for_proportional_histograms_and_one_for_disjoint_ones() {
+        assert!(hellinger(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]).abs() < 1e-12);
+        assert!((hellinger(&[1.0, 0.0], &[0.0, 5.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(hellinger(&[0.0, 0.0], &[1.0, 1.0]), 1.0);
+        let d = hellinger(&[1.0, 1.0], &[1.0, 0.0]);
+        assert!(d > 0.0 && d < 1.0);
+    }
+
+    #[test]
+    fn hue_and_saturation_bins_follow_hsv() {
+        let c = FitnessConfig::default();
+        // Pure red: hue 0, saturation 1 → bin 0 · 8 + 7.
+        assert_eq!(hs_bin([255, 0, 0], &c), 7);
+        // Grey: saturation 0, hue 0.
+        assert_eq!(hs_bin([128, 128, 128], &c), 0);
+        // Pure blue: hue 240° → bin 12 of 18.
+        assert_eq!(hs_bin([0, 0, 255], &c), 12 * 8 + 7);
+    }
+}
