@@ -308,4 +308,25 @@ pub enum BoxModelError {
         /// The intrinsics' height (pixels).
         expected_height: u32,
     },
+
+    // ---- tracking (`track`) ----
+    /// A field of [`TrackerConfig`](crate::track::TrackerConfig) is out of
+    /// its documented range.
+    #[error("TrackerConfig::{field} = {value} is invalid: {reason}")]
+    InvalidTrackerConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// A hinge index the model does not have.
+    #[error("hinge {index} does not exist: the model has {hinges} hinges")]
+    NoSuchHinge {
+        /// The index given.
+        index: usize,
+        /// Hinges in the model.
+        hinges: usize,
+    },
 }

@@ -452,6 +452,17 @@ pub struct Fitness<'a> {
     config: FitnessConfig,
 }
 
+/// An edge point matched to an edgel ([`Fitness::edge_matches`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeMatch {
+    /// The edge point's index.
+    pub point: usize,
+    /// The edgel's signed distance along the projected normal (pixels).
+    pub signed_px: f64,
+    /// The projected unit normal n̂'.
+    pub dir: DVec2,
+}
+
 /// The three scores of a state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scores {
@@ -597,16 +608,113 @@ impl<'a> Fitness<'a> {
             let found = (0..=steps).find_map(|s| {
                 [1.0, -1.0].iter().find_map(|&sign| {
                     let q = at + sign * s as f64 * dir;
-                    let o = frame.edgels[frame.pixel(q)?]?;
-                    Some((s as f64, o))
+                    let i = frame.pixel(q)?;
+                    let o = frame.edgels[i]?;
+                    Some((i, o))
                 })
             });
-            if let Some((d, o)) = found {
+            if let Some((i, o)) = found {
+                // dᵢ: the edgel's centre's distance along n̂' (continuous,
+                // so that the fitness varies smoothly with the state).
+                let w = frame.width as usize;
+                let centre = DVec2::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                let d = (centre - at).dot(dir).abs().min(d_max);
                 let dot = dir.x * o[0] as f64 + dir.y * o[1] as f64;
                 sum += ((1.0 - d / d_max) * dot).abs();
             }
         }
         (if v > 0 { sum / v as f64 } else { 0.0 }, v)
+    }
+
+    /// The edge points of a state projected into the image (pixels;
+    /// `None` behind the camera), for the tracker's least-squares edge
+    /// refinement.
+    ///
+    /// # Errors
+    /// [`BoxModelError::NonFinitePose`], the errors of
+    /// [`BoxModel::face_motions`].
+    pub fn project_edge_points(
+        &self,
+        k: &Intrinsics,
+        camera_from_box: &DAffine3,
+        angles: &[f64],
+    ) -> Result<Vec<Option<DVec2>>, BoxModelError> {
+        let motions = posed_motions(self.model, camera_from_box, angles)?;
+        Ok(self
+            .model
+            .edge_points()
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let face = self.model.face_of(i)?;
+                project(k, motions[face].transform_point3(p.extend(0.0)))
+            })
+            .collect())
+    }
+
+    /// Beyond the thesis: each projected edge point's nearest edgel along
+    /// its projected normal (within `Dᵢ`, as in eq. 6.6) among those whose
+    /// gradient direction is within `acos(min_cos)` of the normal, as a
+    /// signed distance along the normal (pixels, edgel centre minus the
+    /// projection). The tracker's least-squares edge refinement (in the
+    /// manner of Drummond & Cipolla 2002) drives these to zero.
+    ///
+    /// # Errors
+    /// As [`Fitness::boxfit`].
+    pub fn edge_matches(
+        &self,
+        frame: &FrameFeatures,
+        k: &Intrinsics,
+        camera_from_box: &DAffine3,
+        angles: &[f64],
+        min_cos: f64,
+    ) -> Result<Vec<EdgeMatch>, BoxModelError> {
+        self.scores(frame, k, camera_from_box, angles)?;
+        let motions = posed_motions(self.model, camera_from_box, angles)?;
+        let w = frame.width as usize;
+        let mut out = Vec::new();
+        for (i, (p, n)) in self
+            .model
+            .edge_points()
+            .iter()
+            .zip(self.model.normals())
+            .enumerate()
+        {
+            let Some(face) = self.model.face_of(i) else {
+                continue;
+            };
+            let m = &motions[face];
+            let p3 = m.transform_point3(p.extend(0.0));
+            let n3 = m.transform_vector3(n.extend(0.0));
+            let (Some(at), Some(reach)) =
+                (project(k, p3), project(k, p3 + self.config.search_m * n3))
+            else {
+                continue;
+            };
+            let offset = reach - at;
+            let d_max = offset.length();
+            if frame.pixel(at).is_none() || !(d_max >= 1.0) {
+                continue;
+            }
+            let dir = offset / d_max;
+            let found = (0..=d_max.floor() as usize).find_map(|s| {
+                [1.0, -1.0].iter().find_map(|&sign| {
+                    let q = at + sign * s as f64 * dir;
+                    let idx = frame.pixel(q)?;
+                    let o = frame.edgels[idx]?;
+                    ((dir.x * o[0] as f64 + dir.y * o[1] as f64).abs() >= min_cos).then_some(idx)
+                })
+            });
+            if let Some(idx) = found {
+                let centre = DVec2::new((idx % w) as f64 + 0.5, (idx / w) as f64 + 0.5);
+                out.push(EdgeMatch {
+                    point: i,
+                    signed_px: (centre - at).dot(dir),
+                    dir,
+                });
+            }
+        }
+        Ok(out)
     }
 
     /// eq. 6.7: 0 when no interior sample point is in the image; `d(B, E)`

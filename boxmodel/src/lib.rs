@@ -39,5 +39,6 @@ mod error;
 pub mod fitness;
 pub mod model;
 pub mod outline;
+pub mod track;
 
 pub use error::BoxModelError;
