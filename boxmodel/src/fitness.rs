@@ -152,16 +152,35 @@ impl FitnessConfig {
     }
 }
 
+/// A rectangle of an image (pixels): columns `x..x + width`, rows
+/// `y..y + height`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Roi {
+    /// First column.
+    pub x: u32,
+    /// First row.
+    pub y: u32,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
 /// What an image contributes to the fitness (computed once per image):
 /// Canny edgels with their unit gradient directions `ô`, and the
-/// hue–saturation bin of every pixel.
+/// hue–saturation bin of every pixel, inside a region of interest (the
+/// whole image, or where the tracked box can be: [`BoxTracker::roi`]
+/// (crate::track::BoxTracker::roi)). Outside it there are no edgels and no
+/// colour samples.
 #[derive(Debug, Clone)]
 pub struct FrameFeatures {
     width: u32,
     height: u32,
-    /// Unit gradient direction at edgels, `None` elsewhere; row-major.
+    roi: Roi,
+    /// Unit gradient direction at edgels, `None` elsewhere; row-major in
+    /// the region.
     edgels: Vec<Option<[f32; 2]>>,
-    /// Histogram bin of each pixel, row-major.
+    /// Histogram bin of each pixel, row-major in the region.
     bins: Vec<u16>,
     bin_count: usize,
 }
@@ -169,12 +188,26 @@ pub struct FrameFeatures {
 impl FrameFeatures {
     /// Edgels (Canny on the luminance, `imageproc`) with Sobel gradient
     /// directions, and hue–saturation bins (HSV, value ignored: resilient to
-    /// illumination, as the thesis says).
+    /// illumination, as the thesis says), over the whole image.
     ///
     /// # Errors
     /// [`BoxModelError::EmptyImage`] for an image without pixels;
     /// [`BoxModelError::InvalidFitnessConfig`].
     pub fn new(image: &RgbImage, config: &FitnessConfig) -> Result<Self, BoxModelError> {
+        Self::in_region(image, config, None)
+    }
+
+    /// As [`FrameFeatures::new`], inside `roi` only (clipped to the image;
+    /// `None` is the whole image). Canny's blur and hysteresis see the
+    /// region alone, so give it a few pixels of margin.
+    ///
+    /// # Errors
+    /// As [`FrameFeatures::new`].
+    pub fn in_region(
+        image: &RgbImage,
+        config: &FitnessConfig,
+        roi: Option<Roi>,
+    ) -> Result<Self, BoxModelError> {
         config.validate()?;
         let (w, h) = image.dimensions();
         if w == 0 || h == 0 {
@@ -185,33 +218,66 @@ impl FrameFeatures {
                 expected_height: h.max(1),
             });
         }
-        let grey = GrayImage::from_fn(w, h, |u, v| {
-            let p = image.get_pixel(u, v).0;
-            image::Luma([
-                (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32).round() as u8,
-            ])
-        });
-        let edges = imageproc::edges::canny(&grey, config.canny.0, config.canny.1);
-        let gx = imageproc::gradients::horizontal_sobel(&grey);
-        let gy = imageproc::gradients::vertical_sobel(&grey);
-        let edgels = (0..w * h)
-            .map(|i| {
-                let (u, v) = (i % w, i / w);
-                if edges.get_pixel(u, v).0[0] == 0 {
-                    return None;
+        let roi = match roi {
+            None => Roi {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            Some(r) => {
+                let x = r.x.min(w);
+                let y = r.y.min(h);
+                Roi {
+                    x,
+                    y,
+                    width: r.width.min(w - x),
+                    height: r.height.min(h - y),
                 }
-                let (x, y) = (
-                    gx.get_pixel(u, v).0[0] as f32,
-                    gy.get_pixel(u, v).0[0] as f32,
-                );
-                let len = (x * x + y * y).sqrt();
-                (len > 0.0).then(|| [x / len, y / len])
-            })
-            .collect();
-        let bins = image.pixels().map(|p| hs_bin(p.0, config) as u16).collect();
+            }
+        };
+        let (rw, rh) = (roi.width, roi.height);
+        let raw = image.as_raw();
+        let stride = w as usize * 3;
+        let at = |u: u32, v: u32| {
+            let o = (roi.y + v) as usize * stride + (roi.x + u) as usize * 3;
+            [raw[o], raw[o + 1], raw[o + 2]]
+        };
+        let mut grey = GrayImage::new(rw, rh);
+        let mut bins = Vec::with_capacity(rw as usize * rh as usize);
+        for v in 0..rh {
+            for u in 0..rw {
+                let p = at(u, v);
+                // Rec. 601 luma in integers (weights 77, 150, 29 of 256).
+                let y = (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8;
+                grey.put_pixel(u, v, image::Luma([y as u8]));
+                bins.push(hs_bin(p, config) as u16);
+            }
+        }
+        let edgels = if rw >= 3 && rh >= 3 {
+            let edges = imageproc::edges::canny(&grey, config.canny.0, config.canny.1);
+            let gx = imageproc::gradients::horizontal_sobel(&grey);
+            let gy = imageproc::gradients::vertical_sobel(&grey);
+            edges
+                .as_raw()
+                .iter()
+                .zip(gx.as_raw().iter().zip(gy.as_raw()))
+                .map(|(&e, (&x, &y))| {
+                    if e == 0 {
+                        return None;
+                    }
+                    let (x, y) = (x as f32, y as f32);
+                    let len = (x * x + y * y).sqrt();
+                    (len > 0.0).then(|| [x / len, y / len])
+                })
+                .collect()
+        } else {
+            vec![None; rw as usize * rh as usize]
+        };
         Ok(Self {
             width: w,
             height: h,
+            roi,
             edgels,
             bins,
             bin_count: config.bins(),
@@ -228,16 +294,36 @@ impl FrameFeatures {
         self.height
     }
 
+    /// The region the features cover.
+    pub fn roi(&self) -> Roi {
+        self.roi
+    }
+
     /// Number of edgels.
     pub fn edgel_count(&self) -> usize {
         self.edgels.iter().filter(|e| e.is_some()).count()
     }
 
-    /// The pixel (column, row) containing continuous image point `p`, if
-    /// inside the image.
+    /// Whether continuous image point `p` lies in the image.
+    fn in_image(&self, p: DVec2) -> bool {
+        p.x >= 0.0 && p.y >= 0.0 && p.x < self.width as f64 && p.y < self.height as f64
+    }
+
+    /// Index (in the region's arrays) of the pixel containing continuous
+    /// image point `p`, if inside the region.
     fn pixel(&self, p: DVec2) -> Option<usize> {
-        (p.x >= 0.0 && p.y >= 0.0 && p.x < self.width as f64 && p.y < self.height as f64)
-            .then(|| p.y as usize * self.width as usize + p.x as usize)
+        let (x, y) = (p.x - self.roi.x as f64, p.y - self.roi.y as f64);
+        (x >= 0.0 && y >= 0.0 && x < self.roi.width as f64 && y < self.roi.height as f64)
+            .then(|| y as usize * self.roi.width as usize + x as usize)
+    }
+
+    /// Image coordinates of the centre of region pixel `i`.
+    fn centre(&self, i: usize) -> DVec2 {
+        let w = self.roi.width as usize;
+        DVec2::new(
+            (i % w) as f64 + self.roi.x as f64 + 0.5,
+            (i / w) as f64 + self.roi.y as f64 + 0.5,
+        )
     }
 }
 
@@ -593,7 +679,7 @@ impl<'a> Fitness<'a> {
             else {
                 continue;
             };
-            if frame.pixel(at).is_none() {
+            if !frame.in_image(at) {
                 continue;
             }
             v += 1;
@@ -616,9 +702,7 @@ impl<'a> Fitness<'a> {
             if let Some((i, o)) = found {
                 // dᵢ: the edgel's centre's distance along n̂' (continuous,
                 // so that the fitness varies smoothly with the state).
-                let w = frame.width as usize;
-                let centre = DVec2::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-                let d = (centre - at).dot(dir).abs().min(d_max);
+                let d = (frame.centre(i) - at).dot(dir).abs().min(d_max);
                 let dot = dir.x * o[0] as f64 + dir.y * o[1] as f64;
                 sum += ((1.0 - d / d_max) * dot).abs();
             }
@@ -671,7 +755,6 @@ impl<'a> Fitness<'a> {
     ) -> Result<Vec<EdgeMatch>, BoxModelError> {
         self.scores(frame, k, camera_from_box, angles)?;
         let motions = posed_motions(self.model, camera_from_box, angles)?;
-        let w = frame.width as usize;
         let mut out = Vec::new();
         for (i, (p, n)) in self
             .model
@@ -693,7 +776,7 @@ impl<'a> Fitness<'a> {
             };
             let offset = reach - at;
             let d_max = offset.length();
-            if frame.pixel(at).is_none() || !(d_max >= 1.0) {
+            if !frame.in_image(at) || !(d_max >= 1.0) {
                 continue;
             }
             let dir = offset / d_max;
@@ -706,10 +789,9 @@ impl<'a> Fitness<'a> {
                 })
             });
             if let Some(idx) = found {
-                let centre = DVec2::new((idx % w) as f64 + 0.5, (idx / w) as f64 + 0.5);
                 out.push(EdgeMatch {
                     point: i,
-                    signed_px: (centre - at).dot(dir),
+                    signed_px: (frame.centre(idx) - at).dot(dir),
                     dir,
                 });
             }

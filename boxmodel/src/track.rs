@@ -30,7 +30,8 @@ use glam::DAffine3;
 
 use crate::BoxModelError;
 use crate::direct::{DirectConfig, minimise};
-use crate::fitness::{Fitness, FrameFeatures, Scores};
+use crate::fitness::{Fitness, FrameFeatures, Roi, Scores};
+use image::RgbImage;
 
 /// A box state `b = (E, θ)` (eq. 6.1).
 #[derive(Debug, Clone, PartialEq)]
@@ -226,6 +227,77 @@ impl<'a> BoxTracker<'a> {
     /// The fitness the tracker maximises.
     pub fn fitness(&self) -> &Fitness<'a> {
         &self.fitness
+    }
+
+    /// Where the box can be seen in the next frame: the bounding box of the
+    /// current state's projected edge points, widened by what the search
+    /// box can move them plus the fitness's reach (search distance,
+    /// exterior samples) and 4 px for Canny's blur, at the nearest edge
+    /// point's depth (pixels, not clipped to the image).
+    pub fn roi(&self) -> Roi {
+        let k = &self.intrinsics;
+        let full = Roi {
+            x: 0,
+            y: 0,
+            width: k.width,
+            height: k.height,
+        };
+        let model = self.fitness.model();
+        let Ok(motions) = model.face_motions(&self.state.angles) else {
+            return full;
+        };
+        let (mut lo, mut hi) = (
+            glam::DVec2::splat(f64::INFINITY),
+            glam::DVec2::splat(f64::NEG_INFINITY),
+        );
+        let mut z_min = f64::INFINITY;
+        let mut reach: f64 = 0.0;
+        for (i, p) in model.edge_points().iter().enumerate() {
+            let Some(face) = model.face_of(i) else {
+                continue;
+            };
+            let q = self
+                .state
+                .camera_from_box
+                .transform_point3(motions[face].transform_point3(p.extend(0.0)));
+            reach = reach.max(p.length());
+            let Some(px) = crate::fitness::project(k, q) else {
+                return full; // behind the camera: anything goes
+            };
+            lo = lo.min(px);
+            hi = hi.max(px);
+            z_min = z_min.min(q.z);
+        }
+        if !(z_min.is_finite() && lo.is_finite() && hi.is_finite()) {
+            return full;
+        }
+        let c = &self.config;
+        let f = self.fitness.config();
+        let metres = c.translation_m
+            + reach * (c.rotation_rad + c.hinge_rad)
+            + f.search_m
+            + f.exterior_offset_m;
+        let pad = k.fx.max(k.fy) as f64 * metres / z_min + 4.0;
+        let x0 = (lo.x - pad).floor().max(0.0);
+        let y0 = (lo.y - pad).floor().max(0.0);
+        let x1 = (hi.x + pad).ceil().clamp(0.0, k.width as f64);
+        let y1 = (hi.y + pad).ceil().clamp(0.0, k.height as f64);
+        Roi {
+            x: x0.min(k.width as f64) as u32,
+            y: y0.min(k.height as f64) as u32,
+            width: (x1 - x0).max(0.0) as u32,
+            height: (y1 - y0).max(0.0) as u32,
+        }
+    }
+
+    /// The features of `image` in [`BoxTracker::roi`]: what
+    /// [`BoxTracker::track`] needs, at a fraction of the cost of the whole
+    /// image.
+    ///
+    /// # Errors
+    /// As [`FrameFeatures::in_region`].
+    pub fn features(&self, image: &RgbImage) -> Result<FrameFeatures, BoxModelError> {
+        FrameFeatures::in_region(image, self.fitness.config(), Some(self.roi()))
     }
 
     /// One step of eq. 6.10 on `frame`.
