@@ -32,6 +32,7 @@
 //! ```
 
 pub mod board;
+pub mod cardboard;
 pub mod collision;
 mod error;
 mod gauss;

@@ -167,8 +167,72 @@ pub struct PrintedItem<'a> {
     pub print: &'a Print,
 }
 
+/// One straight line of a [`LineArt`]: a strip `width` wide centred on the
+/// segment `a`–`b` of a face, drawn by scaling the face's shaded colour by
+/// `reflectance` where the strip covers a pixel (anti-aliased by the exact
+/// coverage of the pixel's footprint across and along the line).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArtLine {
+    /// First end, mesh frame (x, y), metres.
+    pub a: [f32; 2],
+    /// Second end, mesh frame (x, y), metres.
+    pub b: [f32; 2],
+    /// Full width of the strip, metres.
+    pub width: f32,
+    /// Reflectance of the line relative to the face, `>= 0` (below 1
+    /// darker, above 1 lighter).
+    pub reflectance: f32,
+}
+
+/// Straight lines drawn into the shading of a planar face of a mesh: the
+/// creases, printed rules and cuts of a cardboard box
+/// ([`crate::cardboard`]). They apply to every triangle of the mesh lying
+/// in the plane `z = face_z` of the mesh frame, whichever way it faces, on
+/// top of the albedo, lighting and texture.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LineArt {
+    /// z of the face in the mesh frame, metres.
+    pub face_z: f32,
+    /// The lines.
+    pub lines: Vec<ArtLine>,
+}
+
+/// A mesh to draw with [`LineArt`] on a planar face.
+#[derive(Clone, Copy, Debug)]
+pub struct DecoratedItem<'a> {
+    /// The mesh, its pose, albedo and texture.
+    pub item: DrawItem<'a>,
+    /// The lines on it.
+    pub art: &'a LineArt,
+}
+
+/// One line of a decorated plane, as functions of the camera ray
+/// `r = (rx, ry, 1)`: signed distance across the line `d = g·r / n·r` and
+/// position along it `t = h·r / n·r` (metres, `n·r > 0`).
+#[derive(Clone, Copy, Debug)]
+struct ArtRay {
+    g: Vec3A,
+    h: Vec3A,
+    half_width: f32,
+    length: f32,
+    reflectance: f32,
+}
+
+/// A decorated plane: its normal (oriented so that `n·r > 0` for rays that
+/// see it) and its lines, `art_rays[first..first + count]`.
+#[derive(Clone, Copy, Debug)]
+struct ArtPlane {
+    n: Vec3A,
+    /// z of the decorated face in the mesh frame.
+    face_z: f32,
+    first: u32,
+    count: u32,
+}
+
 /// No print on a triangle.
 const NO_PRINT: u32 = u32::MAX;
+/// No line art on a triangle.
+const NO_ART: u32 = u32::MAX;
 
 /// Sub-samples of a printed pixel that straddles a cell edge: a Fibonacci
 /// lattice, sample `i` at `((i + ½) / N, frac(i · G / N + ½ / N))` of the
@@ -206,6 +270,8 @@ struct TriInfo {
     tex_v0: f32,
     /// Index into `Renderer::print_planes`, or `NO_PRINT`.
     print: u32,
+    /// Index into `Renderer::art_planes`, or `NO_ART`.
+    art: u32,
 }
 
 /// Output of one render: ideal (noise-free) depth, incidence and colour.
@@ -232,6 +298,8 @@ pub struct Renderer {
     cam_verts: Vec<Vec3A>,
     prints: Vec<Print>,
     print_planes: Vec<PrintPlane>,
+    art_planes: Vec<ArtPlane>,
+    art_rays: Vec<ArtRay>,
     texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
     /// `(u − cx) / fx` for every column `u`.
     ray_x: Vec<f32>,
@@ -255,6 +323,8 @@ impl Renderer {
             cam_verts: Vec::new(),
             prints: Vec::new(),
             print_planes: Vec::new(),
+            art_planes: Vec::new(),
+            art_rays: Vec::new(),
             texture: value_noise_texture(0x5eed_7e47),
             ray_x: (0..intrinsics.width)
                 .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
@@ -304,6 +374,18 @@ impl Renderer {
         printed: &[PrintedItem<'_>],
         light_in_camera: Vec3,
     ) {
+        self.rasterise_decorated(items, printed, &[], light_in_camera);
+    }
+
+    /// [`Renderer::rasterise_printed`] with `decorated` items as well, whose
+    /// planar faces carry [`LineArt`] over their texture.
+    pub fn rasterise_decorated(
+        &mut self,
+        items: &[DrawItem<'_>],
+        printed: &[PrintedItem<'_>],
+        decorated: &[DecoratedItem<'_>],
+        light_in_camera: Vec3,
+    ) {
         let n = self.intrinsics.pixel_count();
         self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
         self.inv_z.clear();
@@ -313,18 +395,71 @@ impl Renderer {
         self.tris.clear();
         self.prints.clear();
         self.print_planes.clear();
+        self.art_planes.clear();
+        self.art_rays.clear();
         for item in items {
-            self.draw(item, None);
+            self.draw(item, None, NO_ART);
         }
         for p in printed {
             self.prints.push(p.print.clone());
-            self.draw(&p.item, Some(self.prints.len() as u32 - 1));
+            self.draw(&p.item, Some(self.prints.len() as u32 - 1), NO_ART);
         }
+        for d in decorated {
+            let art = self.add_art_plane(d);
+            self.draw(&d.item, None, art);
+        }
+    }
+
+    /// Precomputes the ray functions of a decorated item's lines; returns
+    /// the index of its plane, or `NO_ART` if it has no lines.
+    fn add_art_plane(&mut self, d: &DecoratedItem<'_>) -> u32 {
+        if d.art.lines.is_empty() {
+            return NO_ART;
+        }
+        let m = d.item.camera_from_mesh;
+        let mesh_from_camera = m.inverse();
+        let rot_t = mesh_from_camera.matrix3.transpose();
+        let (row0, row1) = (rot_t.x_axis, rot_t.y_axis);
+        let tr = mesh_from_camera.translation;
+        // Plane n·p = dist in the camera frame; p = r·dist / (n·r) on it, so
+        // face x = (row0·p + tr.x) = ((row0·dist + n·tr.x)·r) / (n·r).
+        let mut n = m.matrix3 * Vec3A::Z;
+        let mut dist = n.dot(m.transform_point3a(Vec3A::new(0.0, 0.0, d.art.face_z)));
+        if dist < 0.0 {
+            // Orient n so that n·r > 0 for rays that reach the plane.
+            n = -n;
+            dist = -dist;
+        }
+        let fa = row0 * dist + n * tr.x;
+        let fb = row1 * dist + n * tr.y;
+        let first = self.art_rays.len() as u32;
+        for l in &d.art.lines {
+            let (a, b) = (glam::Vec2::from(l.a), glam::Vec2::from(l.b));
+            let length = a.distance(b);
+            let Some(dir) = (b - a).try_normalize() else {
+                continue;
+            };
+            let normal = dir.perp();
+            self.art_rays.push(ArtRay {
+                g: fa * normal.x + fb * normal.y - n * normal.dot(a),
+                h: fa * dir.x + fb * dir.y - n * dir.dot(a),
+                half_width: 0.5 * l.width.max(0.0),
+                length,
+                reflectance: l.reflectance.max(0.0),
+            });
+        }
+        self.art_planes.push(ArtPlane {
+            n,
+            face_z: d.art.face_z,
+            first,
+            count: self.art_rays.len() as u32 - first,
+        });
+        self.art_planes.len() as u32 - 1
     }
 
     /// Adds one mesh's triangles to the z-buffer; `print` indexes
     /// `self.prints` for a printed mesh.
-    fn draw(&mut self, item: &DrawItem<'_>, print: Option<u32>) {
+    fn draw(&mut self, item: &DrawItem<'_>, print: Option<u32>, art: u32) {
         let m = item.mesh;
         self.cam_verts.clear();
         self.cam_verts.extend(
@@ -340,6 +475,10 @@ impl Renderer {
         let seed_off = (item.texture_seed % 97) as f32 * 0.173;
         let (k, far) = (self.intrinsics, 1e4f32);
         let (w, h) = (k.width as f32, k.height as f32);
+        let art_z = self
+            .art_planes
+            .get(art as usize)
+            .map_or(f32::NAN, |p| p.face_z);
         for t in &m.triangles {
             let a = self.cam_verts[t[0] as usize];
             let b = self.cam_verts[t[1] as usize];
@@ -416,6 +555,14 @@ impl Renderer {
                 tex_v: rows[iv] / TEXEL_M,
                 tex_v0: tr[iv] / TEXEL_M + seed_off * 61.0,
                 print: print_plane,
+                art: if art != NO_ART
+                    && n_mesh.z.abs() > 0.999
+                    && (m.positions[t[0] as usize].z - art_z).abs() < 1e-5
+                {
+                    art
+                } else {
+                    NO_ART
+                },
             });
             // Near-plane clipping (Sutherland–Hodgman against z = NEAR_PLANE).
             let verts = [a, b, c];
@@ -595,7 +742,83 @@ impl Renderer {
             if t.print != NO_PRINT {
                 self.shade_printed(t, v, u..end, rgb);
             }
+            if t.art != NO_ART {
+                self.shade_art(t.art, v, u..end, rgb);
+            }
             u = end;
+        }
+    }
+
+    /// Scales the colour of pixels `us` of row `v` (showing a triangle on
+    /// art plane `plane`) by each line's reflectance, weighted by the
+    /// fraction of the pixel's footprint the line's strip covers.
+    ///
+    /// Along a row, `g·r` and `n·r` are affine in `rx`, so the pixels a
+    /// strip can touch are found by solving two linear inequalities per
+    /// line; only those (plus two pixels either side for the footprint)
+    /// are shaded, so a run costs O(lines) plus the pixels on lines.
+    fn shade_art(&self, plane: u32, v: usize, us: std::ops::Range<usize>, rgb: &mut [u8]) {
+        let k = &self.intrinsics;
+        let p = &self.art_planes[plane as usize];
+        let ry = (v as f32 - k.cy) / k.fy;
+        let (n_a, n_b) = (p.n.x, p.n.y * ry + p.n.z);
+        let (inv_fx, inv_fy) = (1.0 / k.fx, 1.0 / k.fy);
+        let rays = &self.art_rays[p.first as usize..(p.first + p.count) as usize];
+        for l in rays {
+            let (g_a, g_b) = (l.g.x, l.g.y * ry + l.g.z);
+            let (h_a, h_b) = (l.h.x, l.h.y * ry + l.h.z);
+            // |g·r| <= w n·r and -w n·r <= h·r <= (L + w) n·r, each affine
+            // in rx: intersect the half-lines.
+            let w = l.half_width;
+            let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+            let mut clip = |a: f32, b: f32| {
+                // a·rx + b <= 0
+                if a > 0.0 {
+                    hi = hi.min(-b / a);
+                } else if a < 0.0 {
+                    lo = lo.max(-b / a);
+                } else if b > 0.0 {
+                    lo = f32::INFINITY;
+                }
+            };
+            clip(g_a - w * n_a, g_b - w * n_b);
+            clip(-g_a - w * n_a, -g_b - w * n_b);
+            clip(-h_a - w * n_a, -h_b - w * n_b);
+            clip(h_a - (l.length + w) * n_a, h_b - (l.length + w) * n_b);
+            if !(lo <= hi) {
+                continue;
+            }
+            let x_lo = (lo * k.fx + k.cx - 2.0).max(us.start as f32);
+            let x_hi = (hi * k.fx + k.cx + 2.0).min(us.end as f32 - 1.0);
+            if !(x_lo <= x_hi) {
+                continue;
+            }
+            let (s, e) = (ceil_f(x_lo) as usize, floor_f(x_hi) as usize);
+            for u in s..=e {
+                let rx = self.ray_x[u];
+                let nr = n_a * rx + n_b;
+                if !(nr > 0.0) {
+                    continue;
+                }
+                let inv = 1.0 / nr;
+                let (gr, hr) = (g_a * rx + g_b, h_a * rx + h_b);
+                let (d, t) = (gr * inv, hr * inv);
+                // Footprint of the pixel across (d) and along (t) the line:
+                // |∂/∂u| + |∂/∂v| of each, metres.
+                let inv2 = inv * inv;
+                let sd = ((l.g.x * nr - p.n.x * gr) * inv2 * inv_fx).abs()
+                    + ((l.g.y * nr - p.n.y * gr) * inv2 * inv_fy).abs();
+                let st = ((l.h.x * nr - p.n.x * hr) * inv2 * inv_fx).abs()
+                    + ((l.h.y * nr - p.n.y * hr) * inv2 * inv_fy).abs();
+                let cover = overlap(d, sd, -w, w) * overlap(t, st, 0.0, l.length);
+                if cover <= 0.0 {
+                    continue;
+                }
+                let f = 1.0 + cover * (l.reflectance - 1.0);
+                for c in &mut rgb[3 * u..3 * u + 3] {
+                    *c = (*c as f32 * f + 0.5).min(255.0) as u8;
+                }
+            }
         }
     }
 
@@ -730,6 +953,17 @@ fn floor_f(x: f32) -> f32 {
 fn ceil_f(x: f32) -> f32 {
     let r = round_bits(x) as f32;
     if r < x { r + 1.0 } else { r }
+}
+
+/// Fraction of the interval `[x − s/2, x + s/2]` inside `[lo, hi]` (1 or 0
+/// for a zero-width interval inside or outside).
+#[inline]
+fn overlap(x: f32, s: f32, lo: f32, hi: f32) -> f32 {
+    if !(s > 1e-9) {
+        return (x >= lo && x <= hi) as u32 as f32;
+    }
+    let (a, b) = (x - 0.5 * s, x + 0.5 * s);
+    ((b.min(hi) - a.max(lo)) / s).clamp(0.0, 1.0)
 }
 
 fn smooth(t: f32) -> f32 {
