@@ -37,6 +37,9 @@ pub enum SimError {
     /// An argument was unusable (e.g. an empty list of measurements).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
+    /// A flat-pack box description is invalid.
+    #[error(transparent)]
+    BoxSpec(#[from] crate::cardboard::BoxSpecError),
     /// An error from the device layer (e.g. a rejected joint command).
     #[error(transparent)]
     Hw(#[from] amb_hw::HwError),

@@ -51,6 +51,18 @@ pub enum FaultKind {
         /// Second body (a link or a scene obstacle).
         b: String,
     },
+    /// The hinge-test finger forced the card beyond the damage limits
+    /// ([`crate::cardboard::DamageLimits`]): more force than allowed, or
+    /// bending where there is no hinge. The test arm stopped there.
+    CardDamage {
+        /// Finger force when the limit was crossed, newtons.
+        force: f64,
+        /// Card deflection where it has no hinge, metres (0 at a hinge).
+        bend: f64,
+    },
+    /// The hinge-test finger touched a card the suction cup was not holding
+    /// (thesis 6.4.4.2 holds the box with the left arm during a test).
+    UnheldHingeTest,
 }
 
 /// Faults to inject on demand, to test how algorithms cope.
