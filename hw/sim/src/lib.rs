@@ -17,6 +17,9 @@
 //! - **Faults on demand** ([`Injection`]): dropped frames, a frozen camera,
 //!   encoder glitches, an occluder.
 //! - **Ground truth** ([`GroundTruth`]) for scoring, behind an explicit call.
+//! - **Cardboard world** ([`cardboard`], thesis Chapter 6): a flat-pack box
+//!   on a table, top and front cameras, a suction arm, a hinge-test arm
+//!   with a 100 Hz effort sensor; the card bends only along true hinges.
 //!
 //! Rigs ([`Rig`]) are TOML files naming the URDF, the camera mount, the
 //! actuated joints, power-on offsets, noise and scene (docs/RIG.md).
