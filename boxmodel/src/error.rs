@@ -329,4 +329,32 @@ pub enum BoxModelError {
         /// Hinges in the model.
         hinges: usize,
     },
+
+    // ---- hinge tests (`hinge`) ----
+    /// A field of [`HapticConfig`](crate::hinge::HapticConfig) is out of
+    /// its documented range.
+    #[error("HapticConfig::{field} = {value} is invalid: {reason}")]
+    InvalidHapticConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// A recorded effort run cannot make a profile.
+    #[error("effort run unusable: {reason}")]
+    InvalidEffortRun {
+        /// What was wrong.
+        reason: String,
+    },
+    /// The test motion did not come back within the frames allowed.
+    #[error("the hinge-test motion did not finish within {frames} frames")]
+    TestMotionTimeout {
+        /// Frames waited.
+        frames: usize,
+    },
+    /// An error from the robot (arm, camera or effort sensor).
+    #[error(transparent)]
+    Device(#[from] amb_hw::HwError),
 }

@@ -37,6 +37,7 @@
 pub mod direct;
 mod error;
 pub mod fitness;
+pub mod hinge;
 pub mod model;
 pub mod outline;
 pub mod track;

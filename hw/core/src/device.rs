@@ -98,4 +98,16 @@ pub trait ZoomCamera: Send {
 pub trait EffortSensor: Send {
     /// The current wrench at the end effector.
     fn wrench(&mut self) -> Result<Wrench, HwError>;
+
+    /// Every reading taken since the previous call of this method, oldest
+    /// first: a 100 Hz sensor (Baxter's, 6.4.4.3) read between 30 Hz camera
+    /// frames gives three or four, which a moving-average filter needs all
+    /// of. The default returns the current reading alone, for a sensor that
+    /// keeps no history.
+    ///
+    /// # Errors
+    /// As [`EffortSensor::wrench`].
+    fn readings(&mut self) -> Result<Vec<Wrench>, HwError> {
+        Ok(vec![self.wrench()?])
+    }
 }

@@ -146,6 +146,10 @@ pub struct TestRig<'a> {
     pub arm_stiffness: f64,
 }
 
+/// Phases (rad) up to which the test finger rests under the card, touching
+/// nothing: 0.5°, above the test joint's play.
+pub const RESTING_PHASE: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
 /// Resolves the hinge test quasi-statically (see the module docs).
 ///
 /// `world_from_card` is the pose of the card lying flat on the table with
@@ -162,7 +166,9 @@ pub fn resolve(
         contact: Contact::Free,
         force: DVec3::ZERO,
     };
-    if !(phase > 0.0) {
+    // Below this the finger rests under the card without pushing it (the
+    // joint's play keeps a returned arm a hair above 0).
+    if !(phase > RESTING_PHASE) {
         return free;
     }
     let c = DVec3::new(rig.ideal.centre[0], rig.ideal.centre[1], card_z);

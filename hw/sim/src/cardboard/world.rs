@@ -1370,6 +1370,11 @@ impl EffortSensor for TestArm {
     fn wrench(&mut self) -> Result<Wrench, HwError> {
         Ok(self.sim.lock().last_wrench.clone())
     }
+
+    /// [`TestArm::effort_samples`].
+    fn readings(&mut self) -> Result<Vec<Wrench>, HwError> {
+        Ok(self.effort_samples())
+    }
 }
 
 /// Ground truth of a [`CardboardSim`], for scoring only.
