@@ -2,7 +2,8 @@
 //! (Canny, Sobel, hue–saturation bins), one boxfit evaluation, and one
 //! tracking step (DIRECT-L, compass search, edge refinement) in the free
 //! mode (6 + 1 parameters) and the planar hinge-test mode (4), on one core.
-//! A frame is tracked at `1 / (features + step)`.
+//! A frame is tracked at `1 / (features + step)`. Canny alone is timed
+//! beside imageproc's on the same image.
 //!
 //! ```text
 //! cargo bench -p amb-boxmodel --bench track
@@ -43,6 +44,15 @@ fn bench(c: &mut Criterion) {
     )
     .unwrap();
     let fitness = Fitness::new(&card.model, colour, &config).unwrap();
+    let grey = image::GrayImage::from_fn(next.width(), next.height(), |u, v| {
+        image::Luma([next.get_pixel(u, v).0[1]])
+    });
+    c.bench_function("canny_640x480_amb", |b| {
+        b.iter(|| amb_boxmodel::edges::canny(black_box(&grey), 1.4, 15.0, 40.0))
+    });
+    c.bench_function("canny_640x480_imageproc", |b| {
+        b.iter(|| imageproc::edges::canny(black_box(&grey), 15.0, 40.0))
+    });
     c.bench_function("frame_features_640x480", |b| {
         b.iter(|| FrameFeatures::new(black_box(&next), &config).unwrap())
     });

@@ -71,6 +71,9 @@ pub struct FitnessConfig {
     /// Canny's low and high hysteresis thresholds (imageproc's gradient
     /// scale, at most 1140).
     pub canny: (f32, f32),
+    /// Canny's Gaussian blur, standard deviation (pixels; imageproc's is
+    /// 1.4).
+    pub canny_sigma: f32,
     /// Hue bins of the histograms (over 360°).
     pub hue_bins: usize,
     /// Saturation bins of the histograms (over [0, 1]).
@@ -93,6 +96,7 @@ impl Default for FitnessConfig {
             eta: 1.5,
             search_m: 0.025,
             canny: (15.0, 40.0),
+            canny_sigma: 1.4,
             hue_bins: 18,
             saturation_bins: 8,
             interior_spacing_m: 0.01,
@@ -126,6 +130,9 @@ impl FitnessConfig {
             if !(v.is_finite() && v > 0.0) {
                 return bad(field, v, "must be finite and > 0");
             }
+        }
+        if !(self.canny_sigma.is_finite() && self.canny_sigma > 0.0 && self.canny_sigma <= 10.0) {
+            return bad("canny_sigma", self.canny_sigma as f64, "must be in (0, 10]");
         }
         if !(self.canny.0 >= 0.0 && self.canny.0 <= self.canny.1 && self.canny.1.is_finite()) {
             return bad(
@@ -186,7 +193,7 @@ pub struct FrameFeatures {
 }
 
 impl FrameFeatures {
-    /// Edgels (Canny on the luminance, `imageproc`) with Sobel gradient
+    /// Edgels (Canny on the luminance, [`crate::edges`]) with Sobel gradient
     /// directions, and hue–saturation bins (HSV, value ignored: resilient to
     /// illumination, as the thesis says), over the whole image.
     ///
@@ -254,26 +261,19 @@ impl FrameFeatures {
                 bins.push(hs_bin(p, config) as u16);
             }
         }
-        let edgels = if rw >= 3 && rh >= 3 {
-            let edges = imageproc::edges::canny(&grey, config.canny.0, config.canny.1);
-            let gx = imageproc::gradients::horizontal_sobel(&grey);
-            let gy = imageproc::gradients::vertical_sobel(&grey);
-            edges
-                .as_raw()
-                .iter()
-                .zip(gx.as_raw().iter().zip(gy.as_raw()))
-                .map(|(&e, (&x, &y))| {
-                    if e == 0 {
-                        return None;
-                    }
-                    let (x, y) = (x as f32, y as f32);
-                    let len = (x * x + y * y).sqrt();
-                    (len > 0.0).then(|| [x / len, y / len])
-                })
-                .collect()
-        } else {
-            vec![None; rw as usize * rh as usize]
-        };
+        let edges = crate::edges::canny(&grey, config.canny_sigma, config.canny.0, config.canny.1);
+        let edgels = edges
+            .edgels()
+            .iter()
+            .zip(edges.gx().iter().zip(edges.gy()))
+            .map(|(&e, (&x, &y))| {
+                if !e {
+                    return None;
+                }
+                let len = (x * x + y * y).sqrt();
+                (len > 0.0).then(|| [x / len, y / len])
+            })
+            .collect();
         Ok(Self {
             width: w,
             height: h,
@@ -327,26 +327,28 @@ impl FrameFeatures {
     }
 }
 
-/// The hue–saturation bin of an RGB colour.
+/// The hue–saturation bin of an RGB colour (HSV: hue over 360°,
+/// saturation `(max − min) / max`), in integer arithmetic.
 fn hs_bin(p: [u8; 3], config: &FitnessConfig) -> usize {
-    let (r, g, b) = (p[0] as f32, p[1] as f32, p[2] as f32);
+    let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
     let max = r.max(g).max(b);
     let min = r.min(g).min(b);
     let delta = max - min;
-    let saturation = if max > 0.0 { delta / max } else { 0.0 };
-    let hue = if delta <= 0.0 {
-        0.0
-    } else if max == r {
-        60.0 * ((g - b) / delta).rem_euclid(6.0)
+    let (hb, sb) = (config.hue_bins as i32, config.saturation_bins as i32);
+    if delta == 0 {
+        return 0;
+    }
+    // Hue in sixths of the circle, scaled by delta: h6 ∈ [0, 6·delta).
+    let h6 = if max == r {
+        (g - b).rem_euclid(6 * delta)
     } else if max == g {
-        60.0 * ((b - r) / delta + 2.0)
+        b - r + 2 * delta
     } else {
-        60.0 * ((r - g) / delta + 4.0)
+        r - g + 4 * delta
     };
-    let hb = ((hue / 360.0 * config.hue_bins as f32) as usize).min(config.hue_bins - 1);
-    let sb =
-        ((saturation * config.saturation_bins as f32) as usize).min(config.saturation_bins - 1);
-    hb * config.saturation_bins + sb
+    let hue = ((h6 * hb) / (6 * delta)).min(hb - 1);
+    let sat = ((delta * sb) / max).min(sb - 1);
+    (hue * sb + sat) as usize
 }
 
 /// Normalised Hellinger distance (eqs. 6.8–6.9) of two histograms of the

@@ -35,6 +35,7 @@
 //! and `benches/direct.rs` also run NLopt's own `NLOPT_GN_DIRECT_L`.
 
 pub mod direct;
+pub mod edges;
 mod error;
 pub mod fitness;
 pub mod hinge;
