@@ -41,6 +41,7 @@ pub mod fitness;
 pub mod hinge;
 pub mod model;
 pub mod outline;
+pub mod refine;
 pub mod track;
 
 pub use error::BoxModelError;
