@@ -25,7 +25,7 @@
 //! assert!(row == vec![19] || row == vec![20], "{row:?}");
 //! ```
 
-use image::GrayImage;
+use image::{GrayImage, RgbImage};
 
 /// The result of [`canny`]: edgels and the Sobel gradients of the blurred
 /// image (imageproc's scale), row-major.
@@ -85,6 +85,24 @@ impl Edges {
 /// are never edgels. An image smaller than 3x3 has none.
 pub fn canny(image: &GrayImage, sigma: f32, low: f32, high: f32) -> Edges {
     let (w, h) = image.dimensions();
+    canny_channels(&[image.as_raw()], w, h, sigma, low, high)
+}
+
+/// [`canny`] on a colour image: at each pixel the gradient of the channel
+/// (R, G or B) where it is strongest. A dark blue card on a dark green
+/// table differs little in luminance but much in colour; this finds its
+/// edges where the luminance's Canny misses them.
+pub fn canny_colour(image: &RgbImage, sigma: f32, low: f32, high: f32) -> Edges {
+    let (w, h) = image.dimensions();
+    let raw = image.as_raw();
+    let channels: Vec<Vec<u8>> = (0..3)
+        .map(|c| raw.iter().skip(c).step_by(3).copied().collect())
+        .collect();
+    let refs: Vec<&[u8]> = channels.iter().map(|c| c.as_slice()).collect();
+    canny_channels(&refs, w, h, sigma, low, high)
+}
+
+fn canny_channels(channels: &[&[u8]], w: u32, h: u32, sigma: f32, low: f32, high: f32) -> Edges {
     let n = w as usize * h as usize;
     let mut out = Edges {
         width: w,
@@ -96,21 +114,26 @@ pub fn canny(image: &GrayImage, sigma: f32, low: f32, high: f32) -> Edges {
     if w < 3 || h < 3 {
         return out;
     }
-    let blurred = blur(image.as_raw(), w as usize, h as usize, sigma);
     let (w, h) = (w as usize, h as usize);
     let mut mag = vec![0.0f32; n];
-    for y in 1..h - 1 {
-        let (r0, r1, r2) = ((y - 1) * w, y * w, (y + 1) * w);
-        for x in 1..w - 1 {
-            let p = |r: usize, dx: usize| blurred[r + x + dx - 1];
-            let gx =
-                (p(r0, 2) + 2.0 * p(r1, 2) + p(r2, 2)) - (p(r0, 0) + 2.0 * p(r1, 0) + p(r2, 0));
-            let gy =
-                (p(r2, 0) + 2.0 * p(r2, 1) + p(r2, 2)) - (p(r0, 0) + 2.0 * p(r0, 1) + p(r0, 2));
-            let i = r1 + x;
-            out.gx[i] = gx;
-            out.gy[i] = gy;
-            mag[i] = (gx * gx + gy * gy).sqrt();
+    for channel in channels {
+        let blurred = blur(channel, w, h, sigma);
+        for y in 1..h - 1 {
+            let (r0, r1, r2) = ((y - 1) * w, y * w, (y + 1) * w);
+            for x in 1..w - 1 {
+                let p = |r: usize, dx: usize| blurred[r + x + dx - 1];
+                let gx =
+                    (p(r0, 2) + 2.0 * p(r1, 2) + p(r2, 2)) - (p(r0, 0) + 2.0 * p(r1, 0) + p(r2, 0));
+                let gy =
+                    (p(r2, 0) + 2.0 * p(r2, 1) + p(r2, 2)) - (p(r0, 0) + 2.0 * p(r0, 1) + p(r0, 2));
+                let i = r1 + x;
+                let m = (gx * gx + gy * gy).sqrt();
+                if m > mag[i] {
+                    out.gx[i] = gx;
+                    out.gy[i] = gy;
+                    mag[i] = m;
+                }
+            }
         }
     }
     // Non-maximum suppression across the edge, the gradient direction

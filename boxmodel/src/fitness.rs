@@ -74,6 +74,11 @@ pub struct FitnessConfig {
     /// Canny's Gaussian blur, standard deviation (pixels; imageproc's is
     /// 1.4).
     pub canny_sigma: f32,
+    /// Edges from the colour gradient (the strongest of R, G, B at each
+    /// pixel, [`crate::edges::canny_colour`]) rather than the luminance's:
+    /// a printed box on a table can differ in colour much more than in
+    /// brightness. Default `true`; the thesis does not say which it used.
+    pub colour_edges: bool,
     /// Hue bins of the histograms (over 360°).
     pub hue_bins: usize,
     /// Saturation bins of the histograms (over [0, 1]).
@@ -97,6 +102,7 @@ impl Default for FitnessConfig {
             search_m: 0.025,
             canny: (15.0, 40.0),
             canny_sigma: 1.4,
+            colour_edges: true,
             hue_bins: 18,
             saturation_bins: 8,
             interior_spacing_m: 0.01,
@@ -261,7 +267,17 @@ impl FrameFeatures {
                 bins.push(hs_bin(p, config) as u16);
             }
         }
-        let edges = crate::edges::canny(&grey, config.canny_sigma, config.canny.0, config.canny.1);
+        let edges = if config.colour_edges {
+            let mut crop = RgbImage::new(rw, rh);
+            for v in 0..rh {
+                for u in 0..rw {
+                    crop.put_pixel(u, v, image::Rgb(at(u, v)));
+                }
+            }
+            crate::edges::canny_colour(&crop, config.canny_sigma, config.canny.0, config.canny.1)
+        } else {
+            crate::edges::canny(&grey, config.canny_sigma, config.canny.0, config.canny.1)
+        };
         let edgels = edges
             .edgels()
             .iter()
