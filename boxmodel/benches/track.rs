@@ -50,6 +50,9 @@ fn bench(c: &mut Criterion) {
     c.bench_function("canny_640x480_amb", |b| {
         b.iter(|| amb_boxmodel::edges::canny(black_box(&grey), 1.4, 15.0, 40.0))
     });
+    c.bench_function("canny_colour_640x480_amb", |b| {
+        b.iter(|| amb_boxmodel::edges::canny_colour(black_box(&next), 1.4, 15.0, 40.0))
+    });
     c.bench_function("canny_640x480_imageproc", |b| {
         b.iter(|| imageproc::edges::canny(black_box(&grey), 15.0, 40.0))
     });
