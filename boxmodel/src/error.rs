@@ -357,4 +357,11 @@ pub enum BoxModelError {
     /// An error from the robot (arm, camera or effort sensor).
     #[error(transparent)]
     Device(#[from] amb_hw::HwError),
+
+    /// A potential hinge cannot be placed for a test.
+    #[error("the hinge cannot be aligned for a test: {reason}")]
+    DegenerateHinge {
+        /// Why.
+        reason: String,
+    },
 }

@@ -182,9 +182,9 @@ pub struct Roi {
 /// What an image contributes to the fitness (computed once per image):
 /// Canny edgels with their unit gradient directions `ô`, and the
 /// hue–saturation bin of every pixel, inside a region of interest (the
-/// whole image, or where the tracked box can be: [`BoxTracker::roi`]
-/// (crate::track::BoxTracker::roi)). Outside it there are no edgels and no
-/// colour samples.
+/// whole image, or where the tracked box can be:
+/// [`BoxTracker::roi`](crate::track::BoxTracker::roi)). Outside it there
+/// are no edgels and no colour samples.
 #[derive(Debug, Clone)]
 pub struct FrameFeatures {
     width: u32,

@@ -15,6 +15,9 @@
 //!   still compares like with like).
 //! - [`HapticMonitor`]: the moving average and the ζ_h test, one reading at
 //!   a time.
+//! - [`TestLine`], [`aligning_pose`], [`cup_target`]: where the box must
+//!   lie for a potential hinge to sit on the ideal hinge line of the test
+//!   motion, and where the holding arm must take it (6.4.4.2, Fig. 6.6).
 //! - [`play_test_motion`]: plays the motion on any [`Actuators`] +
 //!   [`EffortSensor`] arm, paced by a camera (the visual test of 6.4.4.4
 //!   tracks the box on the same frames), reading every effort sample, and
@@ -38,6 +41,7 @@
 use std::collections::VecDeque;
 
 use amb_hw::{Actuators, DepthCamera, EffortSensor, JointTarget, RgbdFrame};
+use glam::{DAffine3, DQuat, DVec2, DVec3};
 
 use crate::BoxModelError;
 
@@ -364,4 +368,117 @@ where
         }
     }
     Err(BoxModelError::TestMotionTimeout { frames: max_frames })
+}
+
+/// The ideal hinge line of the test motion (6.4.4.2: "a line segment that
+/// coincides with the axis of rotation induced by the test motion"), on the
+/// table, in the world frame (m): set once when the motion is recorded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TestLine {
+    /// Its centre on the table (x, y).
+    pub centre: DVec2,
+    /// Unit direction along it.
+    pub direction: DVec2,
+    /// Unit vector across it, towards the side the motion lifts.
+    pub lift_side: DVec2,
+}
+
+/// The pose `world_from_box` (planar: the box frame's z stays the world's)
+/// that puts the potential hinge from `a` to `b` (box frame, m) on `line`,
+/// centred on it, with `hold` (box frame: where the holding arm grips)
+/// away from the lifted side (6.4.4.2, Fig. 6.6's blue pose). The box
+/// frame's origin stays at the height it has in `world_from_box`.
+///
+/// # Errors
+/// [`BoxModelError::DegenerateHinge`] if `a` and `b` coincide or `hold`
+/// lies on the hinge's line.
+pub fn aligning_pose(
+    world_from_box: &DAffine3,
+    a: DVec2,
+    b: DVec2,
+    hold: DVec2,
+    line: &TestLine,
+) -> Result<DAffine3, BoxModelError> {
+    let d = b - a;
+    if !(d.length() > 1e-6) {
+        return Err(BoxModelError::DegenerateHinge {
+            reason: "its end points coincide".into(),
+        });
+    }
+    let d = d.normalize();
+    // Which side of the hinge the hold is on, in the box frame.
+    let side = d.perp_dot(hold - a);
+    if side.abs() < 1e-6 {
+        return Err(BoxModelError::DegenerateHinge {
+            reason: "the holding point lies on the hinge's line".into(),
+        });
+    }
+    // Turn the hinge onto the line, choosing the direction that puts the
+    // hold opposite the lifted side: the box's perpendicular towards the
+    // hold, d.perp() * sign(side), must map to −lift_side.
+    let hold_dir = d.perp() * side.signum();
+    let yaw = (-line.lift_side).to_angle() - hold_dir.to_angle();
+    let rotation = DQuat::from_rotation_z(yaw);
+    let mid = 0.5 * (a + b);
+    let mid_turned = rotation * mid.extend(0.0);
+    let translation = line.centre.extend(world_from_box.translation.z)
+        - DVec3::new(mid_turned.x, mid_turned.y, 0.0);
+    Ok(DAffine3::from_rotation_translation(rotation, translation))
+}
+
+/// Where the holding arm's cup must go (`world_from_cup`) to carry the box
+/// rigidly from `world_from_box` to `target` while it holds it at
+/// `world_from_cup` now: `target · world_from_box⁻¹ · world_from_cup`.
+pub fn cup_target(
+    world_from_box: &DAffine3,
+    target: &DAffine3,
+    world_from_cup: &DAffine3,
+) -> DAffine3 {
+    *target * world_from_box.inverse() * *world_from_cup
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_aligning_pose_puts_the_hinge_on_the_line_and_the_hold_away_from_the_lift() {
+        let line = TestLine {
+            centre: DVec2::new(0.75, -0.05),
+            direction: DVec2::X,
+            lift_side: DVec2::new(0.0, -1.0),
+        };
+        let now = DAffine3::from_rotation_translation(
+            DQuat::from_rotation_z(0.7),
+            DVec3::new(0.4, 0.2, 0.001),
+        );
+        for (a, b, hold) in [
+            (DVec2::new(0.06, -0.05), DVec2::new(0.06, 0.05), DVec2::ZERO),
+            (DVec2::new(0.06, 0.05), DVec2::new(0.06, -0.05), DVec2::ZERO),
+            (
+                DVec2::new(-0.1, 0.02),
+                DVec2::new(0.1, 0.05),
+                DVec2::new(0.0, 0.2),
+            ),
+        ] {
+            let t = aligning_pose(&now, a, b, hold, &line).unwrap();
+            let (wa, wb, wh) = (
+                t.transform_point3(a.extend(0.0)),
+                t.transform_point3(b.extend(0.0)),
+                t.transform_point3(hold.extend(0.0)),
+            );
+            // On the line, centred, at the box's height.
+            assert!((wa.y + 0.05).abs() < 1e-12 && (wb.y + 0.05).abs() < 1e-12);
+            assert!((0.5 * (wa.x + wb.x) - 0.75).abs() < 1e-12);
+            assert!((wa.z - 0.001).abs() < 1e-12);
+            // The hold on the side away from the lift (y > −0.05).
+            assert!(wh.y > -0.05, "{wh}");
+            // The cup carries the box there rigidly.
+            let cup = DAffine3::from_translation(now.transform_point3(hold.extend(0.0)));
+            let moved = cup_target(&now, &t, &cup);
+            assert!((moved.translation - wh).length() < 1e-12);
+        }
+        assert!(aligning_pose(&now, DVec2::ZERO, DVec2::ZERO, DVec2::X, &line).is_err());
+        assert!(aligning_pose(&now, DVec2::ZERO, DVec2::X, DVec2::new(0.5, 0.0), &line).is_err());
+    }
 }
