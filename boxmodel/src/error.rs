@@ -329,4 +329,27 @@ pub enum BoxModelError {
         /// Hinges in the model.
         hinges: usize,
     },
+
+    // ---- initialising tracking (`init`) ----
+    /// A field of [`InitConfig`](crate::init::InitConfig) is out of its
+    /// documented range.
+    #[error("InitConfig::{field} = {value} is invalid: {reason}")]
+    InvalidInitConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// The exhaustive search of 6.4.3 found no state whose `boxfit`
+    /// reaches c_min: the box is not in the search range (or not in the
+    /// image).
+    #[error("no box state reaches boxfit c_min = {c_min}; the best found was {best_boxfit:.3}")]
+    InitNotFound {
+        /// The best `boxfit` found (after the tracking round if it ran).
+        best_boxfit: f64,
+        /// The threshold c_min.
+        c_min: f64,
+    },
 }

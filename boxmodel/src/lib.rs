@@ -26,8 +26,12 @@
 //! ```
 //!
 //! Modules: [`model`] (6.4.1, the box model: edge points, normals, hinges,
-//! faces and their poses) and [`direct`] (DIRECT-L, Gablonsky & Kelley 2001,
-//! the optimiser of the frame-to-frame tracking of 6.4.2.3, eq. 6.10).
+//! faces and their poses), [`outline`] (6.4.4, the outline from an image),
+//! [`fitness`] (6.4.2.2, `boxfit`), [`track`] (6.4.2.3, frame-to-frame
+//! tracking), [`init`] (6.4.3, initialising tracking by an exhaustive
+//! search on an image pyramid) and [`direct`] (DIRECT-L, Gablonsky &
+//! Kelley 2001, the optimiser of the frame-to-frame tracking of 6.4.2.3,
+//! eq. 6.10).
 //! Faces are not triangulated: nothing here renders them yet (the edge and
 //! colour fitness of 6.4.2 need edge points and face outlines only).
 //!
@@ -37,6 +41,7 @@
 pub mod direct;
 mod error;
 pub mod fitness;
+pub mod init;
 pub mod model;
 pub mod outline;
 pub mod track;

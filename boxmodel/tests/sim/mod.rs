@@ -1,0 +1,70 @@
+//! The cardboard simulator of `amb-sim` as the robot sees it: the top
+//! camera's image and calibration, the arms parked out of view. Ground
+//! truth (`BoxTruth`) is used by the tests for scoring only.
+
+#![allow(dead_code)] // each test file takes what it needs
+
+use amb_boxmodel::outline::{Outline, OutlineConfig, extract_outline};
+use amb_hw::{Actuators, DepthCamera, JointTarget};
+use amb_sim::cardboard::{BoxSpec, CARD_Z, CardboardConfig, CardboardNoise, CardboardSim};
+use glam::{DAffine3, DVec3};
+use image::RgbImage;
+
+/// A world with `spec` at the default pose, noise on with `seed`.
+pub fn world(spec: BoxSpec, seed: u64) -> CardboardSim {
+    let config = CardboardConfig {
+        noise: CardboardNoise {
+            seed,
+            ..CardboardNoise::default()
+        },
+        ..CardboardConfig::default()
+    };
+    let sim = CardboardSim::new(spec, config).unwrap();
+    park_suction_arm(&sim);
+    sim
+}
+
+/// Moves the suction arm up and away, out of the top camera's view (the
+/// robot knows its own arm; the thesis raises it to look).
+pub fn park_suction_arm(sim: &CardboardSim) {
+    let mut arm = sim.suction_arm();
+    arm.command(&[
+        JointTarget::new("suction_x", 0.40, 0.10),
+        JointTarget::new("suction_y", 0.45, 0.10),
+        JointTarget::new("suction_lift", 0.30, 0.10),
+    ])
+    .unwrap();
+    while !arm.is_settled().unwrap() {
+        sim.step();
+    }
+}
+
+/// The table frame of the outline module: the card's plane (z = CARD_Z
+/// in the world), z up towards the camera, x and y the world's.
+pub fn camera_from_table(sim: &CardboardSim) -> DAffine3 {
+    sim.top_camera().world_from_camera().inverse()
+        * DAffine3::from_translation(DVec3::new(0.0, 0.0, CARD_Z))
+}
+
+/// The top camera's next colour image.
+pub fn top_image(sim: &CardboardSim) -> RgbImage {
+    sim.top_camera().grab().unwrap().colour
+}
+
+/// Outline settings for the simulator's top view: regions under
+/// 12 000 px² (the test arm's finger reaching in, about 6 000 px²) are not
+/// the box (Box A and Box B cover over 23 000 px²), and no morphological
+/// cleaning, which would close Box A's 3 mm (2 px) notch between its flaps.
+pub fn outline_config() -> OutlineConfig {
+    OutlineConfig {
+        min_area_px: 12_000.0,
+        clean_radius_px: 0,
+        ..OutlineConfig::default()
+    }
+}
+
+/// The outline of the box in the top image.
+pub fn outline(sim: &CardboardSim, image: &RgbImage) -> Outline {
+    let k = sim.top_camera().intrinsics();
+    extract_outline(image, &k, &camera_from_table(sim), &outline_config()).unwrap()
+}
