@@ -352,4 +352,28 @@ pub enum BoxModelError {
         /// The threshold c_min.
         c_min: f64,
     },
+
+    // ---- hinge proposals (`propose`) ----
+    /// A field of [`ProposeConfig`](crate::propose::ProposeConfig) is out
+    /// of its documented range.
+    #[error("ProposeConfig::{field} = {value} is invalid: {reason}")]
+    InvalidProposeConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// An edge point of the model does not project into the image (the
+    /// pose or the image is not the model's).
+    #[error("edge point {point} projects to ({u:.1}, {v:.1}), outside the image")]
+    OutlineOutsideImage {
+        /// The edge point.
+        point: usize,
+        /// Its column (pixels; NaN behind the camera).
+        u: f64,
+        /// Its row (pixels; NaN behind the camera).
+        v: f64,
+    },
 }

@@ -29,7 +29,9 @@
 //! faces and their poses), [`outline`] (6.4.4, the outline from an image),
 //! [`fitness`] (6.4.2.2, `boxfit`), [`track`] (6.4.2.3, frame-to-frame
 //! tracking), [`init`] (6.4.3, initialising tracking by an exhaustive
-//! search on an image pyramid) and [`direct`] (DIRECT-L, Gablonsky &
+//! search on an image pyramid), [`propose`] (beyond 6.4.4.1: potential
+//! hinges proposed automatically from creases and concave outline points)
+//! and [`direct`] (DIRECT-L, Gablonsky &
 //! Kelley 2001, the optimiser of the frame-to-frame tracking of 6.4.2.3,
 //! eq. 6.10).
 //! Faces are not triangulated: nothing here renders them yet (the edge and
@@ -44,6 +46,7 @@ pub mod fitness;
 pub mod init;
 pub mod model;
 pub mod outline;
+pub mod propose;
 pub mod track;
 
 pub use error::BoxModelError;

@@ -51,13 +51,12 @@ pub fn top_image(sim: &CardboardSim) -> RgbImage {
     sim.top_camera().grab().unwrap().colour
 }
 
-/// Outline settings for the simulator's top view: regions under
-/// 12 000 px² (the test arm's finger reaching in, about 6 000 px²) are not
-/// the box (Box A and Box B cover over 23 000 px²), and no morphological
-/// cleaning, which would close Box A's 3 mm (2 px) notch between its flaps.
+/// Outline settings for the simulator's top view: regions under 2 000 px²
+/// (0.005 m²) are not a box, and no morphological cleaning, which would
+/// close Box A's 3 mm (2 px) notch between its flaps.
 pub fn outline_config() -> OutlineConfig {
     OutlineConfig {
-        min_area_px: 12_000.0,
+        min_area_px: 2_000.0,
         clean_radius_px: 0,
         ..OutlineConfig::default()
     }
