@@ -358,6 +358,98 @@ pub fn propose(
         let t = -o.z / d.z;
         (t.is_finite() && t > 0.0).then(|| (o + t * d).truncate())
     };
+    // Luminance at a continuous image point (bilinear; pixel centres at
+    // +0.5).
+    let raw_rgb = image.as_raw();
+    let luma = |q: DVec2| -> Option<f64> {
+        let (x, y) = (q.x - 0.5, q.y - 0.5);
+        let (x0, y0) = (x.floor(), y.floor());
+        if x0 < 0.0 || y0 < 0.0 || x0 + 1.0 >= w as f64 || y0 + 1.0 >= h as f64 {
+            return None;
+        }
+        let g = |u: f64, v: f64| {
+            let o = (v as usize * w as usize + u as usize) * 3;
+            0.299 * raw_rgb[o] as f64
+                + 0.587 * raw_rgb[o + 1] as f64
+                + 0.114 * raw_rgb[o + 2] as f64
+        };
+        let (fx, fy) = (x - x0, y - y0);
+        Some(
+            (1.0 - fy) * ((1.0 - fx) * g(x0, y0) + fx * g(x0 + 1.0, y0))
+                + fy * ((1.0 - fx) * g(x0, y0 + 1.0) + fx * g(x0 + 1.0, y0 + 1.0)),
+        )
+    };
+    // A crease segment a–b (box plane) moved onto the centre line of the
+    // crease: across it, every millimetre, the darkest point of the
+    // luminance profile (±4 px, parabolic sub-pixel), then a
+    // total-least-squares line through them, cut by the outline again.
+    // A crease is a darker line a few pixels wide, so its two Canny edges
+    // bracket it and a fit to edgels can lean towards one of them.
+    let on_ridge = |a: DVec2, b: DVec2| -> Option<(DVec2, DVec2)> {
+        let d = (b - a).try_normalize()?;
+        let n = d.perp();
+        let length = a.distance(b);
+        let mut centres = Vec::new();
+        let mut s = config.graze_m + 0.002;
+        while s <= length - config.graze_m - 0.002 {
+            let p = a + s * d;
+            s += 0.001;
+            let q = project(intrinsics, camera_from_box.transform_point3(p.extend(0.0)))?;
+            let q1 = project(
+                intrinsics,
+                camera_from_box.transform_point3((p + 0.001 * n).extend(0.0)),
+            )?;
+            let Some(u) = (q1 - q).try_normalize() else {
+                continue;
+            };
+            let profile: Option<Vec<f64>> =
+                (-8..=8).map(|i| luma(q + 0.5 * i as f64 * u)).collect();
+            let Some(profile) = profile else { continue };
+            let (imin, &vmin) = profile
+                .iter()
+                .enumerate()
+                .min_by(|x, y| x.1.total_cmp(y.1))?;
+            let ends = 0.5 * (profile[0] + profile[16]);
+            if imin == 0 || imin == 16 || ends - vmin < 6.0 {
+                continue;
+            }
+            let (l, c, r) = (profile[imin - 1], vmin, profile[imin + 1]);
+            let curv = l - 2.0 * c + r;
+            let frac = if curv > 1e-9 {
+                0.5 * (l - r) / curv
+            } else {
+                0.0
+            };
+            let t = 0.5 * (imin as f64 - 8.0 + frac.clamp(-0.5, 0.5));
+            if let Some(centre) = unproject(q + t * u) {
+                centres.push(centre);
+            }
+        }
+        let usable = length - 2.0 * (config.graze_m + 0.002);
+        if (centres.len() as f64) < (0.6 * usable / 0.001).max(10.0) {
+            return None;
+        }
+        let mean = centres.iter().copied().sum::<DVec2>() / centres.len() as f64;
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for p in &centres {
+            let q = *p - mean;
+            sxx += q.x * q.x;
+            sxy += q.x * q.y;
+            syy += q.y * q.y;
+        }
+        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let dir = DVec2::new(angle.cos(), angle.sin());
+        let dir = if dir.dot(d) < 0.0 { -dir } else { dir };
+        // It must stay the same crease.
+        if dir.dot(d) < 2f64.to_radians().cos() || (mean - a).perp_dot(d).abs() > 0.003 {
+            return None;
+        }
+        let middle = (0.5 * (a + b) - mean).dot(dir);
+        chords(mean, dir, &outline_vertices(model), config)
+            .into_iter()
+            .find(|&(t0, t1)| t0 <= middle && middle <= t1)
+            .map(|(t0, t1)| (mean + t0 * dir, mean + t1 * dir))
+    };
     // 1. Edgels inside the shrunk outline, in a region around it.
     let (lo, hi) = outline_px.iter().fold(
         (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
@@ -468,6 +560,7 @@ pub fn propose(
             if frac >= config.min_coverage && length >= config.min_crease_m {
                 let (a, b) = (c + s0 * d, c + s1 * d);
                 let (a, b) = refine_on_crease(&edgels, a, b, &vertices, config).unwrap_or((a, b));
+                let (a, b) = on_ridge(a, b).unwrap_or((a, b));
                 raws.push(Raw {
                     a,
                     b,
@@ -521,7 +614,10 @@ pub fn propose(
         .iter_mut()
         .filter(|r| r.source != ProposalSource::Crease)
     {
-        if let Some((a, b)) = refine_on_crease(&edgels, r.a, r.b, &vertices, config) {
+        let refined = refine_on_crease(&edgels, r.a, r.b, &vertices, config)
+            .map(|(a, b)| on_ridge(a, b).unwrap_or((a, b)))
+            .or_else(|| on_ridge(r.a, r.b));
+        if let Some((a, b)) = refined {
             let moved = a
                 .distance(r.a)
                 .min(a.distance(r.b))
