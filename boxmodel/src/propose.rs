@@ -29,6 +29,15 @@
 //!    ([`ProposalSource::ConcaveExtension`]): the flaps of flat-pack boxes
 //!    meet the panels at such points.
 //!
+//! 3. *Onto the crease's centre.* A crease is a darker line a few pixels
+//!    wide, whose two Canny edges bracket it, and an outline cue can lie
+//!    millimetres beside its crease. Every proposal is moved onto the
+//!    centre line of a crease along it if there is one: across the
+//!    proposal, every millimetre, the darkest point of the luminance
+//!    profile (±4 px, parabolic sub-pixel), then a total-least-squares
+//!    line through them, kept if at least 60% of the samples found one and
+//!    the line is within 5° and 6 mm of the proposal.
+//!
 //! Every proposal is snapped to its nearest edge points `(e_j, e_k)`,
 //! `j < k`, and kept only if it is a valid hinge of the model as it stands
 //! ([`BoxModel::add_hinge`] on a copy: inside the outline, not crossing
@@ -441,7 +450,9 @@ pub fn propose(
         let dir = DVec2::new(angle.cos(), angle.sin());
         let dir = if dir.dot(d) < 0.0 { -dir } else { dir };
         // It must stay the same crease.
-        if dir.dot(d) < 2f64.to_radians().cos() || (mean - a).perp_dot(d).abs() > 0.003 {
+        // (the profile reached ±4 px, about ±6 mm from above; an outline
+        // cue may be that far from its crease).
+        if dir.dot(d) < 5f64.to_radians().cos() || (mean - a).perp_dot(d).abs() > 0.006 {
             return None;
         }
         let middle = (0.5 * (a + b) - mean).dot(dir);
