@@ -25,14 +25,17 @@
 //! # Ok::<(), amb_boxmodel::BoxModelError>(())
 //! ```
 //!
-//! Modules: [`model`] (6.4.1, the box model: edge points, normals, hinges,
-//! faces and their poses), [`outline`] (6.4.4, the outline from an image),
-//! [`fitness`] (6.4.2.2, `boxfit`), [`track`] (6.4.2.3, frame-to-frame
-//! tracking), [`init`] (6.4.3, initialising tracking by an exhaustive
-//! search on an image pyramid) and [`direct`] (DIRECT-L, Gablonsky &
-//! Kelley 2001, the optimiser of the frame-to-frame tracking of 6.4.2.3,
-//! eq. 6.10).
-//! Faces are not triangulated: nothing here renders them yet (the edge and
+//! Modules, in the order the robot uses them: [`outline`] (6.4.4, the
+//! outline from an image), [`model`] (6.4.1, the box model: edge points,
+//! normals, hinges, faces and their poses), [`propose`] (beyond 6.4.4.1:
+//! potential hinges from creases and concave outline points), [`fitness`]
+//! (6.4.2.2, `boxfit`; its edges from [`edges`], a fast Canny), [`init`]
+//! (6.4.3, finding the box by an exhaustive search on an image pyramid),
+//! [`track`] (6.4.2.3, frame-to-frame tracking, with [`direct`]: DIRECT-L,
+//! Gablonsky & Kelley 2001), [`hinge`] (6.4.4.2–6.4.4.3: placing a hinge
+//! on the test line, the test motion and the haptic test) and [`refine`]
+//! (6.4.4.4: the visual test and eq. 6.15). docs/CHAPTER6.md is the guide.
+//! Faces are not triangulated: nothing here renders them (the edge and
 //! colour fitness of 6.4.2 need edge points and face outlines only).
 //!
 //! With the cargo feature `nlopt` (needs cmake), `tests/nlopt_cross_check.rs`
@@ -46,6 +49,7 @@ pub mod hinge;
 pub mod init;
 pub mod model;
 pub mod outline;
+pub mod propose;
 pub mod refine;
 pub mod track;
 
