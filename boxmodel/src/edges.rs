@@ -85,7 +85,7 @@ impl Edges {
 /// are never edgels. An image smaller than 3x3 has none.
 pub fn canny(image: &GrayImage, sigma: f32, low: f32, high: f32) -> Edges {
     let (w, h) = image.dimensions();
-    canny_channels(&[image.as_raw()], w, h, sigma, low, high)
+    canny_planes(&[image.as_raw()], w, h, sigma, low, high)
 }
 
 /// [`canny`] on a colour image: at each pixel the gradient of the channel
@@ -99,10 +99,14 @@ pub fn canny_colour(image: &RgbImage, sigma: f32, low: f32, high: f32) -> Edges 
         .map(|c| raw.iter().skip(c).step_by(3).copied().collect())
         .collect();
     let refs: Vec<&[u8]> = channels.iter().map(|c| c.as_slice()).collect();
-    canny_channels(&refs, w, h, sigma, low, high)
+    canny_planes(&refs, w, h, sigma, low, high)
 }
 
-fn canny_channels(channels: &[&[u8]], w: u32, h: u32, sigma: f32, low: f32, high: f32) -> Edges {
+/// [`canny`] on several planes of one image (row-major, `w` × `h` bytes
+/// each, e.g. the channels of a colour image): at each pixel the gradient
+/// of the plane where it is strongest. No plane, or a plane of another
+/// size, gives no edgels.
+pub fn canny_planes(channels: &[&[u8]], w: u32, h: u32, sigma: f32, low: f32, high: f32) -> Edges {
     let n = w as usize * h as usize;
     let mut out = Edges {
         width: w,
@@ -111,7 +115,7 @@ fn canny_channels(channels: &[&[u8]], w: u32, h: u32, sigma: f32, low: f32, high
         gx: vec![0.0; n],
         gy: vec![0.0; n],
     };
-    if w < 3 || h < 3 {
+    if w < 3 || h < 3 || channels.is_empty() || channels.iter().any(|c| c.len() != n) {
         return out;
     }
     let (w, h) = (w as usize, h as usize);

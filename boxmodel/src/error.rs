@@ -358,6 +358,9 @@ pub enum BoxModelError {
     #[error(transparent)]
     Device(#[from] amb_hw::HwError),
 
+    /// Eq. 6.15 was given no frames of a test motion to refine a hinge on.
+    #[error("no frames of the test motion to refine the hinge on")]
+    NoTestFrames,
     /// A potential hinge cannot be placed for a test.
     #[error("the hinge cannot be aligned for a test: {reason}")]
     DegenerateHinge {

@@ -53,9 +53,10 @@
 
 use amb_hw::Intrinsics;
 use glam::{DAffine3, DVec2, DVec3};
-use image::{GrayImage, RgbImage};
+use image::RgbImage;
 
 use crate::BoxModelError;
+use crate::geom::{point_in_polygon, signed_area};
 use crate::model::BoxModel;
 
 /// Parameters of the fitness functions.
@@ -256,28 +257,36 @@ impl FrameFeatures {
             let o = (roi.y + v) as usize * stride + (roi.x + u) as usize * 3;
             [raw[o], raw[o + 1], raw[o + 2]]
         };
-        let mut grey = GrayImage::new(rw, rh);
-        let mut bins = Vec::with_capacity(rw as usize * rh as usize);
+        // One pass: the histogram bins, and the planes Canny runs on (the
+        // three channels for colour edges, else the Rec. 601 luma in
+        // integers, weights 77, 150, 29 of 256).
+        let n = rw as usize * rh as usize;
+        let mut bins = Vec::with_capacity(n);
+        let planes_count = if config.colour_edges { 3 } else { 1 };
+        let mut planes = vec![Vec::with_capacity(n); planes_count];
         for v in 0..rh {
             for u in 0..rw {
                 let p = at(u, v);
-                // Rec. 601 luma in integers (weights 77, 150, 29 of 256).
-                let y = (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8;
-                grey.put_pixel(u, v, image::Luma([y as u8]));
                 bins.push(hs_bin(p, config) as u16);
-            }
-        }
-        let edges = if config.colour_edges {
-            let mut crop = RgbImage::new(rw, rh);
-            for v in 0..rh {
-                for u in 0..rw {
-                    crop.put_pixel(u, v, image::Rgb(at(u, v)));
+                if config.colour_edges {
+                    for (plane, c) in planes.iter_mut().zip(p) {
+                        plane.push(c);
+                    }
+                } else {
+                    let y = (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8;
+                    planes[0].push(y as u8);
                 }
             }
-            crate::edges::canny_colour(&crop, config.canny_sigma, config.canny.0, config.canny.1)
-        } else {
-            crate::edges::canny(&grey, config.canny_sigma, config.canny.0, config.canny.1)
-        };
+        }
+        let refs: Vec<&[u8]> = planes.iter().map(|p| p.as_slice()).collect();
+        let edges = crate::edges::canny_planes(
+            &refs,
+            rw,
+            rh,
+            config.canny_sigma,
+            config.canny.0,
+            config.canny.1,
+        );
         let edgels = edges
             .edgels()
             .iter()
@@ -453,7 +462,7 @@ impl Samples {
             (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
         );
-        let area: f64 = faces.iter().map(|f| polygon_area(f).abs()).sum();
+        let area: f64 = faces.iter().map(|f| signed_area(f).abs()).sum();
         let spacing = config
             .interior_spacing_m
             .max((area / config.max_interior_samples as f64).sqrt());
@@ -518,6 +527,25 @@ fn accumulate(
             histogram[frame.bins[i] as usize] += 1.0;
         }
     }
+}
+
+/// The nearest edgel to `at` along ±`dir`, in 1 px steps up to `d_max`
+/// pixels, among those whose gradient direction `ô` has |n̂'ᵀô| ≥
+/// `min_cos` (0 takes any): its region index and `ô`.
+fn nearest_edgel(
+    frame: &FrameFeatures,
+    at: DVec2,
+    dir: DVec2,
+    d_max: f64,
+    min_cos: f64,
+) -> Option<(usize, [f32; 2])> {
+    (0..=d_max.floor() as usize).find_map(|s| {
+        [1.0, -1.0].iter().find_map(|&sign| {
+            let idx = frame.pixel(at + sign * s as f64 * dir)?;
+            let o = frame.edgels[idx]?;
+            ((dir.x * o[0] as f64 + dir.y * o[1] as f64).abs() >= min_cos).then_some((idx, o))
+        })
+    })
 }
 
 /// Pinhole projection (eqs. 6.3–6.4) of a camera-frame point (m) to
@@ -648,20 +676,7 @@ impl<'a> Fitness<'a> {
         camera_from_box: &DAffine3,
         angles: &[f64],
     ) -> Result<Scores, BoxModelError> {
-        if frame.width != intrinsics.width || frame.height != intrinsics.height {
-            return Err(BoxModelError::FrameSize {
-                width: frame.width,
-                height: frame.height,
-                expected_width: intrinsics.width,
-                expected_height: intrinsics.height,
-            });
-        }
-        if frame.bin_count != self.config.bins() {
-            return Err(BoxModelError::HistogramSize {
-                expected: self.config.bins(),
-                got: frame.bin_count,
-            });
-        }
+        self.check_frame(frame, intrinsics)?;
         let motions = posed_motions(self.model, camera_from_box, angles)?;
         let (edgefit, projected) = self.edgefit_with(frame, intrinsics, &motions);
         let colourfit = self.colourfit_with(frame, intrinsics, &motions);
@@ -681,43 +696,14 @@ impl<'a> Fitness<'a> {
         k: &Intrinsics,
         motions: &[DAffine3],
     ) -> (f64, usize) {
-        let points = self.model.edge_points();
-        let normals = self.model.normals();
         let mut sum = 0.0;
         let mut v = 0;
-        for (i, (p, n)) in points.iter().zip(normals).enumerate() {
-            let Some(face) = self.model.face_of(i) else {
-                continue;
-            };
-            let m = &motions[face];
-            let p3 = m.transform_point3(p.extend(0.0));
-            let n3 = m.transform_vector3(n.extend(0.0));
-            let (Some(at), Some(reach)) =
-                (project(k, p3), project(k, p3 + self.config.search_m * n3))
-            else {
-                continue;
-            };
-            if !frame.in_image(at) {
-                continue;
-            }
+        for (_, at, line) in self.search_lines(frame, k, motions) {
             v += 1;
-            let offset = reach - at;
-            let d_max = offset.length();
-            if !(d_max >= 1.0) {
+            let Some((dir, d_max)) = line else {
                 continue; // seen edge-on: no search line
-            }
-            let dir = offset / d_max;
-            // The nearest edgel along ±n̂', in 1 px steps.
-            let steps = d_max.floor() as usize;
-            let found = (0..=steps).find_map(|s| {
-                [1.0, -1.0].iter().find_map(|&sign| {
-                    let q = at + sign * s as f64 * dir;
-                    let i = frame.pixel(q)?;
-                    let o = frame.edgels[i]?;
-                    Some((i, o))
-                })
-            });
-            if let Some((i, o)) = found {
+            };
+            if let Some((i, o)) = nearest_edgel(frame, at, dir, d_max, 0.0) {
                 // dᵢ: the edgel's centre's distance along n̂' (continuous,
                 // so that the fitness varies smoothly with the state).
                 let d = (frame.centre(i) - at).dot(dir).abs().min(d_max);
@@ -726,6 +712,59 @@ impl<'a> Fitness<'a> {
             }
         }
         (if v > 0 { sum / v as f64 } else { 0.0 }, v)
+    }
+
+    /// The frame is the camera's size and was made with these bins.
+    fn check_frame(
+        &self,
+        frame: &FrameFeatures,
+        intrinsics: &Intrinsics,
+    ) -> Result<(), BoxModelError> {
+        if frame.width != intrinsics.width || frame.height != intrinsics.height {
+            return Err(BoxModelError::FrameSize {
+                width: frame.width,
+                height: frame.height,
+                expected_width: intrinsics.width,
+                expected_height: intrinsics.height,
+            });
+        }
+        if frame.bin_count != self.config.bins() {
+            return Err(BoxModelError::HistogramSize {
+                expected: self.config.bins(),
+                got: frame.bin_count,
+            });
+        }
+        Ok(())
+    }
+
+    /// Each edge point that projects into the image: its index, its
+    /// projection `v'` and, unless it is seen edge-on (`Dᵢ` < 1 px), the
+    /// unit projected normal `n̂'` and `Dᵢ` (pixels) of eq. 6.6.
+    fn search_lines<'s>(
+        &'s self,
+        frame: &'s FrameFeatures,
+        k: &'s Intrinsics,
+        motions: &'s [DAffine3],
+    ) -> impl Iterator<Item = (usize, DVec2, Option<(DVec2, f64)>)> + 's {
+        let model = self.model;
+        model
+            .edge_points()
+            .iter()
+            .zip(model.normals())
+            .enumerate()
+            .filter_map(move |(i, (p, n))| {
+                let m = &motions[model.face_of(i)?];
+                let p3 = m.transform_point3(p.extend(0.0));
+                let n3 = m.transform_vector3(n.extend(0.0));
+                let at = project(k, p3)?;
+                let reach = project(k, p3 + self.config.search_m * n3)?;
+                if !frame.in_image(at) {
+                    return None;
+                }
+                let offset = reach - at;
+                let d_max = offset.length();
+                Some((i, at, (d_max >= 1.0).then(|| (offset / d_max, d_max))))
+            })
     }
 
     /// The edge points of a state projected into the image (pixels;
@@ -771,50 +810,20 @@ impl<'a> Fitness<'a> {
         angles: &[f64],
         min_cos: f64,
     ) -> Result<Vec<EdgeMatch>, BoxModelError> {
-        self.scores(frame, k, camera_from_box, angles)?;
+        self.check_frame(frame, k)?;
         let motions = posed_motions(self.model, camera_from_box, angles)?;
-        let mut out = Vec::new();
-        for (i, (p, n)) in self
-            .model
-            .edge_points()
-            .iter()
-            .zip(self.model.normals())
-            .enumerate()
-        {
-            let Some(face) = self.model.face_of(i) else {
-                continue;
-            };
-            let m = &motions[face];
-            let p3 = m.transform_point3(p.extend(0.0));
-            let n3 = m.transform_vector3(n.extend(0.0));
-            let (Some(at), Some(reach)) =
-                (project(k, p3), project(k, p3 + self.config.search_m * n3))
-            else {
-                continue;
-            };
-            let offset = reach - at;
-            let d_max = offset.length();
-            if !frame.in_image(at) || !(d_max >= 1.0) {
-                continue;
-            }
-            let dir = offset / d_max;
-            let found = (0..=d_max.floor() as usize).find_map(|s| {
-                [1.0, -1.0].iter().find_map(|&sign| {
-                    let q = at + sign * s as f64 * dir;
-                    let idx = frame.pixel(q)?;
-                    let o = frame.edgels[idx]?;
-                    ((dir.x * o[0] as f64 + dir.y * o[1] as f64).abs() >= min_cos).then_some(idx)
-                })
-            });
-            if let Some(idx) = found {
-                out.push(EdgeMatch {
-                    point: i,
+        Ok(self
+            .search_lines(frame, k, &motions)
+            .filter_map(|(point, at, line)| {
+                let (dir, d_max) = line?;
+                let (idx, _) = nearest_edgel(frame, at, dir, d_max, min_cos)?;
+                Some(EdgeMatch {
+                    point,
                     signed_px: (frame.centre(idx) - at).dot(dir),
                     dir,
-                });
-            }
-        }
-        Ok(out)
+                })
+            })
+            .collect())
     }
 
     /// eq. 6.7: 0 when no interior sample point is in the image; `d(B, E)`
@@ -839,23 +848,6 @@ impl<'a> Fitness<'a> {
         let eta = self.config.eta;
         (1.0 - d_in + eta * d_out) / (1.0 + eta)
     }
-}
-
-fn polygon_area(p: &[DVec2]) -> f64 {
-    let n = p.len();
-    0.5 * (0..n).map(|i| p[i].perp_dot(p[(i + 1) % n])).sum::<f64>()
-}
-
-fn point_in_polygon(p: DVec2, poly: &[DVec2]) -> bool {
-    let n = poly.len();
-    let mut c = false;
-    for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
-            c = !c;
-        }
-    }
-    c
 }
 
 #[cfg(test)]

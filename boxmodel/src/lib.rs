@@ -45,6 +45,7 @@ pub mod direct;
 pub mod edges;
 mod error;
 pub mod fitness;
+mod geom;
 pub mod hinge;
 pub mod init;
 pub mod model;

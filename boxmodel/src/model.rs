@@ -50,6 +50,7 @@ use amb_screw::RigidTransform;
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use crate::BoxModelError;
+use crate::geom::{point_in_polygon, point_segment_distance, signed_area};
 
 /// The most edge points a model may have (a guard against a tiny spacing
 /// on a large outline exhausting memory).
@@ -722,23 +723,6 @@ fn contour_normals(points: &[DVec2]) -> Vec<DVec2> {
         .collect()
 }
 
-/// Shoelace area (m²): positive for counter-clockwise about +z.
-fn signed_area(p: &[DVec2]) -> f64 {
-    let n = p.len();
-    0.5 * (0..n).map(|i| p[i].perp_dot(p[(i + 1) % n])).sum::<f64>()
-}
-
-fn point_segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let ab = b - a;
-    let len2 = ab.length_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p.distance(a + t * ab)
-}
-
 /// Distance between segments ab and cd (0 if they cross).
 fn segment_distance(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> f64 {
     let o1 = (b - a).perp_dot(c - a);
@@ -754,22 +738,6 @@ fn segment_distance(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> f64 {
         .min(point_segment_distance(b, c, d))
         .min(point_segment_distance(c, a, b))
         .min(point_segment_distance(d, a, b))
-}
-
-/// Even-odd crossing test (points on the boundary may go either way).
-fn point_in_polygon(q: DVec2, poly: &[DVec2]) -> bool {
-    let n = poly.len();
-    let mut inside = false;
-    for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + 1) % n]);
-        if (a.y > q.y) != (b.y > q.y) {
-            let x = a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x);
-            if q.x < x {
-                inside = !inside;
-            }
-        }
-    }
-    inside
 }
 
 #[cfg(test)]

@@ -69,6 +69,7 @@ use imageproc::geometry::{approximate_polygon_dp, contour_area};
 use imageproc::point::Point;
 
 use crate::BoxModelError;
+use crate::geom::{fit_line, signed_area};
 
 /// Settings of [`extract_outline`].
 #[derive(Debug, Clone, PartialEq)]
@@ -235,7 +236,7 @@ pub fn extract_outline(
             Ok(DVec2::new(hit.x, hit.y))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let area_m2 = shoelace(&polygon_m).abs();
+    let area_m2 = signed_area(&polygon_m).abs();
     Ok(Outline {
         polygon_m,
         polygon_px,
@@ -319,11 +320,6 @@ fn perimeter(points: &[Point<i32>]) -> f64 {
         .sum()
 }
 
-fn shoelace(p: &[DVec2]) -> f64 {
-    let n = p.len();
-    0.5 * (0..n).map(|i| p[i].perp_dot(p[(i + 1) % n])).sum::<f64>()
-}
-
 /// The polygon of a closed contour of pixel centres: Douglas–Peucker
 /// corners (`imageproc`), then a least-squares line through the contour
 /// points of each side (2 px from its ends left out) and the corners where
@@ -362,18 +358,8 @@ fn fit_sides(points: &[Point<i32>], tolerance: f64) -> Vec<DVec2> {
             .filter(|p| p.distance(pa) > 2.0 && p.distance(pb) > 2.0)
             .collect();
         let use_pts = if inner.len() >= 3 { inner } else { pts };
-        let mean = use_pts.iter().copied().sum::<DVec2>() / use_pts.len() as f64;
-        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-        for p in &use_pts {
-            let d = *p - mean;
-            sxx += d.x * d.x;
-            sxy += d.x * d.y;
-            syy += d.y * d.y;
-        }
-        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-        let dir = DVec2::new(angle.cos(), angle.sin());
-        // Keep the side's direction of travel.
-        let dir = if dir.dot(pb - pa) < 0.0 { -dir } else { dir };
+        // Along the side's direction of travel.
+        let (mean, dir) = fit_line(&use_pts, pb - pa)?;
         (dir.is_finite() && (pb - pa).length() > 0.0).then_some((mean, dir))
     };
     loop {
@@ -429,7 +415,11 @@ fn fit_sides(points: &[Point<i32>], tolerance: f64) -> Vec<DVec2> {
 /// the coarse one.
 fn refine_subpixel(polygon: &[DVec2], distance: &GrayImage) -> Vec<DVec2> {
     let m = polygon.len();
-    let sign = if shoelace(polygon) > 0.0 { 1.0 } else { -1.0 };
+    let sign = if signed_area(polygon) > 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
     let (w, h) = distance.dimensions();
     // Bilinear sample at continuous coordinates (pixel centres at +0.5).
     let sample = |p: DVec2| -> Option<f64> {
@@ -488,24 +478,7 @@ fn refine_subpixel(polygon: &[DVec2], distance: &GrayImage) -> Vec<DVec2> {
             if edge.len() < 4 {
                 return None;
             }
-            let mean = edge.iter().copied().sum::<DVec2>() / edge.len() as f64;
-            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-            for p in &edge {
-                let d = *p - mean;
-                sxx += d.x * d.x;
-                sxy += d.x * d.y;
-                syy += d.y * d.y;
-            }
-            let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-            let fitted = DVec2::new(angle.cos(), angle.sin());
-            Some((
-                mean,
-                if fitted.dot(dir) < 0.0 {
-                    -fitted
-                } else {
-                    fitted
-                },
-            ))
+            fit_line(&edge, dir)
         })
         .collect();
     (0..m)
@@ -533,7 +506,7 @@ fn offset_outwards(p: &[DVec2], d: f64) -> Vec<DVec2> {
     }
     // In image coordinates (y down) a positive shoelace area is clockwise
     // on screen; the outward normal of side a→b is then (−dy, dx)·sign.
-    let sign = if shoelace(p) > 0.0 { 1.0 } else { -1.0 };
+    let sign = if signed_area(p) > 0.0 { 1.0 } else { -1.0 };
     let normal = |a: DVec2, b: DVec2| {
         let t = (b - a).normalize_or_zero();
         sign * DVec2::new(t.y, -t.x)
@@ -568,7 +541,7 @@ mod tests {
         ];
         for poly in [square.to_vec(), square.iter().rev().copied().collect()] {
             let out = offset_outwards(&poly, 0.5);
-            assert!((shoelace(&out).abs() - 121.0).abs() < 1e-9, "{out:?}");
+            assert!((signed_area(&out).abs() - 121.0).abs() < 1e-9, "{out:?}");
         }
     }
 }

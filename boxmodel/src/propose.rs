@@ -90,6 +90,7 @@ use imageproc::hough::{LineDetectionOptions, detect_lines};
 
 use crate::BoxModelError;
 use crate::fitness::project;
+use crate::geom::{self, point_in_polygon, point_segment_distance};
 use crate::model::{BoxModel, Hinge};
 
 /// Parameters of [`propose`]. The thesis gives none (it proposed hinges by
@@ -388,6 +389,7 @@ pub fn propose(
                 + fy * ((1.0 - fx) * g(x0, y0 + 1.0) + fx * g(x0 + 1.0, y0 + 1.0)),
         )
     };
+    let vertices = outline_vertices(model);
     // A crease segment a–b (box plane) moved onto the centre line of the
     // crease: across it, every millimetre, the darkest point of the
     // luminance profile (±4 px, parabolic sub-pixel), then a
@@ -438,25 +440,14 @@ pub fn propose(
         if (centres.len() as f64) < (0.6 * usable / 0.001).max(10.0) {
             return None;
         }
-        let mean = centres.iter().copied().sum::<DVec2>() / centres.len() as f64;
-        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-        for p in &centres {
-            let q = *p - mean;
-            sxx += q.x * q.x;
-            sxy += q.x * q.y;
-            syy += q.y * q.y;
-        }
-        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-        let dir = DVec2::new(angle.cos(), angle.sin());
-        let dir = if dir.dot(d) < 0.0 { -dir } else { dir };
-        // It must stay the same crease.
-        // (the profile reached ±4 px, about ±6 mm from above; an outline
-        // cue may be that far from its crease).
+        let (mean, dir) = geom::fit_line(&centres, d)?;
+        // It must stay the same crease (the profile reaches ±4 px, about
+        // ±6 mm from above; an outline cue may be that far from its crease).
         if dir.dot(d) < 5f64.to_radians().cos() || (mean - a).perp_dot(d).abs() > 0.006 {
             return None;
         }
         let middle = (0.5 * (a + b) - mean).dot(dir);
-        chords(mean, dir, &outline_vertices(model), config)
+        chords(mean, dir, &vertices, config)
             .into_iter()
             .find(|&(t0, t1)| t0 <= middle && middle <= t1)
             .map(|(t0, t1)| (mean + t0 * dir, mean + t1 * dir))
@@ -480,7 +471,6 @@ pub fn propose(
     let edges = imageproc::edges::canny(&grey, config.canny.0, config.canny.1);
     let gx = imageproc::gradients::horizontal_sobel(&grey);
     let gy = imageproc::gradients::vertical_sobel(&grey);
-    let vertices = outline_vertices(model);
     let mut votes = GrayImage::new(rw, rh);
     let mut edgels = Vec::new();
     for v in 0..rh {
@@ -782,17 +772,7 @@ fn fit_line(
     if near.len() < 5 {
         return None;
     }
-    let mean = near.iter().copied().sum::<DVec2>() / near.len() as f64;
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in &near {
-        let q = *p - mean;
-        sxx += q.x * q.x;
-        sxy += q.x * q.y;
-        syy += q.y * q.y;
-    }
-    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    let dir = DVec2::new(angle.cos(), angle.sin());
-    Some((mean, if dir.dot(d) < 0.0 { -dir } else { dir }))
+    geom::fit_line(&near, d)
 }
 
 /// The segment `a`–`b` moved onto the crease along it: the line refitted
@@ -926,25 +906,8 @@ fn chords(c: DVec2, d: DVec2, poly: &[DVec2], config: &ProposeConfig) -> Vec<(f6
 fn polygon_distance(p: DVec2, poly: &[DVec2]) -> f64 {
     let m = poly.len();
     (0..m)
-        .map(|i| {
-            let (a, b) = (poly[i], poly[(i + 1) % m]);
-            let ab = b - a;
-            let t = ((p - a).dot(ab) / ab.length_squared().max(1e-300)).clamp(0.0, 1.0);
-            p.distance(a + t * ab)
-        })
+        .map(|i| point_segment_distance(p, poly[i], poly[(i + 1) % m]))
         .fold(f64::INFINITY, f64::min)
-}
-
-fn point_in_polygon(p: DVec2, poly: &[DVec2]) -> bool {
-    let n = poly.len();
-    let mut c = false;
-    for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
-            c = !c;
-        }
-    }
-    c
 }
 
 #[cfg(test)]

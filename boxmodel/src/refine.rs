@@ -96,8 +96,8 @@ pub struct RefinedHinge {
 /// explains `frames`, searched from `start` = (j, k) (see the module docs).
 ///
 /// # Errors
-/// [`BoxModelError::InvalidEffortRun`] (reused for "no frames" and frames
-/// with the wrong number of angles); the errors of [`BoxModel::add_hinge`]
+/// [`BoxModelError::NoTestFrames`]; [`BoxModelError::HingeAngleCount`]
+/// for frames with the wrong number of angles; the errors of [`BoxModel::add_hinge`]
 /// for an invalid `start`; [`Fitness::new`]'s.
 pub fn refine_hinge(
     model: &BoxModel,
@@ -109,9 +109,7 @@ pub fn refine_hinge(
     config: &RefineConfig,
 ) -> Result<RefinedHinge, BoxModelError> {
     if frames.is_empty() {
-        return Err(BoxModelError::InvalidEffortRun {
-            reason: "no frames to refine the hinge on".into(),
-        });
+        return Err(BoxModelError::NoTestFrames);
     }
     if let Some(f) = frames
         .iter()

@@ -10,58 +10,12 @@
 use amb_boxmodel::hinge::{
     EffortProfile, HapticConfig, HapticMonitor, HapticVerdict, play_test_motion,
 };
-use amb_hw::{Actuators, JointTarget};
 use amb_sim::FaultKind;
 use amb_sim::cardboard::{BoxSpec, CardboardConfig, CardboardSim, TEST_JOINT};
-use glam::{DAffine3, DQuat, DVec2, DVec3};
+use glam::DVec2;
 
-fn settle(sim: &CardboardSim, targets: &[(&str, f64)]) {
-    let mut arm = sim.suction_arm();
-    let t: Vec<JointTarget> = targets
-        .iter()
-        .map(|&(j, p)| JointTarget::new(j, p, 1.0))
-        .collect();
-    arm.command(&t).unwrap();
-    while !arm.is_settled().unwrap() {
-        sim.step();
-    }
-}
-
-/// Grips the card at card point `grip` and slides it to card pose (x, y,
-/// yaw), holding it there.
-fn hold_at(sim: &CardboardSim, grip: DVec2, target: [f64; 3]) {
-    settle(sim, &[("suction_vacuum", 0.0)]);
-    settle(sim, &[("suction_lift", 0.1)]);
-    let start = sim.ground_truth().world_from_card();
-    let at = start.transform_point3(grip.extend(0.0));
-    settle(
-        sim,
-        &[
-            ("suction_x", at.x),
-            ("suction_y", at.y),
-            ("suction_yaw", 0.0),
-        ],
-    );
-    settle(sim, &[("suction_lift", 0.0)]);
-    settle(sim, &[("suction_vacuum", 1.0)]);
-    let start_yaw = start.matrix3.x_axis.y.atan2(start.matrix3.x_axis.x);
-    // The cup turns the shorter way (its yaw joint spans ±180°).
-    let turn = (target[2] - start_yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-        - std::f64::consts::PI;
-    let goal = DAffine3::from_rotation_translation(
-        DQuat::from_rotation_z(target[2]),
-        DVec3::new(target[0], target[1], 0.0),
-    )
-    .transform_point3(grip.extend(0.0));
-    settle(
-        sim,
-        &[
-            ("suction_x", goal.x),
-            ("suction_y", goal.y),
-            ("suction_yaw", turn),
-        ],
-    );
-}
+mod sim;
+use sim::hold_at;
 
 #[test]
 fn a_true_hinge_passes_and_card_without_one_aborts_before_any_damage() {

@@ -16,69 +16,12 @@ use amb_boxmodel::model::{BoxModel, BoxModelConfig};
 use amb_boxmodel::outline::{OutlineConfig, extract_outline};
 use amb_boxmodel::refine::{RefineConfig, TestFrame, refine_hinge, visual_test};
 use amb_boxmodel::track::{BoxState, BoxTracker, Motion, TrackerConfig};
-use amb_hw::{Actuators, DepthCamera, JointTarget};
+use amb_hw::DepthCamera;
 use amb_sim::cardboard::{BoxSpec, CARD_Z, CardboardConfig, CardboardSim, TEST_JOINT};
-use glam::{DAffine3, DQuat, DVec2, DVec3};
+use glam::{DAffine3, DVec2, DVec3};
 
-fn settle(sim: &CardboardSim, targets: &[(&str, f64)]) {
-    let mut arm = sim.suction_arm();
-    let t: Vec<JointTarget> = targets
-        .iter()
-        .map(|&(j, p)| JointTarget::new(j, p, 1.0))
-        .collect();
-    arm.command(&t).unwrap();
-    while !arm.is_settled().unwrap() {
-        sim.step();
-    }
-}
-
-/// Grips the card at card point `grip` and slides it to card pose (x, y,
-/// yaw), holding it there (the experimenter's set-up: reads the truth).
-/// Returns the cup's poses (x, y, yaw) when it gripped and where it
-/// stopped, from the arm's encoders.
-fn hold_at(sim: &CardboardSim, grip: DVec2, target: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let start = sim.ground_truth().world_from_card();
-    let at = start.transform_point3(grip.extend(0.0));
-    settle(
-        sim,
-        &[
-            ("suction_x", at.x),
-            ("suction_y", at.y),
-            ("suction_yaw", 0.0),
-        ],
-    );
-    settle(sim, &[("suction_lift", 0.0)]);
-    settle(sim, &[("suction_vacuum", 1.0)]);
-    let cup = |sim: &CardboardSim| {
-        let mut arm = sim.suction_arm();
-        let q = arm.read_positions().unwrap().positions;
-        let at = |n: &str| q[arm.joint_index(n).unwrap()];
-        [at("suction_x"), at("suction_y"), at("suction_yaw")]
-    };
-    let gripped = cup(sim);
-    let start_yaw = start.matrix3.x_axis.y.atan2(start.matrix3.x_axis.x);
-    let turn = (target[2] - start_yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-        - std::f64::consts::PI;
-    let goal = DAffine3::from_rotation_translation(
-        DQuat::from_rotation_z(target[2]),
-        DVec3::new(target[0], target[1], 0.0),
-    )
-    .transform_point3(grip.extend(0.0));
-    settle(
-        sim,
-        &[
-            ("suction_x", goal.x),
-            ("suction_y", goal.y),
-            ("suction_yaw", turn),
-        ],
-    );
-    (gripped, cup(sim))
-}
-
-/// The cup's pose in the world from (x, y, yaw).
-fn planar(p: [f64; 3]) -> DAffine3 {
-    DAffine3::from_rotation_translation(DQuat::from_rotation_z(p[2]), DVec3::new(p[0], p[1], 0.0))
-}
+mod sim;
+use sim::{hold_at, planar};
 
 #[test]
 fn a_misplaced_hinge_on_box_b_is_found_present_and_moved_onto_the_real_one() {

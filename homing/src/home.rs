@@ -337,8 +337,10 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         Some(hand.crop_in_model),
         TrackerConfig::default(),
     )?;
-    let (mut estimate, mut worst_std) =
-        offsets_so_far(model, &measurements, known, alpha, &config.calib);
+    let (mut estimate, mut worst_std) = estimate_of(
+        &quick_fit(model, &measurements, known, alpha, &config.calib),
+        known,
+    );
     let mut attempts = 0;
     let mut failed_moves = 0;
     let mut spread = config.spread_rad;
@@ -405,7 +407,10 @@ pub fn home_arm<R: Actuators + DepthCamera>(
         // measurement and the next ones: screen them now, and if this one
         // is an outlier, place the hand model again where the others
         // predict it.
-        if let Some(robust) = screen(model, &mut measurements, known, alpha, config, &mut dropped) {
+        let fit = quick_fit(model, &measurements, known, alpha, &config.calib);
+        let (screened_out, robust) = screen(model, &mut measurements, known, alpha, config, &fit);
+        dropped += screened_out;
+        if let Some(robust) = robust {
             let predicted = model.forward(
                 &readings_now
                     .iter()
@@ -427,7 +432,13 @@ pub fn home_arm<R: Actuators + DepthCamera>(
             tracker.reset(placed);
             last_pose = placed.as_daffine3() * hand.model_from_hand;
         }
-        (estimate, worst_std) = offsets_so_far(model, &measurements, known, alpha, &config.calib);
+        // The quick fit stands unless screening changed the measurements.
+        let fit = if screened_out > 0 {
+            quick_fit(model, &measurements, known, alpha, &config.calib)
+        } else {
+            fit
+        };
+        (estimate, worst_std) = estimate_of(&fit, known);
     }
 
     let (calibration, dropped_last) =
@@ -506,42 +517,43 @@ fn model_readings<R: Actuators + ?Sized>(
 /// (a wrong ICP placement), and the fit redone. Returns the calibration
 /// and how many measurements were dropped.
 /// Screens the measurements for gross outliers once there are enough to
-/// outvote one (4): if the least-squares fit is poor, the robust fit's
-/// outliers are dropped (while at least 3 remain) and `dropped` counts
-/// them. Returns the robust offsets if the newest measurement was one.
+/// outvote one (4): if their quick least-squares `fit` is poor, the robust
+/// fit's outliers are dropped (while at least 3 remain). Returns how many
+/// were dropped, and the robust offsets if the newest measurement was one.
 fn screen(
     model: &KinematicModel,
     measurements: &mut Vec<HandMeasurement>,
     known: &[Option<f64>],
     alpha: &[f64],
     config: &ArmHomingConfig,
-    dropped: &mut usize,
-) -> Option<Vec<f64>> {
-    if measurements.len() < 4 {
-        return None;
+    fit: &Result<Calibration, HomingError>,
+) -> (usize, Option<Vec<f64>>) {
+    let poor = match fit {
+        Ok(c) => matches!(c.trust, Trust::PoorFit { .. }),
+        Err(HomingError::NotUnique { .. }) => true,
+        Err(_) => false,
+    };
+    if measurements.len() < 4 || !poor {
+        return (0, None);
     }
     let quick = CalibConfig {
         restarts: 4,
         ..config.calib.clone()
     };
-    let poor = match calibrate(model, measurements, known, alpha, &quick) {
-        Ok(c) => matches!(c.trust, Trust::PoorFit { .. }),
-        Err(HomingError::NotUnique { .. }) => true,
-        Err(_) => false,
+    let Ok(found) = find_outliers(model, measurements, known, alpha, &quick) else {
+        return (0, None);
     };
-    if !poor {
-        return None;
-    }
-    let found = find_outliers(model, measurements, known, alpha, &quick).ok()?;
     if found.outliers.is_empty() || measurements.len() - found.outliers.len() < 3 {
-        return None;
+        return (0, None);
     }
     let newest = measurements.len() - 1;
     for &k in found.outliers.iter().rev() {
         measurements.remove(k);
-        *dropped += 1;
     }
-    found.outliers.contains(&newest).then_some(found.offsets)
+    (
+        found.outliers.len(),
+        found.outliers.contains(&newest).then_some(found.offsets),
+    )
 }
 
 /// The calibration of the measurements, with outliers dropped while the
@@ -597,22 +609,27 @@ fn robust_calibrate(
 /// The best offsets the measurements so far support (trusted or not), for
 /// planning only, and the largest 1-σ of a free offset (infinite when the
 /// fit failed).
-fn offsets_so_far(
+/// The calibration of the measurements so far, with 4 restarts: the
+/// running estimate that plans the next pose and screens for outliers.
+fn quick_fit(
     model: &KinematicModel,
     measurements: &[HandMeasurement],
     known: &[Option<f64>],
     alpha: &[f64],
     config: &CalibConfig,
-) -> (Vec<f64>, f64) {
+) -> Result<Calibration, HomingError> {
     let quick = CalibConfig {
         restarts: 4,
         ..config.clone()
     };
-    match calibrate(model, measurements, known, alpha, &quick) {
-        Ok(c) => {
-            let worst = c.std.iter().copied().fold(0.0, f64::max);
-            (c.offsets, worst)
-        }
+    calibrate(model, measurements, known, alpha, &quick)
+}
+
+/// The offsets of a quick fit and its largest 1-σ (zero offsets and an
+/// infinite 1-σ when it failed).
+fn estimate_of(fit: &Result<Calibration, HomingError>, known: &[Option<f64>]) -> (Vec<f64>, f64) {
+    match fit {
+        Ok(c) => (c.offsets.clone(), c.std.iter().copied().fold(0.0, f64::max)),
         Err(_) => (
             known.iter().map(|k| k.unwrap_or(0.0)).collect(),
             f64::INFINITY,

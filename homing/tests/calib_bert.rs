@@ -60,6 +60,33 @@ fn measurements(
         .collect()
 }
 
+/// BERT's power-on uncertainty α per model joint (rad).
+fn alpha_rad(model: &KinematicModel) -> Vec<f64> {
+    model
+        .joints
+        .iter()
+        .map(|j| alpha_deg(&j.name).to_radians())
+        .collect()
+}
+
+/// The neck homed first (offset 0), the arm's offsets free.
+fn neck_known(model: &KinematicModel) -> Vec<Option<f64>> {
+    model
+        .joints
+        .iter()
+        .map(|j| j.name.starts_with("neck").then_some(0.0))
+        .collect()
+}
+
+/// σ_p and σ_R as measured on the simulator (0.5 mm, 0.1°).
+fn measured_noise() -> CalibConfig {
+    CalibConfig {
+        position_sigma_m: 0.0005,
+        rotation_sigma_rad: 0.1f64.to_radians(),
+        ..CalibConfig::default()
+    }
+}
+
 struct Study {
     within_half_deg: usize,
     trusted: usize,
@@ -72,22 +99,14 @@ struct Study {
 fn study(trials: usize, k: usize, spread_deg: f64, sigma_p: f64, sigma_r_deg: f64) -> Study {
     let model = bert();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
-    let alpha: Vec<f64> = model
-        .joints
-        .iter()
-        .map(|j| alpha_deg(&j.name).to_radians())
-        .collect();
+    let alpha = alpha_rad(&model);
     let sigma_r = sigma_r_deg.to_radians();
     let config = CalibConfig {
         position_sigma_m: sigma_p,
         rotation_sigma_rad: sigma_r,
         ..CalibConfig::default()
     };
-    let known: Vec<Option<f64>> = model
-        .joints
-        .iter()
-        .map(|j| j.name.starts_with("neck").then_some(0.0))
-        .collect();
+    let known = neck_known(&model);
     let mut s = Study {
         within_half_deg: 0,
         trusted: 0,
@@ -163,26 +182,14 @@ fn closely_spaced_measurements_are_flagged_as_ill_conditioned_not_trusted() {
 fn one_measurement_cannot_home_seven_joints_and_a_bad_one_is_a_poor_fit() {
     let model = bert();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-    let alpha: Vec<f64> = model
-        .joints
-        .iter()
-        .map(|j| alpha_deg(&j.name).to_radians())
-        .collect();
-    let known: Vec<Option<f64>> = model
-        .joints
-        .iter()
-        .map(|j| j.name.starts_with("neck").then_some(0.0))
-        .collect();
+    let alpha = alpha_rad(&model);
+    let known = neck_known(&model);
     let offsets: Vec<f64> = model
         .joints
         .iter()
         .map(|j| if j.name.starts_with("neck") { 0.0 } else { 0.1 })
         .collect();
-    let config = CalibConfig {
-        position_sigma_m: 0.0005,
-        rotation_sigma_rad: 0.1f64.to_radians(),
-        ..CalibConfig::default()
-    };
+    let config = measured_noise();
     // 6 equations, 7 unknowns: a one-parameter family of exact answers.
     let one = measurements(
         &model,
@@ -218,16 +225,8 @@ fn one_measurement_cannot_home_seven_joints_and_a_bad_one_is_a_poor_fit() {
 fn two_slipped_measurements_of_ten_are_found_by_the_robust_fit_and_the_rest_home_the_arm() {
     let model = bert();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(88);
-    let alpha: Vec<f64> = model
-        .joints
-        .iter()
-        .map(|j| alpha_deg(&j.name).to_radians())
-        .collect();
-    let known: Vec<Option<f64>> = model
-        .joints
-        .iter()
-        .map(|j| j.name.starts_with("neck").then_some(0.0))
-        .collect();
+    let alpha = alpha_rad(&model);
+    let known = neck_known(&model);
     let offsets: Vec<f64> = model
         .joints
         .iter()
@@ -239,11 +238,7 @@ fn two_slipped_measurements_of_ten_are_found_by_the_robust_fit_and_the_rest_home
             }
         })
         .collect();
-    let config = CalibConfig {
-        position_sigma_m: 0.0005,
-        rotation_sigma_rad: 0.1f64.to_radians(),
-        ..CalibConfig::default()
-    };
+    let config = measured_noise();
     let mut ten = measurements(
         &model,
         &offsets,

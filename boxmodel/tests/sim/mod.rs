@@ -7,7 +7,7 @@
 use amb_boxmodel::outline::{Outline, OutlineConfig, extract_outline};
 use amb_hw::{Actuators, DepthCamera, JointTarget};
 use amb_sim::cardboard::{BoxSpec, CARD_Z, CardboardConfig, CardboardNoise, CardboardSim};
-use glam::{DAffine3, DVec3};
+use glam::{DAffine3, DQuat, DVec2, DVec3};
 use image::RgbImage;
 
 /// A world with `spec` at the default pose, noise on with `seed`.
@@ -66,4 +66,66 @@ pub fn outline_config() -> OutlineConfig {
 pub fn outline(sim: &CardboardSim, image: &RgbImage) -> Outline {
     let k = sim.top_camera().intrinsics();
     extract_outline(image, &k, &camera_from_table(sim), &outline_config()).unwrap()
+}
+
+/// Drives the suction arm's joints to `targets` (full speed) and waits.
+pub fn settle(sim: &CardboardSim, targets: &[(&str, f64)]) {
+    let mut arm = sim.suction_arm();
+    let t: Vec<JointTarget> = targets
+        .iter()
+        .map(|&(j, p)| JointTarget::new(j, p, 1.0))
+        .collect();
+    arm.command(&t).unwrap();
+    while !arm.is_settled().unwrap() {
+        sim.step();
+    }
+}
+
+/// The experimenter's set-up, reading the ground truth: lets go of the
+/// card if the cup holds it, grips it at card point `grip` and slides it to
+/// card pose (x, y, yaw), the cup turning the shorter way. Returns the
+/// cup's poses (x, y, yaw) when it gripped and where it stopped, from the
+/// arm's encoders (what the robot knows of how it moved the box).
+pub fn hold_at(sim: &CardboardSim, grip: DVec2, target: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    if sim.suction_arm().is_holding() {
+        settle(sim, &[("suction_vacuum", 0.0)]);
+        settle(sim, &[("suction_lift", 0.1)]);
+    }
+    let start = sim.ground_truth().world_from_card();
+    let at = start.transform_point3(grip.extend(0.0));
+    settle(
+        sim,
+        &[
+            ("suction_x", at.x),
+            ("suction_y", at.y),
+            ("suction_yaw", 0.0),
+        ],
+    );
+    settle(sim, &[("suction_lift", 0.0)]);
+    settle(sim, &[("suction_vacuum", 1.0)]);
+    let cup = |sim: &CardboardSim| {
+        let mut arm = sim.suction_arm();
+        let q = arm.read_positions().unwrap().positions;
+        let at = |n: &str| q[arm.joint_index(n).unwrap()];
+        [at("suction_x"), at("suction_y"), at("suction_yaw")]
+    };
+    let gripped = cup(sim);
+    let start_yaw = start.matrix3.x_axis.y.atan2(start.matrix3.x_axis.x);
+    let turn = (target[2] - start_yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    let goal = planar(target).transform_point3(grip.extend(0.0));
+    settle(
+        sim,
+        &[
+            ("suction_x", goal.x),
+            ("suction_y", goal.y),
+            ("suction_yaw", turn),
+        ],
+    );
+    (gripped, cup(sim))
+}
+
+/// The planar pose (x, y, yaw) in the world.
+pub fn planar(p: [f64; 3]) -> DAffine3 {
+    DAffine3::from_rotation_translation(DQuat::from_rotation_z(p[2]), DVec3::new(p[0], p[1], 0.0))
 }
