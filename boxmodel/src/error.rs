@@ -106,6 +106,13 @@ pub enum BoxModelError {
         /// The spacing given (m).
         spacing: f64,
     },
+    /// [`BoxModelConfig::hinge_clearance`](crate::model::BoxModelConfig::hinge_clearance)
+    /// is negative or not finite.
+    #[error("hinge clearance {clearance} m is not a finite length ≥ 0")]
+    InvalidHingeClearance {
+        /// The clearance given (m).
+        clearance: f64,
+    },
     /// Sampling the outline at the given spacing would give more edge
     /// points than [`MAX_EDGE_POINTS`](crate::model::MAX_EDGE_POINTS).
     #[error(
@@ -413,5 +420,43 @@ pub enum BoxModelError {
         u: f64,
         /// Its row (pixels; NaN behind the camera).
         v: f64,
+    },
+
+    // ---- building a model by testing hinges (`explore`) ----
+    /// A field of [`ExploreConfig`](crate::explore::ExploreConfig) is out
+    /// of its documented range.
+    #[error("ExploreConfig::{field} = {value} is invalid: {reason}")]
+    InvalidExploreConfig {
+        /// The field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        reason: &'static str,
+    },
+    /// The holding arm did not reach its targets within the frames allowed.
+    #[error("the holding arm did not settle within {frames} camera frames")]
+    ArmNotSettled {
+        /// Frames waited.
+        frames: usize,
+    },
+    /// The box was not found from above where the arm's motion put it: its
+    /// best boxfit after tracking was below the tracker's `lost_below`.
+    #[error("the box was lost from the top camera (best boxfit {boxfit:.3})")]
+    BoxLost {
+        /// The best boxfit found.
+        boxfit: f64,
+    },
+
+    /// A hinge axis end is further from its edge point than the model's
+    /// edge spacing (or not finite).
+    #[error("hinge {hinge}'s axis end is {distance} m from its edge point, more than {limit} m")]
+    HingeAxisTooFar {
+        /// The hinge.
+        hinge: usize,
+        /// The distance (m).
+        distance: f64,
+        /// The edge spacing (m).
+        limit: f64,
     },
 }

@@ -44,6 +44,7 @@
 pub mod direct;
 pub mod edges;
 mod error;
+pub mod explore;
 pub mod fitness;
 mod geom;
 pub mod hinge;

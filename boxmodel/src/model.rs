@@ -80,6 +80,13 @@ pub struct BoxModelConfig {
     /// face nearest to it, ties going to the larger face. Default: the
     /// origin, where the thesis puts the root frame (6.4.1).
     pub root_point: DVec2,
+    /// A hinge must keep at least this far (m) from every edge point
+    /// except those within 1.5 edge spacings of its ends (along the
+    /// outline): a "hinge" that runs along a side of a measured outline,
+    /// a fraction of a millimetre inside it, is not one. Default 1 mm.
+    /// (Nor may the side at either end turn back along the hinge, within
+    /// 10°.)
+    pub hinge_clearance: f64,
 }
 
 impl Default for BoxModelConfig {
@@ -87,6 +94,7 @@ impl Default for BoxModelConfig {
         Self {
             edge_spacing: 0.005,
             root_point: DVec2::ZERO,
+            hinge_clearance: 0.001,
         }
     }
 }
@@ -139,6 +147,9 @@ pub struct BoxModel {
     centre_in_input: DVec2,
     tolerance: f64,
     hinges: Vec<Hinge>,
+    /// Each hinge's axis (m): its end points' positions unless
+    /// [`BoxModel::set_hinge_axis`] placed it between edge points.
+    axes: Vec<(DVec2, DVec2)>,
     faces: Vec<Face>,
     /// Faces in parent-before-child order.
     order: Vec<usize>,
@@ -172,6 +183,11 @@ impl BoxModel {
         let spacing = config.edge_spacing;
         if !(spacing > 0.0 && spacing.is_finite()) {
             return Err(BoxModelError::InvalidSpacing { spacing });
+        }
+        if !(config.hinge_clearance.is_finite() && config.hinge_clearance >= 0.0) {
+            return Err(BoxModelError::InvalidHingeClearance {
+                clearance: config.hinge_clearance,
+            });
         }
         if !config.root_point.is_finite() {
             return Err(BoxModelError::NonFiniteRootPoint {
@@ -228,6 +244,7 @@ impl BoxModel {
             centre_in_input: centre,
             tolerance,
             hinges: Vec::new(),
+            axes: Vec::new(),
             faces: Vec::new(),
             order: Vec::new(),
             point_face: vec![0; n],
@@ -314,6 +331,39 @@ impl BoxModel {
         if !point_in_polygon(0.5 * (a + b), &self.points) {
             return Err(outside);
         }
+        // Nor may a side at either end run back along it (a hinge ending
+        // one edge point past a corner, on a side that continues its
+        // line, is the hinge up to the corner plus a stretch of outline).
+        let back_cos = 10f64.to_radians().cos();
+        for (e, other) in [(start, b), (end, a)] {
+            let here = self.points[e];
+            let w = (other - here).normalize_or_zero();
+            for q in [(e + 1) % n, (e + n - 1) % n] {
+                let u = (self.points[q] - here).normalize_or_zero();
+                if u.dot(w) > back_cos {
+                    return Err(outside);
+                }
+            }
+        }
+        // Nor may it run along a side, just inside the outline.
+        let clearance = self.config.hinge_clearance;
+        if clearance > 0.0 {
+            let near_end = 1.5 * self.config.edge_spacing;
+            let arc = self.arc_lengths();
+            let perimeter = arc[n];
+            let along = |i: usize, e: usize| {
+                let d = (arc[i] - arc[e]).abs();
+                d.min(perimeter - d)
+            };
+            let runs_along = (0..n).any(|i| {
+                along(i, start) > near_end
+                    && along(i, end) > near_end
+                    && point_segment_distance(self.points[i], a, b) < clearance
+            });
+            if runs_along {
+                return Err(outside);
+            }
+        }
         for (other, h) in self.hinges.iter().enumerate() {
             let (c, d) = (self.points[h.start], self.points[h.end]);
             let shared = [h.start, h.end]
@@ -339,6 +389,7 @@ impl BoxModel {
             }
         }
         self.hinges.push(Hinge { start, end });
+        self.axes.push((a, b));
         self.rebuild_faces();
         Ok(self.hinges.len() - 1)
     }
@@ -410,6 +461,108 @@ impl BoxModel {
     /// The settings the model was built with.
     pub fn config(&self) -> &BoxModelConfig {
         &self.config
+    }
+
+    /// Removes every hinge: the outline's model, one face.
+    pub fn clear_hinges(&mut self) {
+        self.hinges.clear();
+        self.axes.clear();
+        self.rebuild_faces();
+    }
+
+    /// Hinge `hinge`'s axis, the line its face turns about (canonical
+    /// frame, m): from its start to its end edge point, unless
+    /// [`BoxModel::set_hinge_axis`] moved it.
+    ///
+    /// # Errors
+    /// [`BoxModelError::NoSuchHinge`].
+    pub fn hinge_axis(&self, hinge: usize) -> Result<(DVec2, DVec2), BoxModelError> {
+        self.axes
+            .get(hinge)
+            .copied()
+            .ok_or(BoxModelError::NoSuchHinge {
+                index: hinge,
+                hinges: self.hinges.len(),
+            })
+    }
+
+    /// Places hinge `hinge`'s axis through `a` and `b` (canonical frame,
+    /// m) instead of through its end edge points, so that a hinge can lie
+    /// between edge points (the refinement of eq. 6.15 places it to a
+    /// fraction of the spacing). Which edge points belong to which face
+    /// stays as the end points say, so each of `a`, `b` must lie within
+    /// one [`BoxModelConfig::edge_spacing`] of the hinge's start and end
+    /// edge point respectively.
+    ///
+    /// # Errors
+    /// [`BoxModelError::NoSuchHinge`];
+    /// [`BoxModelError::HingeAxisTooFar`] for an end further than the
+    /// spacing or not finite.
+    pub fn set_hinge_axis(
+        &mut self,
+        hinge: usize,
+        a: DVec2,
+        b: DVec2,
+    ) -> Result<(), BoxModelError> {
+        let Some(h) = self.hinges.get(hinge).copied() else {
+            return Err(BoxModelError::NoSuchHinge {
+                index: hinge,
+                hinges: self.hinges.len(),
+            });
+        };
+        let limit = self.config.edge_spacing;
+        for (end, at) in [(h.start, a), (h.end, b)] {
+            let distance = at.distance(self.points[end]);
+            if !(distance <= limit) {
+                return Err(BoxModelError::HingeAxisTooFar {
+                    hinge,
+                    distance,
+                    limit,
+                });
+            }
+        }
+        self.axes[hinge] = (a, b);
+        Ok(())
+    }
+
+    /// Cumulative length along the contour up to each edge point (m);
+    /// entry `n` is the perimeter.
+    fn arc_lengths(&self) -> Vec<f64> {
+        let n = self.points.len();
+        let mut arc = Vec::with_capacity(n + 1);
+        arc.push(0.0);
+        for i in 0..n {
+            let d = self.points[i].distance(self.points[(i + 1) % n]);
+            arc.push(arc[i] + d);
+        }
+        arc
+    }
+
+    /// The area of face `face` (m², the flat outline of its boundary;
+    /// `None` for an index out of range).
+    pub fn face_area(&self, face: usize) -> Option<f64> {
+        let f = self.faces.get(face)?;
+        Some(signed_area(&self.polygon(&f.boundary)).abs())
+    }
+
+    /// Makes the face containing `point` (canonical frame, m) the root
+    /// face, as [`BoxModelConfig::root_point`] does at construction: e.g.
+    /// the face a gripper holds, which stays put while the others turn.
+    /// The faces and their order are recomputed; edge points and hinges
+    /// are unchanged.
+    ///
+    /// # Errors
+    /// [`BoxModelError::NonFiniteRootPoint`].
+    pub fn set_root_point(&mut self, point: DVec2) -> Result<(), BoxModelError> {
+        if !point.is_finite() {
+            return Err(BoxModelError::NonFiniteRootPoint {
+                x: point.x,
+                y: point.y,
+            });
+        }
+        self.config.root_point = point;
+        self.rebuild_faces();
+        Ok(())
     }
 
     /// `T(f_i)` for every face (6.4.1): the pose of face `f_i`'s frame in
@@ -494,8 +647,7 @@ impl BoxModel {
     /// The flat pose of hinge h's face frame in the root frame: origin at
     /// `e_j`, x towards `e_k`, z = root z.
     fn hinge_frame(&self, h: usize) -> DAffine3 {
-        let Hinge { start, end } = self.hinges[h];
-        let (a, b) = (self.points[start], self.points[end]);
+        let (a, b) = self.axes[h];
         let d = b - a;
         DAffine3::from_rotation_translation(
             glam::DQuat::from_rotation_z(d.y.atan2(d.x)),

@@ -16,6 +16,18 @@
 //! constant in them: no gradient), and for each candidate hinge finds each
 //! frame's hinge angle by a 1-D DIRECT-L search around the previous
 //! frame's, the box pose staying as tracked (the cup holds the root face).
+//! Neither end moves further than [`RefineConfig::max_end_shift_m`].
+//!
+//! Beyond the thesis, the search's answer is then polished by least
+//! squares on the edges, as the tracker's is (Drummond & Cipolla 2002):
+//! Gauss–Newton, with Tukey weights, on the signed distances of every
+//! frame's projected edge points to their edgels
+//! ([`Fitness::edge_matches`]), over the hinge axis's two ends (moved
+//! across the hinge, up to one edge spacing, so the axis may lie between
+//! edge points), one planar correction of the held root face shared by all
+//! frames, and each frame's hinge angle. Boxfit changes by a few thousandths
+//! when a hinge moves by one 5 mm edge spacing; the edge residuals place it
+//! to a fraction of that.
 //!
 //! ```
 //! use amb_boxmodel::refine::visual_test;
@@ -63,6 +75,16 @@ pub struct RefineConfig {
     pub angle_evaluations: usize,
     /// Most candidate hinges scored.
     pub max_candidates: usize,
+    /// Neither end may move further than this from where it started (m):
+    /// the search is local, as the thesis's BFGS from the potential hinge
+    /// was. Without a bound an end can slide along a side that continues
+    /// the hinge's line, where boxfit hardly changes.
+    pub max_end_shift_m: f64,
+    /// Gauss–Newton iterations of the least-squares axis refinement after
+    /// the search (0 skips it; beyond the thesis, see [`refine_hinge`]).
+    pub axis_iterations: usize,
+    /// Tukey's c for its edge residuals (pixels).
+    pub axis_tukey_px: f64,
 }
 
 impl Default for RefineConfig {
@@ -73,6 +95,9 @@ impl Default for RefineConfig {
             angle_window_rad: 12f64.to_radians(),
             angle_evaluations: 25,
             max_candidates: 120,
+            max_end_shift_m: 0.03,
+            axis_iterations: 10,
+            axis_tukey_px: 4.0,
         }
     }
 }
@@ -82,6 +107,10 @@ impl Default for RefineConfig {
 pub struct RefinedHinge {
     /// The hinge (j, k), j < k, edge points of the model.
     pub hinge: (usize, usize),
+    /// Its axis (canonical frame, m): through its end points, or placed
+    /// between edge points by the least-squares refinement (give it to
+    /// [`BoxModel::set_hinge_axis`]).
+    pub axis_m: (glam::DVec2, glam::DVec2),
     /// Mean boxfit over the frames with it (eq. 6.15 divided by T).
     pub mean_boxfit: f64,
     /// Its angle on each frame (rad).
@@ -161,6 +190,14 @@ pub fn refine_hinge(
     let (mut j, mut k) = (start.0.min(start.1), start.0.max(start.1));
     // An invalid start is the caller's error, reported as add_hinge says.
     model.clone().add_hinge(j, k)?;
+    let points = model.edge_points();
+    let (home_j, home_k) = (points[j], points[k]);
+    let within_reach = |a: usize, b: usize| {
+        let (a, b) = (a.min(b), a.max(b));
+        let direct = points[a].distance(home_j).max(points[b].distance(home_k));
+        let swapped = points[a].distance(home_k).max(points[b].distance(home_j));
+        direct.min(swapped) <= config.max_end_shift_m
+    };
     let (mut best, mut best_angles) = score(j, k)?.unwrap_or((f64::NEG_INFINITY, Vec::new()));
     let start_boxfit = best;
     let mut step = config.first_step.max(1);
@@ -176,7 +213,7 @@ pub fn refine_hinge(
             if candidates.get() >= config.max_candidates {
                 break;
             }
-            if a == b {
+            if a == b || !within_reach(a, b) {
                 continue;
             }
             if let Some((s, angles)) = score(a, b)?
@@ -198,11 +235,220 @@ pub fn refine_hinge(
             step /= 2;
         }
     }
+    let points = model.edge_points();
+    let mut axis = (points[j], points[k]);
+    let mut angles = best_angles;
+    let mut mean_boxfit = best;
+    if config.axis_iterations > 0 && !angles.is_empty() {
+        let mut with = model.clone();
+        let h = with.add_hinge(j, k)?;
+        let (a, b, r, correction) = refine_axis(
+            &with,
+            h,
+            colour,
+            fitness_config,
+            intrinsics,
+            frames,
+            &angles,
+            config,
+        )?;
+        with.set_hinge_axis(h, a, b)?;
+        // Keep the polish only if boxfit, the thesis's criterion, agrees
+        // within a hair (it is flat at its maximum).
+        let fitness = Fitness::new(&with, colour.clone(), fitness_config)?;
+        let mut sum = 0.0;
+        for (f, &theta) in frames.iter().zip(&r) {
+            let mut a = f.angles.clone();
+            a.insert(h, theta);
+            sum += fitness.boxfit(
+                &f.features,
+                intrinsics,
+                &(f.camera_from_box * correction),
+                &a,
+            )?;
+        }
+        let polished = sum / frames.len() as f64;
+        if polished >= best - 0.01 {
+            axis = (a, b);
+            angles = r;
+            mean_boxfit = polished;
+        }
+    }
     Ok(RefinedHinge {
         hinge: (j, k),
-        mean_boxfit: best,
-        angles: best_angles,
+        axis_m: axis,
+        mean_boxfit,
+        angles,
         start_boxfit,
         candidates: candidates.get(),
     })
+}
+
+/// Projects `model`'s edge points for one state (pixels; `None` behind
+/// the camera).
+fn project_all(
+    model: &BoxModel,
+    k: &Intrinsics,
+    camera_from_box: &DAffine3,
+    angles: &[f64],
+) -> Result<Vec<Option<glam::DVec2>>, BoxModelError> {
+    let motions = model.face_motions(angles)?;
+    Ok(model
+        .edge_points()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let face = model.face_of(i)?;
+            crate::fitness::project(
+                k,
+                camera_from_box.transform_point3(motions[face].transform_point3(p.extend(0.0))),
+            )
+        })
+        .collect())
+}
+
+/// The least-squares polish of [`refine_hinge`] (see the module docs):
+/// hinge `h` of `with`, the frames' angles starting at `angles`. Returns
+/// the axis ends and the angles.
+#[allow(clippy::too_many_arguments)]
+fn refine_axis(
+    with: &BoxModel,
+    h: usize,
+    colour: &ColourModel,
+    fitness_config: &FitnessConfig,
+    k: &Intrinsics,
+    frames: &[TestFrame],
+    angles: &[f64],
+    config: &RefineConfig,
+) -> Result<(glam::DVec2, glam::DVec2, Vec<f64>, DAffine3), BoxModelError> {
+    use glam::{DQuat, DVec3};
+    use nalgebra::{DMatrix, DVector};
+    const GLOBAL: usize = 5; // axis offsets a, b; root dx, dy, dyaw
+    let (a0, b0) = with.hinge_axis(h)?;
+    let across = (b0 - a0).normalize_or_zero().perp();
+    let limit = 0.95 * with.config().edge_spacing;
+    let t = frames.len();
+    let n = GLOBAL + t;
+    // Each parameter's finite-difference step and bound.
+    let step = |_: usize| 1e-5; // m or rad
+    let bound = |p: usize| match p {
+        0 | 1 => limit,
+        2 | 3 => 0.005,
+        4 => 1f64.to_radians(),
+        _ => f64::INFINITY,
+    };
+    let mut x = vec![0.0; n];
+    x[GLOBAL..].copy_from_slice(angles);
+    let model_at = |x: &[f64]| -> Result<BoxModel, BoxModelError> {
+        let mut m = with.clone();
+        m.set_hinge_axis(h, a0 + x[0] * across, b0 + x[1] * across)?;
+        Ok(m)
+    };
+    let root_at = |f: &TestFrame, x: &[f64]| {
+        f.camera_from_box
+            * DAffine3::from_rotation_translation(
+                DQuat::from_rotation_z(x[4]),
+                DVec3::new(x[2], x[3], 0.0),
+            )
+    };
+    let angles_at = |f: &TestFrame, x: &[f64], i: usize| {
+        let mut a = f.angles.clone();
+        a.insert(h, x[GLOBAL + i]);
+        a
+    };
+    for _ in 0..config.axis_iterations {
+        let model = model_at(&x)?;
+        let fitness = Fitness::new(&model, colour.clone(), fitness_config)?;
+        let mut jtj = DMatrix::<f64>::zeros(n, n);
+        let mut jtr = DVector::<f64>::zeros(n);
+        let mut used = 0usize;
+        // Global columns need every frame projected with each perturbed
+        // global parameter.
+        let perturbed: Vec<BoxModel> = (0..2)
+            .map(|p| {
+                let mut y = x.clone();
+                y[p] += step(p);
+                model_at(&y)
+            })
+            .collect::<Result<_, _>>()?;
+        for (i, f) in frames.iter().enumerate() {
+            let root = root_at(f, &x);
+            let a = angles_at(f, &x, i);
+            let matches = fitness.edge_matches(&f.features, k, &root, &a, 0.8)?;
+            let base = project_all(&model, k, &root, &a)?;
+            let mut cols: Vec<(usize, Vec<Option<glam::DVec2>>)> = Vec::with_capacity(GLOBAL + 1);
+            for (p, m) in perturbed.iter().enumerate() {
+                cols.push((p, project_all(m, k, &root, &a)?));
+            }
+            for p in 2..GLOBAL {
+                let mut y = x.clone();
+                y[p] += step(p);
+                cols.push((p, project_all(&model, k, &root_at(f, &y), &a)?));
+            }
+            {
+                let mut y = x.clone();
+                y[GLOBAL + i] += step(GLOBAL + i);
+                cols.push((
+                    GLOBAL + i,
+                    project_all(&model, k, &root, &angles_at(f, &y, i))?,
+                ));
+            }
+            for m in &matches {
+                let Some(at) = base[m.point] else { continue };
+                let r = m.signed_px;
+                let u = r / config.axis_tukey_px;
+                if u.abs() >= 1.0 {
+                    continue;
+                }
+                let w = (1.0 - u * u).powi(2);
+                let row: Vec<(usize, f64)> = cols
+                    .iter()
+                    .filter_map(|(p, proj)| {
+                        proj[m.point].map(|q| (*p, -(q - at).dot(m.dir) / step(*p)))
+                    })
+                    .collect();
+                for &(pa, ja) in &row {
+                    jtr[pa] += w * ja * r;
+                    for &(pb, jb) in &row {
+                        jtj[(pa, pb)] += w * ja * jb;
+                    }
+                }
+                used += 1;
+            }
+        }
+        if used < 3 * n {
+            break;
+        }
+        for p in 0..n {
+            jtj[(p, p)] *= 1.0 + 1e-3;
+            jtj[(p, p)] += 1e-9;
+        }
+        let Some(delta) = jtj.cholesky().map(|c| c.solve(&(-jtr))) else {
+            break;
+        };
+        if !delta.iter().all(|d| d.is_finite()) {
+            break;
+        }
+        let mut small = true;
+        for p in 0..n {
+            let b = bound(p);
+            x[p] = (x[p] + delta[p]).clamp(-b, b);
+            if delta[p].abs() > 1e-6 {
+                small = false;
+            }
+        }
+        if small {
+            break;
+        }
+    }
+    let correction = DAffine3::from_rotation_translation(
+        DQuat::from_rotation_z(x[4]),
+        DVec3::new(x[2], x[3], 0.0),
+    );
+    Ok((
+        a0 + x[0] * across,
+        b0 + x[1] * across,
+        x[GLOBAL..].to_vec(),
+        correction,
+    ))
 }
