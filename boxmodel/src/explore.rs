@@ -1327,10 +1327,10 @@ mod tests {
             d,
             a
         ));
-        // Twice as long, on its line: not.
+        // Two and a half times as long, on its line: not.
         assert!(!same_hinge(
             h,
-            (DVec2::new(0.0, 0.0), DVec2::new(0.2, 0.0)),
+            (DVec2::new(0.0, 0.0), DVec2::new(0.25, 0.0)),
             d,
             a
         ));

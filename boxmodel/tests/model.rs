@@ -515,3 +515,101 @@ mod props {
         }
     }
 }
+
+#[test]
+fn a_hinge_may_not_run_along_or_turn_back_along_the_outline() {
+    // An L: the inner corner at (0, 0); its vertical side continues the
+    // line x = 0 up to y = 0.1.
+    let l = [
+        DVec2::new(-0.1, -0.1),
+        DVec2::new(0.1, -0.1),
+        DVec2::new(0.1, 0.0),
+        DVec2::new(0.0, 0.0),
+        DVec2::new(0.0, 0.1),
+        DVec2::new(-0.1, 0.1),
+    ];
+    let mut model = BoxModel::from_polygon(&l, &BoxModelConfig::default()).unwrap();
+    let corner = DVec2::new(0.0, 0.0) - model.centre_in_input();
+    let bottom = DVec2::new(0.0, -0.1) - model.centre_in_input();
+    // Up to the corner: a hinge.
+    let mut ok = model.clone();
+    assert!(hinge_between(&mut ok, bottom, corner).is_ok());
+    // One edge point past the corner, up the side that continues it: the
+    // side turns back along the hinge.
+    let past = corner + DVec2::new(0.0, 0.005);
+    assert!(matches!(
+        hinge_between(&mut model, bottom, past),
+        Err(BoxModelError::HingeOutsideOutline { .. })
+    ));
+    // A hinge 0.5 mm inside the left side, along it: it runs along the
+    // outline (the ends snap to the side's corners' neighbours).
+    let config = BoxModelConfig {
+        hinge_clearance: 0.001,
+        ..BoxModelConfig::default()
+    };
+    let skew = [
+        DVec2::new(0.0, 0.0),
+        DVec2::new(0.2, 0.0),
+        DVec2::new(0.2, 0.1),
+        DVec2::new(0.0005, 0.1),
+        DVec2::new(0.0, 0.05),
+    ];
+    let mut model = BoxModel::from_polygon(&skew, &config).unwrap();
+    let c = model.centre_in_input();
+    assert!(matches!(
+        hinge_between(
+            &mut model,
+            DVec2::new(0.0005, 0.1) - c,
+            DVec2::new(0.0, 0.0) - c
+        ),
+        Err(BoxModelError::HingeOutsideOutline { .. })
+    ));
+    assert!(matches!(
+        BoxModel::from_polygon(
+            &skew,
+            &BoxModelConfig {
+                hinge_clearance: f64::NAN,
+                ..BoxModelConfig::default()
+            }
+        ),
+        Err(BoxModelError::InvalidHingeClearance { .. })
+    ));
+}
+
+#[test]
+fn a_hinge_axis_can_lie_between_edge_points_and_the_root_face_can_move() {
+    let mut model = BoxModel::from_polygon(&rect(0.4, 0.2), &BoxModelConfig::default()).unwrap();
+    let h = hinge_between(&mut model, DVec2::new(0.1, -0.1), DVec2::new(0.1, 0.1)).unwrap();
+    let (a, b) = model.hinge_axis(h).unwrap();
+    assert!((a.x - 0.1).abs() < 1e-12 && (b.x - 0.1).abs() < 1e-12);
+    // 2 mm over: the far corner turns about x = 0.102.
+    let shift = DVec2::new(0.002, 0.0);
+    model.set_hinge_axis(h, a + shift, b + shift).unwrap();
+    let root_is_left = model.face_of(model.nearest_edge_point(DVec2::new(-0.2, 0.0)));
+    assert_eq!(root_is_left, Some(0));
+    let posed = model
+        .posed_edge_points(&RigidTransform::IDENTITY, &[FRAC_PI_2])
+        .unwrap();
+    let far = model.nearest_edge_point(DVec2::new(0.2, 0.0));
+    let p = posed[far].position;
+    assert!((p.x - 0.102).abs() < 1e-9, "{p}");
+    assert!((p.z.abs() - 0.098).abs() < 1e-9, "{p}");
+    // Further than one edge spacing from the end points: refused.
+    assert!(matches!(
+        model.set_hinge_axis(h, a + 2.0 * DVec2::X * 0.005, b),
+        Err(BoxModelError::HingeAxisTooFar { .. })
+    ));
+    assert!(matches!(
+        model.set_hinge_axis(7, a, b),
+        Err(BoxModelError::NoSuchHinge { .. })
+    ));
+    // Rooting at the right-hand face swaps which face turns.
+    model.set_root_point(DVec2::new(0.15, 0.0)).unwrap();
+    assert_eq!(model.face_of(far), Some(0));
+    // Its area is the edge points' (the axis does not re-cut the faces).
+    let area = model.face_area(0).unwrap();
+    assert!((area - 0.1 * 0.2).abs() < 1e-9, "{area}");
+    assert!(model.set_root_point(DVec2::NAN).is_err());
+    model.clear_hinges();
+    assert_eq!(model.faces().len(), 1);
+}
