@@ -540,6 +540,39 @@ fn run_box(
                     .unwrap_or_default(),
                 test_summary(&t)
             );
+            if std::env::var_os("BOXES_DEBUG").is_some() {
+                let truth_pose = sim.ground_truth().world_from_card() * model_from_card.inverse();
+                let est = ex.world_from_box();
+                let yaw = |m: &DAffine3| m.matrix3.x_axis.y.atan2(m.matrix3.x_axis.x);
+                let fmax = t
+                    .motion
+                    .as_ref()
+                    .map(|m| m.samples.iter().map(|s| s.force_n).fold(0.0, f64::max))
+                    .unwrap_or(0.0);
+                eprintln!(
+                    "    max effort {fmax:.2} N; proposed {:?}",
+                    segment(ex.model(), (j, k))
+                );
+                draw_test(
+                    &t,
+                    &ex.front_intrinsics(),
+                    &out.join(format!("{tag}_misplaced_{i}.png")),
+                )?;
+                for f in t.frames.iter().step_by(4) {
+                    eprintln!(
+                        "      phase {:.1}° angle {:.1}° boxfit {:.3}",
+                        f.phase.to_degrees(),
+                        f.state.angles[0].to_degrees(),
+                        f.boxfit
+                    );
+                }
+                eprintln!(
+                    "    pose error after the test: {:.2} mm, {:.3}°; truth angles {:?}",
+                    (est.translation - truth_pose.translation).length() * 1e3,
+                    (yaw(&est) - yaw(&truth_pose)).to_degrees(),
+                    sim.ground_truth().hinge_angles()
+                );
+            }
             if is_sane_test(&t) {
                 run.tests += 1;
                 run.tracked_frames += t.frames.len();

@@ -129,6 +129,9 @@ pub struct ExploreConfig {
     pub park: [f64; 3],
     /// The cup's lift while it travels over the card (m).
     pub travel_lift_m: f64,
+    /// The lift encoder must read within this of 0 once the cup is
+    /// pressed onto the card (m).
+    pub press_tolerance_m: f64,
     /// Preferred distance of the cup from the hinge (m); closer ones down
     /// to [`Self::min_hold_distance_m`] are tried where the card is narrow.
     pub hold_distance_m: f64,
@@ -191,6 +194,7 @@ impl Default for ExploreConfig {
             test_joint: "test_phase".into(),
             park: [0.40, 0.45, 0.30],
             travel_lift_m: 0.03,
+            press_tolerance_m: 0.0005,
             hold_distance_m: 0.04,
             min_hold_distance_m: 0.02,
             cup_clearance_m: 0.012,
@@ -228,6 +232,7 @@ impl ExploreConfig {
         };
         for (field, v) in [
             ("travel_lift_m", self.travel_lift_m),
+            ("press_tolerance_m", self.press_tolerance_m),
             ("hold_distance_m", self.hold_distance_m),
             ("min_hold_distance_m", self.min_hold_distance_m),
             ("finger_lever_m", self.finger_lever_m),
@@ -1075,7 +1080,7 @@ where
             .truncate();
         self.settle(&[(&c.lift, lift)])?;
         self.settle(&[(&c.x, grip_at.x), (&c.y, grip_at.y), (&c.yaw, 0.0)])?;
-        self.settle(&[(&c.lift, 0.0)])?;
+        self.press_down()?;
         self.settle(&[(&c.vacuum, 1.0)])?;
         let gripped = self.cup_pose()?;
         let goal = cup_target(&self.world_from_box, &plan.world_from_box, &gripped);
@@ -1157,6 +1162,26 @@ where
             DQuat::from_rotation_z(q[iyaw]),
             DVec3::new(q[ix], q[iy], self.calibration.table_z),
         ))
+    }
+
+    /// Lowers the cup onto the card and checks the lift encoder: a joint
+    /// settles at its target plus play, and a cup left a millimetre above
+    /// the card holds it off the table, where the finger cannot test it.
+    /// Re-commands up to four times until the lift reads within
+    /// [`ExploreConfig::press_tolerance_m`].
+    fn press_down(&mut self) -> Result<(), BoxModelError> {
+        let lift = self.config.joints.lift.clone();
+        let index = self.devices.gripper.joint_index(&lift)?;
+        for _ in 0..5 {
+            self.settle(&[(&lift, 0.0)])?;
+            let q = self.devices.gripper.read_positions()?.positions[index];
+            if q.abs() <= self.config.press_tolerance_m {
+                return Ok(());
+            }
+        }
+        Err(BoxModelError::ArmNotSettled {
+            frames: self.config.settle_frames,
+        })
     }
 
     /// Brings the test arm to its rest phase, 0, where the recorded motion
