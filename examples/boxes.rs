@@ -254,6 +254,9 @@ fn verdict_text(v: &Verdict) -> String {
         Verdict::Absent(AbsentReason::Unexplained { frame }) => {
             format!("absent: the card bent, but not about it (track lost on frame {frame})")
         }
+        Verdict::Absent(AbsentReason::BentConfirmed { hinge, .. }) => {
+            format!("absent: the card bent about confirmed hinge {hinge}")
+        }
         Verdict::Absent(AbsentReason::Crosses { hinge }) => {
             format!("absent: crosses confirmed hinge {hinge}")
         }
@@ -299,6 +302,8 @@ fn record_profile(
 }
 
 struct ProposalRow {
+    /// The proposal's ends, model frame (m).
+    segment: (DVec2, DVec2),
     sources: String,
     score: f64,
     label: Option<usize>,
@@ -359,6 +364,18 @@ fn test_summary(t: &HingeTest) -> String {
             s,
             ", hold ({:.3}, {:.3}), lifted {:.4} m²",
             p.hold.x, p.hold.y, p.lifted_area_m2
+        );
+    }
+    if let Some(m) = &t.tracked_model {
+        let (a, b) = segment(m, t.proposed);
+        let c = m.centre_in_input();
+        let _ = write!(
+            s,
+            ", table ({:.3}, {:.3})-({:.3}, {:.3})",
+            a.x + c.x,
+            a.y + c.y,
+            b.x + c.x,
+            b.y + c.y
         );
     }
     s.push(']');
@@ -438,6 +455,7 @@ fn run_box(
         let seg = segment(&outline_model, (p.hinge.start, p.hinge.end));
         let label = nearest_truth(seg, &truth).map(|(i, _, _)| i);
         run.proposals.push(ProposalRow {
+            segment: seg,
             sources: p
                 .sources
                 .iter()
@@ -778,13 +796,17 @@ fn write_report(
         writeln!(s, "## {}\n", r.name)?;
         writeln!(
             s,
-            "| # | cues | score | truth | verdict | tested | correct |"
+            "| # | ends (model frame, mm) | cues | score | truth | verdict | tested | correct |"
         )?;
-        writeln!(s, "|---|---|---|---|---|---|---|")?;
+        writeln!(s, "|---|---|---|---|---|---|---|---|")?;
         for (i, p) in r.proposals.iter().enumerate() {
             writeln!(
                 s,
-                "| {i} | {} | {:.2} | {} | {} | {} | {} |",
+                "| {i} | ({:.0}, {:.0})–({:.0}, {:.0}) | {} | {:.2} | {} | {} | {} | {} |",
+                p.segment.0.x * 1e3,
+                p.segment.0.y * 1e3,
+                p.segment.1.x * 1e3,
+                p.segment.1.y * 1e3,
                 p.sources,
                 p.score,
                 p.label

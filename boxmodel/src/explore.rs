@@ -137,7 +137,9 @@ pub struct ExploreConfig {
     pub hold_distance_m: f64,
     /// Smallest distance of the cup from the hinge (m).
     pub min_hold_distance_m: f64,
-    /// Smallest distance of the cup's centre from the outline (m).
+    /// Smallest distance of the cup's centre from the outline (m): the
+    /// cup's radius (a 2 cm suction cup; amb-sim grips at the cup's
+    /// centre).
     pub cup_clearance_m: f64,
     /// Where the test finger first meets the card: this far across the
     /// test line, on the lifted side (m; a property of the recorded
@@ -145,6 +147,10 @@ pub struct ExploreConfig {
     pub finger_lever_m: f64,
     /// Smallest distance of that contact from the outline (m).
     pub contact_clearance_m: f64,
+    /// Smallest distance of the contact, and of the cup, from a confirmed
+    /// hinge or a potential hinge not yet decided (m; see
+    /// [`BoxExplorer::set_avoid_lines`]).
+    pub contact_line_clearance_m: f64,
     /// The test motion's top phase (rad).
     pub top_phase_rad: f64,
     /// The test motion's speed, a fraction of the joint's top speed.
@@ -196,10 +202,11 @@ impl Default for ExploreConfig {
             travel_lift_m: 0.03,
             press_tolerance_m: 0.0005,
             hold_distance_m: 0.04,
-            min_hold_distance_m: 0.02,
-            cup_clearance_m: 0.012,
+            min_hold_distance_m: 0.015,
+            cup_clearance_m: 0.01,
             finger_lever_m: 0.05,
             contact_clearance_m: 0.008,
+            contact_line_clearance_m: 0.015,
             top_phase_rad: 0.9,
             test_speed: 0.2,
             track_every: 4,
@@ -248,6 +255,7 @@ impl ExploreConfig {
         for (field, v) in [
             ("cup_clearance_m", self.cup_clearance_m),
             ("contact_clearance_m", self.contact_clearance_m),
+            ("contact_line_clearance_m", self.contact_line_clearance_m),
             ("refine_min_angle_rad", self.refine_min_angle_rad),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -364,6 +372,15 @@ pub enum AbsentReason {
     Unexplained {
         /// The tracked frame it was lost on.
         frame: usize,
+    },
+    /// The card bent (no abort), but a hinge already confirmed (index into
+    /// the model's hinges) explains the motion at least as well as this
+    /// one: the finger lifted a face about that hinge.
+    BentConfirmed {
+        /// The confirmed hinge.
+        hinge: usize,
+        /// Its mean boxfit over the test's frames.
+        boxfit: f64,
     },
     /// It would cross this confirmed hinge (index into the model's
     /// hinges): a flat-pack box's hinges do not cross.
@@ -491,6 +508,8 @@ pub struct BoxExplorer<G, T, C, F> {
     world_from_box: DAffine3,
     survey_image: RgbImage,
     survey_world_from_box: DAffine3,
+    /// Potential hinges the finger and the cup keep clear of.
+    avoid: Vec<(DVec2, DVec2)>,
     top_k: Intrinsics,
     front_k: Intrinsics,
 }
@@ -540,6 +559,7 @@ where
             world_from_box: DAffine3::IDENTITY,
             survey_image: RgbImage::new(0, 0),
             survey_world_from_box: DAffine3::IDENTITY,
+            avoid: Vec::new(),
             top_k,
             front_k,
         };
@@ -602,6 +622,17 @@ where
     /// The top camera's intrinsics.
     pub fn top_intrinsics(&self) -> Intrinsics {
         self.top_k
+    }
+
+    /// Potential hinges (canonical frame, m) a test must not put the
+    /// finger or the cup on (within
+    /// [`ExploreConfig::contact_line_clearance_m`]), besides the confirmed
+    /// hinges: if one is a real hinge, a finger pushing right at it needs a
+    /// large force to turn it, and the effort can rise faster than the
+    /// filtered effort that the haptic test watches. [`BoxExplorer::classify`]
+    /// sets these to the proposals with crease evidence not yet decided.
+    pub fn set_avoid_lines(&mut self, lines: Vec<(DVec2, DVec2)>) {
+        self.avoid = lines;
     }
 
     /// The rig's calibration.
@@ -706,61 +737,92 @@ where
                 .map(|i| point_segment_distance(q, p[i], p[(i + 1) % p.len()]))
                 .fold(f64::INFINITY, f64::min)
         };
+        // Lines the finger must not push at: a hinge right under the
+        // finger needs a large force to turn (a short lever), faster than
+        // the filtered effort can rise.
+        let tested = (a, b);
+        let mut avoid: Vec<(DVec2, DVec2)> = (0..self.model.hinges().len())
+            .filter_map(|h| self.model.hinge_axis(h).ok())
+            .collect();
+        avoid.extend(self.avoid.iter().copied());
+        avoid.retain(|l| !self.same_hinge(*l, tested));
+        let near_line = |q: DVec2| {
+            avoid
+                .iter()
+                .any(|l| point_segment_distance(q, l.0, l.1) < c.contact_line_clearance_m)
+        };
+        let half = 0.5 * a.distance(b);
+        let mut shifts = vec![0.0];
+        for k in 1..=2 {
+            let t = k as f64 * 0.02;
+            if t <= half - 0.01 {
+                shifts.extend([t, -t]);
+            }
+        }
         let mut options = Vec::new();
+        let mut why_not = None;
         for side in [1.0, -1.0] {
-            let contact = mid - side * c.finger_lever_m * n;
-            if clearance(contact) < c.contact_clearance_m {
-                continue;
-            }
-            let mut t = c.hold_distance_m;
-            let hold = loop {
-                let q = mid + side * t * n;
-                if clearance(q) >= c.cup_clearance_m {
-                    break Some(q);
+            for &shift in &shifts {
+                let centre = mid + shift * d;
+                let contact = centre - side * c.finger_lever_m * n;
+                if clearance(contact) < c.contact_clearance_m {
+                    continue;
                 }
-                t -= 0.005;
-                if t < c.min_hold_distance_m - 1e-9 {
-                    break None;
+                if near_line(contact) {
+                    why_not = Some("the finger would push at another potential hinge".to_string());
+                    continue;
                 }
-            };
-            let Some(hold) = hold else { continue };
-            let mut rooted = test.clone();
-            if rooted.set_root_point(hold).is_err() {
-                continue;
+                let mut t = c.hold_distance_m;
+                let hold = loop {
+                    let q = centre + side * t * n;
+                    if clearance(q) >= c.cup_clearance_m && !near_line(q) {
+                        break Some(q);
+                    }
+                    t -= 0.005;
+                    if t < c.min_hold_distance_m - 1e-9 {
+                        break None;
+                    }
+                };
+                let Some(hold) = hold else { continue };
+                let mut rooted = test.clone();
+                if rooted.set_root_point(hold).is_err() {
+                    continue;
+                }
+                let lifted = rooted.face_area(1).unwrap_or(f64::INFINITY);
+                let Ok(target) = aligning_pose(
+                    &self.world_from_box,
+                    a + shift * d,
+                    b + shift * d,
+                    hold,
+                    &self.calibration.line,
+                ) else {
+                    continue;
+                };
+                let plan = TestPlan {
+                    hold,
+                    contact,
+                    world_from_box: target,
+                    lifted_area_m2: lifted,
+                };
+                if let Err(why) = self.reachable(&plan) {
+                    why_not = Some(why);
+                    continue;
+                }
+                // The first shift that works on this side: the nearest
+                // the hinge's middle.
+                options.push(plan);
+                break;
             }
-            let lifted = rooted.face_area(1).unwrap_or(f64::INFINITY);
-            let Ok(target) =
-                aligning_pose(&self.world_from_box, a, b, hold, &self.calibration.line)
-            else {
-                continue;
-            };
-            let plan = TestPlan {
-                hold,
-                contact,
-                world_from_box: target,
-                lifted_area_m2: lifted,
-            };
-            if let Err(why) = self.reachable(&plan) {
-                options.push(Err(why));
-                continue;
-            }
-            options.push(Ok(plan));
         }
         // Lift the smaller part: it weighs less and the held part is the
         // steadier on the table.
-        let best = options
-            .iter()
-            .filter_map(|o| o.as_ref().ok())
-            .min_by(|x, y| x.lifted_area_m2.total_cmp(&y.lifted_area_m2));
-        match best {
-            Some(plan) => Ok(*plan),
-            None => Err(options
-                .into_iter()
-                .find_map(|o| o.err())
-                .unwrap_or_else(|| {
-                    "no side of it has room for the cup and the finger".to_string()
-                })),
-        }
+        options
+            .into_iter()
+            .min_by(|x, y| x.lifted_area_m2.total_cmp(&y.lifted_area_m2))
+            .ok_or_else(|| {
+                why_not
+                    .unwrap_or_else(|| "no side of it has room for the cup and the finger".into())
+            })
     }
 
     /// Step 4: tests one potential hinge (see the module docs).
@@ -864,13 +926,17 @@ where
             out.refine_s = started.elapsed().as_secs_f64();
             let p = self.model.edge_points();
             let same = self.same_hinge((p[hinge.0], p[hinge.1]), r.axis_m);
-            let verdict = if same && r.mean_boxfit >= self.config.refine.zeta_v {
+            let verdict = if !(same && r.mean_boxfit >= self.config.refine.zeta_v) {
+                Verdict::Absent(AbsentReason::Elsewhere { refined: r.hinge })
+            } else if let Some((h, boxfit)) =
+                self.explained_by_confirmed(&base, &test_frames, r.mean_boxfit)?
+            {
+                Verdict::Absent(AbsentReason::BentConfirmed { hinge: h, boxfit })
+            } else {
                 Verdict::Present {
                     hinge: r.hinge,
                     axis: r.axis_m,
                 }
-            } else {
-                Verdict::Absent(AbsentReason::Elsewhere { refined: r.hinge })
             };
             out.refined = Some(r);
             verdict
@@ -894,7 +960,18 @@ where
         let mut order: Vec<usize> = (0..proposals.len()).collect();
         order.sort_by(|&i, &j| proposals[j].score.total_cmp(&proposals[i].score));
         let mut outcomes = Vec::with_capacity(proposals.len());
+        let p = self.model.edge_points().to_vec();
+        let line = |i: usize| (p[proposals[i].hinge.start], p[proposals[i].hinge.end]);
+        // Proposals with crease evidence may be real hinges: keep the
+        // finger off them until they are decided.
+        let mut pending: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&i| proposals[i].crease_coverage >= 0.5)
+            .collect();
         for i in order {
+            pending.retain(|&j| j != i);
+            self.avoid = pending.iter().map(|&j| line(j)).collect();
             let h = proposals[i].hinge;
             let (test, verdict) = match self.decide_by_model((h.start, h.end)) {
                 Some(verdict) => (None, verdict),
@@ -933,8 +1010,44 @@ where
             on_outcome(&outcome);
             outcomes.push(outcome);
         }
+        self.avoid.clear();
         outcomes.sort_by_key(|o| o.proposal);
         Ok(outcomes)
+    }
+
+    /// The confirmed hinge, if any, that explains the test's frames at
+    /// least as well as `boxfit` (the refined potential hinge's mean), with
+    /// its mean boxfit: then the finger bent that hinge, not a new one.
+    fn explained_by_confirmed(
+        &self,
+        base: &BoxModel,
+        frames: &[TestFrame],
+        boxfit: f64,
+    ) -> Result<Option<(usize, f64)>, BoxModelError> {
+        let single = RefineConfig {
+            max_candidates: 1,
+            axis_iterations: 0,
+            ..self.config.refine.clone()
+        };
+        let mut best: Option<(usize, f64)> = None;
+        for (i, h) in self.model.hinges().iter().enumerate() {
+            if base.clone().add_hinge(h.start, h.end).is_err() {
+                continue;
+            }
+            let r = refine_hinge(
+                base,
+                &self.colour,
+                &self.config.fitness,
+                &self.front_k,
+                frames,
+                (h.start, h.end),
+                &single,
+            )?;
+            if r.mean_boxfit >= boxfit - 0.005 && best.is_none_or(|(_, b)| r.mean_boxfit > b) {
+                best = Some((i, r.mean_boxfit));
+            }
+        }
+        Ok(best)
     }
 
     /// A verdict the model alone gives: the same hinge as a confirmed one,
@@ -1299,7 +1412,7 @@ fn strip_hinges(model: &BoxModel) -> Result<BoxModel, BoxModelError> {
 /// Whether segments `h1` and `h2` (m) are the same hinge: their
 /// directions differ by at most `angle_rad`, every end of either lies
 /// within `distance_m` of the other's line, and they overlap along it by
-/// at least half the longer one's length.
+/// at least 60% of the longer one's length.
 pub fn same_hinge(h1: (DVec2, DVec2), h2: (DVec2, DVec2), distance_m: f64, angle_rad: f64) -> bool {
     let (l1, l2) = (h1.0.distance(h1.1), h2.0.distance(h2.1));
     if !(l1 > 0.0 && l2 > 0.0) {
@@ -1319,7 +1432,7 @@ pub fn same_hinge(h1: (DVec2, DVec2), h2: (DVec2, DVec2), distance_m: f64, angle
     // Overlap along h1's direction.
     let (s0, s1) = ((h2.0 - h1.0).dot(u), (h2.1 - h1.0).dot(u));
     let overlap = s0.max(s1).min(l1) - s0.min(s1).max(0.0);
-    overlap >= 0.5 * l1.max(l2)
+    overlap >= 0.6 * l1.max(l2)
 }
 
 #[cfg(test)]

@@ -183,15 +183,7 @@ pub fn resolve(
         return free;
     };
     if fc == root {
-        let k_card = rig.spec.card_stiffness;
-        let k_eff = 1.0 / (1.0 / k_card + 1.0 / rig.arm_stiffness);
-        let force = k_eff * rig.lever * phase.sin();
-        return TestResolution {
-            contact: Contact::Blocked {
-                bend: force / k_card,
-            },
-            force: DVec3::Z * force,
-        };
+        return blocked(rig, phase);
     }
     let Some(link) = g.tree(root)[fc] else {
         return free;
@@ -204,6 +196,13 @@ pub fn resolve(
     let a_world = world_from_card.transform_point3(h.a.extend(0.0));
     let d_world = world_from_card.transform_vector3(d_card.extend(0.0));
     let u_world = world_from_card.transform_vector3(u_card.extend(0.0));
+    // Where the finger first met the card, across the hinge: behind it
+    // (under a part of a non-convex face that reaches round its hinge),
+    // lifting would turn the face down into the table, so the card must
+    // bend instead, as over the held face.
+    if (c + rig.lever * s - a_world).dot(u_world) <= 0.0 {
+        return blocked(rig, phase);
+    }
     let w = tip - a_world;
     let along = w.dot(d_world);
     let w_perp = w - along * d_world;
@@ -236,6 +235,20 @@ pub fn resolve(
             lever: r_c,
         },
         force: normal * magnitude,
+    }
+}
+
+/// The finger pushing card that cannot turn: the card's bending spring in
+/// series with the arm's.
+fn blocked(rig: &TestRig<'_>, phase: f64) -> TestResolution {
+    let k_card = rig.spec.card_stiffness;
+    let k_eff = 1.0 / (1.0 / k_card + 1.0 / rig.arm_stiffness);
+    let force = k_eff * rig.lever * phase.sin();
+    TestResolution {
+        contact: Contact::Blocked {
+            bend: force / k_card,
+        },
+        force: DVec3::Z * force,
     }
 }
 
