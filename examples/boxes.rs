@@ -331,6 +331,7 @@ struct BoxRun {
     sim_s_tests: f64,
     tracked_frames: usize,
     tracking_s: f64,
+    refine_s: f64,
     faults: Vec<String>,
 }
 
@@ -407,6 +408,7 @@ fn run_box(
         sim_s_tests: 0.0,
         tracked_frames: 0,
         tracking_s: 0.0,
+        refine_s: 0.0,
         faults: Vec::new(),
     };
 
@@ -449,6 +451,7 @@ fn run_box(
     for t in &tests {
         run.tracked_frames += t.frames.len();
         run.tracking_s += t.tracking_s;
+        run.refine_s += t.refine_s;
     }
     for o in &outcomes {
         let p = &proposals.proposals[o.proposal];
@@ -464,7 +467,12 @@ fn run_box(
                 .join("+"),
             score: p.score,
             label,
-            correct: o.verdict.is_present() == label.is_some(),
+            // Only a definite verdict counts: untestable or inconclusive
+            // is not a classification.
+            correct: matches!(
+                o.verdict,
+                Verdict::Present { .. } | Verdict::Duplicate { .. } | Verdict::Absent(_)
+            ) && o.verdict.is_present() == label.is_some(),
             verdict: o.verdict.clone(),
             tested: o.test.as_ref().is_some_and(|t| is_sane_test(t)),
         });
@@ -595,6 +603,7 @@ fn run_box(
                 run.tests += 1;
                 run.tracked_frames += t.frames.len();
                 run.tracking_s += t.tracking_s;
+                run.refine_s += t.refine_s;
             }
             run.misplaced.push(MisplacedRow {
                 truth: which,
@@ -720,6 +729,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "refine_ang_err_deg_max": ang.iter().cloned().fold(f64::NAN, f64::max),
         "tracking_hz": frames as f64 / tracking_s.max(1e-9),
         "tracked_frames": frames,
+        "tracking_s": tracking_s,
+        "refine_s": runs.iter().map(|r| r.refine_s).sum::<f64>(),
         "compute_s": compute_s,
         "wall_s": wall_s,
         "hinge_tests": tests,

@@ -138,7 +138,7 @@ pub struct ExploreConfig {
     /// Smallest distance of the cup from the hinge (m).
     pub min_hold_distance_m: f64,
     /// Smallest distance of the cup's centre from the outline (m): the
-    /// cup's radius (a 2 cm suction cup; amb-sim grips at the cup's
+    /// cup's radius (a 16 mm suction cup; amb-sim grips at the cup's
     /// centre).
     pub cup_clearance_m: f64,
     /// Where the test finger first meets the card: this far across the
@@ -203,13 +203,13 @@ impl Default for ExploreConfig {
             press_tolerance_m: 0.0005,
             hold_distance_m: 0.04,
             min_hold_distance_m: 0.015,
-            cup_clearance_m: 0.01,
+            cup_clearance_m: 0.008,
             finger_lever_m: 0.05,
             contact_clearance_m: 0.008,
-            contact_line_clearance_m: 0.015,
+            contact_line_clearance_m: 0.01,
             top_phase_rad: 0.9,
             test_speed: 0.2,
-            track_every: 4,
+            track_every: 6,
             max_frames: 5000,
             settle_frames: 3000,
             min_bend_fraction: 0.5,
@@ -480,7 +480,8 @@ pub struct HingeTest {
     /// Wall time spent tracking the front camera's frames (features and
     /// search, s): a report, measured with `std::time::Instant`.
     pub tracking_s: f64,
-    /// Wall time spent in eq. 6.15 (s).
+    /// Wall time spent in eq. 6.15 and in checking the confirmed hinges
+    /// against the frames (s).
     pub refine_s: f64,
 }
 
@@ -761,57 +762,71 @@ where
         }
         let mut options = Vec::new();
         let mut why_not = None;
+        // Across offsets: the hinge placed this far from the test line
+        // towards the lifted side, so the finger meets the card nearer it
+        // (a narrow flap); the nearest the line first.
+        let across: Vec<f64> = (0..4)
+            .map(|k| k as f64 * 0.01)
+            .filter(|delta| c.finger_lever_m - delta >= 0.015 - 1e-12)
+            .collect();
         for side in [1.0, -1.0] {
-            for &shift in &shifts {
-                let centre = mid + shift * d;
-                let contact = centre - side * c.finger_lever_m * n;
-                if clearance(contact) < c.contact_clearance_m {
-                    continue;
-                }
-                if near_line(contact) {
-                    why_not = Some("the finger would push at another potential hinge".to_string());
-                    continue;
-                }
-                let mut t = c.hold_distance_m;
-                let hold = loop {
-                    let q = centre + side * t * n;
-                    if clearance(q) >= c.cup_clearance_m && !near_line(q) {
-                        break Some(q);
+            'side: for &delta in &across {
+                for &shift in &shifts {
+                    let centre = mid + shift * d;
+                    let contact = centre - side * (c.finger_lever_m - delta) * n;
+                    if clearance(contact) < c.contact_clearance_m {
+                        continue;
                     }
-                    t -= 0.005;
-                    if t < c.min_hold_distance_m - 1e-9 {
-                        break None;
+                    if near_line(contact) {
+                        why_not =
+                            Some("the finger would push at another potential hinge".to_string());
+                        continue;
                     }
-                };
-                let Some(hold) = hold else { continue };
-                let mut rooted = test.clone();
-                if rooted.set_root_point(hold).is_err() {
-                    continue;
+                    let mut t = c.hold_distance_m;
+                    let hold = loop {
+                        let q = centre + side * t * n;
+                        if clearance(q) >= c.cup_clearance_m && !near_line(q) {
+                            break Some(q);
+                        }
+                        t -= 0.005;
+                        // The cup stays on its side of the moved line.
+                        if t < c.min_hold_distance_m.max(delta + 0.005) - 1e-9 {
+                            break None;
+                        }
+                    };
+                    let Some(hold) = hold else { continue };
+                    let mut rooted = test.clone();
+                    if rooted.set_root_point(hold).is_err() {
+                        continue;
+                    }
+                    let lifted = rooted.face_area(1).unwrap_or(f64::INFINITY);
+                    // The line through the hinge moved `delta` towards the
+                    // hold: the hinge lies `delta` beyond the test line.
+                    let offset = shift * d + side * delta * n;
+                    let Ok(target) = aligning_pose(
+                        &self.world_from_box,
+                        a + offset,
+                        b + offset,
+                        hold,
+                        &self.calibration.line,
+                    ) else {
+                        continue;
+                    };
+                    let plan = TestPlan {
+                        hold,
+                        contact,
+                        world_from_box: target,
+                        lifted_area_m2: lifted,
+                    };
+                    if let Err(why) = self.reachable(&plan) {
+                        why_not = Some(why);
+                        continue;
+                    }
+                    // The first that works on this side: the nearest the
+                    // line and the hinge's middle.
+                    options.push(plan);
+                    break 'side;
                 }
-                let lifted = rooted.face_area(1).unwrap_or(f64::INFINITY);
-                let Ok(target) = aligning_pose(
-                    &self.world_from_box,
-                    a + shift * d,
-                    b + shift * d,
-                    hold,
-                    &self.calibration.line,
-                ) else {
-                    continue;
-                };
-                let plan = TestPlan {
-                    hold,
-                    contact,
-                    world_from_box: target,
-                    lifted_area_m2: lifted,
-                };
-                if let Err(why) = self.reachable(&plan) {
-                    why_not = Some(why);
-                    continue;
-                }
-                // The first shift that works on this side: the nearest
-                // the hinge's middle.
-                options.push(plan);
-                break;
             }
         }
         // Lift the smaller part: it weighs less and the held part is the
@@ -923,7 +938,6 @@ where
                 hinge,
                 &self.config.refine,
             )?;
-            out.refine_s = started.elapsed().as_secs_f64();
             let p = self.model.edge_points();
             let same = self.same_hinge((p[hinge.0], p[hinge.1]), r.axis_m);
             let verdict = if !(same && r.mean_boxfit >= self.config.refine.zeta_v) {
@@ -938,6 +952,7 @@ where
                     axis: r.axis_m,
                 }
             };
+            out.refine_s = started.elapsed().as_secs_f64();
             out.refined = Some(r);
             verdict
         };
