@@ -542,10 +542,18 @@ fn run_box(
                 let m: f64 = rng.random_range(0.003..0.010);
                 if rng.random_bool(0.5) { m } else { -m }
             };
-            let (sa, sb) = (shift(), shift());
             let model = ex.model();
-            let j = model.nearest_edge_point(a + sa * across);
-            let k = model.nearest_edge_point(b + sb * across);
+            // The experimenter draws again until the misplaced hinge is a
+            // valid hinge of the model (inside the outline).
+            let (mut j, mut k) = (0, 0);
+            for _ in 0..50 {
+                let (sa, sb) = (shift(), shift());
+                j = model.nearest_edge_point(a + sa * across);
+                k = model.nearest_edge_point(b + sb * across);
+                if model.clone().add_hinge(j.min(k), j.max(k)).is_ok() {
+                    break;
+                }
+            }
             let start = segment(model, (j, k));
             let (p0, a0) = hinge_error(start, (a, b));
             let t = ex.test_hinge((j, k), profile)?;

@@ -720,7 +720,7 @@ where
         };
         // The test model carries the tested hinge only: the others stay
         // flat while this one bends.
-        let mut test = strip_hinges(&self.model).map_err(|e| e.to_string())?;
+        let mut test = strip_hinges(&self.model);
         if let Err(e) = test.add_hinge(hinge.0.min(hinge.1), hinge.0.max(hinge.1)) {
             return Err(e.to_string());
         }
@@ -878,7 +878,7 @@ where
         out.plan = Some(plan);
         let world_from_box = self.bring_to_test(&plan)?;
 
-        let mut base = strip_hinges(&self.model)?;
+        let mut base = strip_hinges(&self.model);
         base.set_root_point(plan.hold)?;
         let mut tracked = base.clone();
         tracked.add_hinge(hinge.0, hinge.1)?;
@@ -1238,7 +1238,7 @@ where
     /// Finds the box from above, starting from the last known pose, and
     /// keeps it flat on the table.
     fn locate(&mut self) -> Result<(), BoxModelError> {
-        let flat = strip_hinges(&self.model)?;
+        let flat = strip_hinges(&self.model);
         let fitness = Fitness::new(&flat, self.colour.clone(), &self.config.fitness)?;
         let top_from_world = self.calibration.world_from_top.inverse();
         let mut tracker = BoxTracker::new(
@@ -1418,10 +1418,10 @@ where
 
 /// The model's outline without its hinges (same edge points and root
 /// point).
-fn strip_hinges(model: &BoxModel) -> Result<BoxModel, BoxModelError> {
+fn strip_hinges(model: &BoxModel) -> BoxModel {
     let mut m = model.clone();
     m.clear_hinges();
-    Ok(m)
+    m
 }
 
 /// Whether segments `h1` and `h2` (m) are the same hinge: their

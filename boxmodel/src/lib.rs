@@ -33,8 +33,12 @@
 //! (6.4.3, finding the box by an exhaustive search on an image pyramid),
 //! [`track`] (6.4.2.3, frame-to-frame tracking, with [`direct`]: DIRECT-L,
 //! Gablonsky & Kelley 2001), [`hinge`] (6.4.4.2–6.4.4.3: placing a hinge
-//! on the test line, the test motion and the haptic test) and [`refine`]
-//! (6.4.4.4: the visual test and eq. 6.15). docs/CHAPTER6.md is the guide.
+//! on the test line, the test motion and the haptic test), [`refine`]
+//! (6.4.4.4: the visual test and eq. 6.15) and [`explore`] (6.4.4, 6.5:
+//! the whole experiment, `BoxExplorer`, on any robot with a holding arm, a
+//! test arm with an effort sensor and two calibrated cameras).
+//! `examples/boxes.rs` runs it on the simulator; docs/CHAPTER6.md is the
+//! guide, with the results.
 //! Faces are not triangulated: nothing here renders them (the edge and
 //! colour fitness of 6.4.2 need edge points and face outlines only).
 //!

@@ -80,6 +80,9 @@ pub struct RefineConfig {
     /// was. Without a bound an end can slide along a side that continues
     /// the hinge's line, where boxfit hardly changes.
     pub max_end_shift_m: f64,
+    /// An end one edge point from an outline corner moves to the corner if
+    /// mean boxfit there is at most this much lower (0 disables it).
+    pub corner_slack: f64,
     /// Gauss–Newton iterations of the least-squares axis refinement after
     /// the search (0 skips it; beyond the thesis, see [`refine_hinge`]).
     pub axis_iterations: usize,
@@ -96,6 +99,7 @@ impl Default for RefineConfig {
             angle_evaluations: 25,
             max_candidates: 120,
             max_end_shift_m: 0.03,
+            corner_slack: 0.005,
             axis_iterations: 10,
             axis_tukey_px: 4.0,
         }
@@ -233,6 +237,34 @@ pub fn refine_hinge(
                 break;
             }
             step /= 2;
+        }
+    }
+    // An end one edge point from an outline corner: boxfit is flat at
+    // that scale (a few thousandths per edge point), and a crease that
+    // ends beside a corner of the cut ends at the corner.
+    if config.corner_slack > 0.0 && candidates.get() < config.max_candidates {
+        let corners: Vec<usize> = (0..)
+            .map_while(|v| model.vertex_edge_point(v))
+            .collect();
+        let beside = |e: usize, c: usize| e != c && (e + 1) % n == c || (c + 1) % n == e;
+        for end in 0..2 {
+            let e = if end == 0 { j } else { k };
+            if corners.contains(&e) {
+                continue; // already at a corner
+            }
+            let Some(&c) = corners.iter().find(|&&c| beside(e, c)) else {
+                continue;
+            };
+            let (a, b) = if end == 0 { (c, k) } else { (j, c) };
+            if a == b || !within_reach(a, b) {
+                continue;
+            }
+            if let Some((s, angles)) = score(a, b)?
+                && s >= best - config.corner_slack
+            {
+                (best, best_angles) = (s, angles);
+                (j, k) = (a.min(b), a.max(b));
+            }
         }
     }
     let points = model.edge_points();
