@@ -257,11 +257,16 @@ fn verdict_text(v: &Verdict) -> String {
         Verdict::Absent(AbsentReason::BentConfirmed { hinge, .. }) => {
             format!("absent: the card bent about confirmed hinge {hinge}")
         }
+        Verdict::Absent(AbsentReason::NotBent { max_angle }) => format!(
+            "absent: the finger lifted nothing it would turn ({:.1}°)",
+            max_angle.to_degrees()
+        ),
+        Verdict::Absent(AbsentReason::NoCrease { coverage }) => format!(
+            "absent: untestable here, and no crease seen ({:.0}% covered)",
+            coverage * 100.0
+        ),
         Verdict::Absent(AbsentReason::Crosses { hinge }) => {
             format!("absent: crosses confirmed hinge {hinge}")
-        }
-        Verdict::NotBent { max_angle } => {
-            format!("inconclusive: not bent ({:.1}°)", max_angle.to_degrees())
         }
         Verdict::Untestable { reason } => format!("untestable: {reason}"),
     }
@@ -498,8 +503,9 @@ fn run_box(
         &out.join(format!("{tag}_proposals.png")),
     )?;
     let mut n = 0;
+    let all = std::env::var_os("BOXES_DEBUG").is_some();
     for t in &tests {
-        if t.peak.is_some() && n < 4 {
+        if t.peak.is_some() && (n < 4 || all) {
             draw_test(
                 t,
                 &ex.front_intrinsics(),

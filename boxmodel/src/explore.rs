@@ -163,7 +163,7 @@ pub struct ExploreConfig {
     /// Most top-camera frames to wait for the holding arm to settle.
     pub settle_frames: usize,
     /// The card must be seen to bend by at least this fraction of the top
-    /// phase for the test to say anything (else [`Verdict::NotBent`]).
+    /// phase (else [`AbsentReason::NotBent`]).
     pub min_bend_fraction: f64,
     /// Frames whose tracked hinge angle is at least this (rad) are used by
     /// eq. 6.15 (a flat frame says nothing of where the hinge is).
@@ -173,6 +173,11 @@ pub struct ExploreConfig {
     pub same_hinge_m: f64,
     /// ... and their directions differ by at most this (degrees).
     pub same_hinge_deg: f64,
+    /// A proposal that cannot be tested is decided absent by sight when its
+    /// crease coverage ([`HingeProposal::crease_coverage`]) is below this
+    /// ([`AbsentReason::NoCrease`]); above, it stays
+    /// [`Verdict::Untestable`].
+    pub untestable_max_crease: f64,
     /// Tracking rounds on the top camera to find the box again after a
     /// test.
     pub locate_rounds: usize,
@@ -216,6 +221,7 @@ impl Default for ExploreConfig {
             refine_min_angle_rad: 0.15,
             same_hinge_m: 0.015,
             same_hinge_deg: 10.0,
+            untestable_max_crease: 0.3,
             locate_rounds: 3,
             start_rounds: 2,
             model: BoxModelConfig::default(),
@@ -257,6 +263,7 @@ impl ExploreConfig {
             ("contact_clearance_m", self.contact_clearance_m),
             ("contact_line_clearance_m", self.contact_line_clearance_m),
             ("refine_min_angle_rad", self.refine_min_angle_rad),
+            ("untestable_max_crease", self.untestable_max_crease),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(field, v, "must be finite and ≥ 0");
@@ -382,6 +389,25 @@ pub enum AbsentReason {
         /// Its mean boxfit over the test's frames.
         boxfit: f64,
     },
+    /// The motion ran to its end without an abort, but the part this hinge
+    /// would turn was not seen to bend (less than
+    /// [`ExploreConfig::min_bend_fraction`] of the top phase): the finger
+    /// lifted something else, a flap about a hinge of its own. The plan
+    /// puts the finger on the face just across the potential hinge (no
+    /// known line between), so a real hinge there would have turned.
+    NotBent {
+        /// The largest hinge angle tracked (rad).
+        max_angle: f64,
+    },
+    /// It cannot be tested on this rig (see [`Verdict::Untestable`]) and
+    /// the survey image shows no crease along it (edgels cover less than
+    /// [`ExploreConfig::untestable_max_crease`] of it): by sight alone, no
+    /// hinge. (A box whose hinges leave no mark would fool this; the
+    /// haptic test is the evidence wherever it can be run.)
+    NoCrease {
+        /// The proposal's crease coverage.
+        coverage: f64,
+    },
     /// It would cross this confirmed hinge (index into the model's
     /// hinges): a flat-pack box's hinges do not cross.
     Crosses {
@@ -408,13 +434,6 @@ pub enum Verdict {
     },
     /// No hinge there.
     Absent(AbsentReason),
-    /// The motion ran to its end without an abort but the card was not
-    /// seen to bend: the test says nothing (e.g. the finger missed the
-    /// card).
-    NotBent {
-        /// The largest hinge angle tracked (rad).
-        max_angle: f64,
-    },
     /// It cannot be tested on this rig.
     Untestable {
         /// Why.
@@ -569,12 +588,20 @@ where
         let world_from_table =
             DAffine3::from_translation(DVec3::new(0.0, 0.0, explorer.calibration.table_z));
         let top_from_world = explorer.calibration.world_from_top.inverse();
-        let outline = extract_outline(
-            &frame.colour,
-            &top_k,
-            &(top_from_world * world_from_table),
-            &explorer.config.outline,
-        )?;
+        // A crease drawn dark enough on a box close to the table's colour
+        // can cut the box's mask in two; then bridge it by closing, up to
+        // 3 px, before giving up (closing always would fill narrow notches
+        // of the cut, such as Box A's 3 mm one).
+        let camera_from_table = top_from_world * world_from_table;
+        let mut outline_config = explorer.config.outline.clone();
+        let outline = loop {
+            match extract_outline(&frame.colour, &top_k, &camera_from_table, &outline_config) {
+                Err(BoxModelError::SeveralContours { .. }) if outline_config.clean_radius_px < 3 => {
+                    outline_config.clean_radius_px += 1;
+                }
+                other => break other?,
+            }
+        };
         let model = BoxModel::from_polygon(&outline.polygon_m, &explorer.config.model)?;
         let world_from_box =
             world_from_table * DAffine3::from_translation(model.centre_in_input().extend(0.0));
@@ -752,6 +779,13 @@ where
                 .iter()
                 .any(|l| point_segment_distance(q, l.0, l.1) < c.contact_line_clearance_m)
         };
+        // The finger must meet the face just across the tested hinge: no
+        // known line between them.
+        let crosses_line = |from: DVec2, to: DVec2| {
+            avoid
+                .iter()
+                .any(|l| crate::geom::segments_cross(from, to, l.0, l.1))
+        };
         let half = 0.5 * a.distance(b);
         let mut shifts = vec![0.0];
         for k in 1..=2 {
@@ -777,9 +811,11 @@ where
                     if clearance(contact) < c.contact_clearance_m {
                         continue;
                     }
-                    if near_line(contact) {
-                        why_not =
-                            Some("the finger would push at another potential hinge".to_string());
+                    if near_line(contact) || crosses_line(centre, contact) {
+                        why_not = Some(
+                            "the finger would push at or beyond another potential hinge"
+                                .to_string(),
+                        );
                         continue;
                     }
                     let mut t = c.hold_distance_m;
@@ -912,7 +948,7 @@ where
         } else if let Some(frame) = lost {
             Verdict::Absent(AbsentReason::Unexplained { frame })
         } else if max_angle < self.config.min_bend_fraction * self.config.top_phase_rad {
-            Verdict::NotBent { max_angle }
+            Verdict::Absent(AbsentReason::NotBent { max_angle })
         } else {
             let test_frames: Vec<TestFrame> = frames
                 .iter()
@@ -991,7 +1027,16 @@ where
             let (test, verdict) = match self.decide_by_model((h.start, h.end)) {
                 Some(verdict) => (None, verdict),
                 None => {
-                    let t = self.test_hinge((h.start, h.end), profile)?;
+                    let mut t = self.test_hinge((h.start, h.end), profile)?;
+                    // Touch cannot reach it: sight alone says no hinge
+                    // when the image shows no crease along it.
+                    if matches!(t.verdict, Verdict::Untestable { .. })
+                        && proposals[i].crease_coverage < self.config.untestable_max_crease
+                    {
+                        t.verdict = Verdict::Absent(AbsentReason::NoCrease {
+                            coverage: proposals[i].crease_coverage,
+                        });
+                    }
                     if let Verdict::Present { hinge, axis } = t.verdict {
                         // The refined hinge may now duplicate or cross one
                         // confirmed since (it was decided as new).

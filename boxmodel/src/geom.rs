@@ -81,3 +81,13 @@ mod tests {
         );
     }
 }
+
+/// Whether segments `a0–a1` and `b0–b1` cross at a point inside both
+/// (touching at an end does not count).
+pub(crate) fn segments_cross(a0: DVec2, a1: DVec2, b0: DVec2, b1: DVec2) -> bool {
+    let d1 = (a1 - a0).perp_dot(b0 - a0);
+    let d2 = (a1 - a0).perp_dot(b1 - a0);
+    let d3 = (b1 - b0).perp_dot(a0 - b0);
+    let d4 = (b1 - b0).perp_dot(a1 - b0);
+    d1 * d2 < 0.0 && d3 * d4 < 0.0
+}
