@@ -272,11 +272,14 @@ fn verdict_text(v: &Verdict) -> String {
     }
 }
 
+/// (phase rad, |F| N) samples of a motion.
+type PhaseForce = Vec<(f64, f64)>;
+
 /// Records the effort profile on the calibration card's hinge.
 fn record_profile(
     seed: u64,
     clock: &Arc<AtomicU64>,
-) -> Result<(EffortProfile, Vec<(f64, f64)>), Box<dyn std::error::Error>> {
+) -> Result<(EffortProfile, PhaseForce), Box<dyn std::error::Error>> {
     let spec = calibration_card();
     let sim = world(spec.clone(), seed.wrapping_add(7_000))?;
     let mut ex = explorer(&sim, clock)?;
@@ -479,7 +482,7 @@ fn run_box(
                 Verdict::Present { .. } | Verdict::Duplicate { .. } | Verdict::Absent(_)
             ) && o.verdict.is_present() == label.is_some(),
             verdict: o.verdict.clone(),
-            tested: o.test.as_ref().is_some_and(|t| is_sane_test(t)),
+            tested: o.test.as_ref().is_some_and(is_sane_test),
         });
     }
     let final_model = ex.model().clone();
@@ -1016,7 +1019,7 @@ fn plot_effort(
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut series: Vec<(String, RGBColor, Vec<(f64, f64)>)> = vec![
+        let mut series: Vec<(String, RGBColor, PhaseForce)> = vec![
             (
                 "recorded profile (calibration card)".into(),
                 BLACK,

@@ -596,7 +596,9 @@ where
         let mut outline_config = explorer.config.outline.clone();
         let outline = loop {
             match extract_outline(&frame.colour, &top_k, &camera_from_table, &outline_config) {
-                Err(BoxModelError::SeveralContours { .. }) if outline_config.clean_radius_px < 3 => {
+                Err(BoxModelError::SeveralContours { .. })
+                    if outline_config.clean_radius_px < 3 =>
+                {
                     outline_config.clean_radius_px += 1;
                 }
                 other => break other?,
@@ -825,8 +827,7 @@ where
                             break Some(q);
                         }
                         t -= 0.005;
-                        // The cup stays on its side of the moved line.
-                        if t < c.min_hold_distance_m.max(delta + 0.005) - 1e-9 {
+                        if t < c.min_hold_distance_m - 1e-9 {
                             break None;
                         }
                     };
@@ -839,11 +840,15 @@ where
                     // The line through the hinge moved `delta` towards the
                     // hold: the hinge lies `delta` beyond the test line.
                     let offset = shift * d + side * delta * n;
+                    // The pose only needs which side is held: a point far
+                    // out on it (the cup itself may sit between the moved
+                    // line and the hinge).
+                    let held_side = centre + side * n;
                     let Ok(target) = aligning_pose(
                         &self.world_from_box,
                         a + offset,
                         b + offset,
-                        hold,
+                        held_side,
                         &self.calibration.line,
                     ) else {
                         continue;
@@ -929,7 +934,7 @@ where
             &frames.iter().map(|f| f.boxfit).collect::<Vec<_>>(),
             self.config.refine.zeta_v,
         );
-        let abort = motion.abort.clone();
+        let abort = motion.abort;
         out.motion = Some(motion);
         let max_angle = frames
             .iter()
@@ -1207,7 +1212,7 @@ where
                 // The outgoing half only: the way back shows the same bends.
                 returning |= phase < highest - 1e-3;
                 highest = highest.max(phase);
-                if lost.is_some() || returning || count % every != 0 {
+                if lost.is_some() || returning || !count.is_multiple_of(every) {
                     return Ok(());
                 }
                 let started = std::time::Instant::now();

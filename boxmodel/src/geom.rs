@@ -57,6 +57,16 @@ pub(crate) fn fit_line(points: &[DVec2], towards: DVec2) -> Option<(DVec2, DVec2
     Some((mean, if dir.dot(towards) < 0.0 { -dir } else { dir }))
 }
 
+/// Whether segments `a0–a1` and `b0–b1` cross at a point inside both
+/// (touching at an end does not count).
+pub(crate) fn segments_cross(a0: DVec2, a1: DVec2, b0: DVec2, b1: DVec2) -> bool {
+    let d1 = (a1 - a0).perp_dot(b0 - a0);
+    let d2 = (a1 - a0).perp_dot(b1 - a0);
+    let d3 = (b1 - b0).perp_dot(a0 - b0);
+    let d4 = (b1 - b0).perp_dot(a1 - b0);
+    d1 * d2 < 0.0 && d3 * d4 < 0.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,14 +90,28 @@ mod tests {
             2.0
         );
     }
-}
 
-/// Whether segments `a0–a1` and `b0–b1` cross at a point inside both
-/// (touching at an end does not count).
-pub(crate) fn segments_cross(a0: DVec2, a1: DVec2, b0: DVec2, b1: DVec2) -> bool {
-    let d1 = (a1 - a0).perp_dot(b0 - a0);
-    let d2 = (a1 - a0).perp_dot(b1 - a0);
-    let d3 = (b1 - b0).perp_dot(a0 - b0);
-    let d4 = (b1 - b0).perp_dot(a1 - b0);
-    d1 * d2 < 0.0 && d3 * d4 < 0.0
+    #[test]
+    fn segments_cross_only_inside_both() {
+        let (a, b) = (DVec2::new(0.0, 0.0), DVec2::new(1.0, 1.0));
+        assert!(segments_cross(
+            a,
+            b,
+            DVec2::new(0.0, 1.0),
+            DVec2::new(1.0, 0.0)
+        ));
+        // Touching at an end, or apart: no.
+        assert!(!segments_cross(
+            a,
+            b,
+            DVec2::new(1.0, 1.0),
+            DVec2::new(2.0, 0.0)
+        ));
+        assert!(!segments_cross(
+            a,
+            b,
+            DVec2::new(2.0, 0.0),
+            DVec2::new(3.0, 1.0)
+        ));
+    }
 }

@@ -14,7 +14,7 @@ use amb_boxmodel::explore::{
     AbsentReason, BoxExplorer, Devices, ExploreConfig, RigCalibration, Verdict,
 };
 use amb_boxmodel::outline::OutlineConfig;
-use amb_sim::cardboard::{BoxSpec, CARD_Z, CardboardSim};
+use amb_sim::cardboard::{BoxSpec, CARD_Z};
 use glam::{DAffine3, DVec2};
 
 mod sim;
