@@ -682,3 +682,44 @@ fn invalid_specs_give_typed_errors() {
         ))
     ));
 }
+
+#[test]
+fn a_face_reaching_round_behind_its_hinge_is_blocked_not_folded() {
+    // A held square (x < 0, above a 4 mm slit) and, across a hinge at
+    // x ≈ 0, a face that runs down and back under the slit. The finger
+    // meets that face behind its hinge: it cannot turn up there.
+    let spec = BoxSpec {
+        name: "wrap-around".into(),
+        outline: vec![
+            [-0.1, 0.1],
+            [0.06, 0.1],
+            [0.06, -0.06],
+            [-0.1, -0.06],
+            [-0.1, -0.004],
+            [-0.004, -0.004],
+            [-0.004, 0.0],
+            [-0.1, 0.0],
+        ],
+        hinges: vec![HingeSpec {
+            a: [0.0, 0.1],
+            b: [-0.004, 0.0],
+        }],
+        decoys: Vec::new(),
+        ..BoxSpec::box_b()
+    };
+    let sim = CardboardSim::new(spec, quiet()).unwrap();
+    // Card point (−0.05, −0.03) under the finger's first contact, world
+    // (0.75, −0.10); the cup on the square at card (−0.05, 0.05).
+    place_and_grip(&sim, [0.80, -0.07, 0.0], [0.75, -0.02]);
+    let log = play(&sim, 0.1, 0.2);
+    let last = log.last().unwrap();
+    assert!(matches!(last.2, Contact::Blocked { .. }), "{:?}", last.2);
+    // The card's spring in series with the arm's: 800 N/m · 5 cm · sin φ.
+    let expected = 800.0 * 0.05 * last.0.sin();
+    assert!(
+        (last.1 - expected).abs() < 0.05 * expected,
+        "{} N, expected {expected}",
+        last.1
+    );
+    assert_eq!(sim.ground_truth().hinge_angles(), vec![0.0]);
+}
