@@ -36,8 +36,6 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use amb_boxmodel::explore::{
@@ -49,11 +47,9 @@ use amb_boxmodel::hinge::EffortProfile;
 use amb_boxmodel::model::BoxModel;
 use amb_boxmodel::outline::OutlineConfig;
 use amb_boxmodel::propose::ProposeConfig;
+use amb_examples::timed::{DeviceClock, Timed};
 use amb_examples::{Args, write_metrics};
-use amb_hw::{
-    Actuators, DepthCamera, EffortSensor, HwError, Intrinsics, JointInfo, JointState, JointTarget,
-    RgbdFrame, Wrench,
-};
+use amb_hw::Intrinsics;
 use amb_sim::cardboard::{
     BoxCamera, BoxSpec, CARD_Z, CardboardConfig, CardboardNoise, CardboardSim, HingeSpec,
     SuctionArm, TestArm,
@@ -74,67 +70,6 @@ const LABEL_DEG: f64 = 10.0;
 /// of its ends' distances from the true hinge's line) and 2°.
 const FOUND_M: f64 = 0.005;
 const FOUND_DEG: f64 = 2.0;
-
-/// Device calls timed into a shared clock: on the simulator they render
-/// frames and step physics, which is the robot's time, not the
-/// algorithm's.
-struct Timed<R> {
-    inner: R,
-    clock: Arc<AtomicU64>,
-}
-
-impl<R> Timed<R> {
-    fn new(inner: R, clock: &Arc<AtomicU64>) -> Self {
-        Self {
-            inner,
-            clock: clock.clone(),
-        }
-    }
-
-    fn time<T>(&mut self, f: impl FnOnce(&mut R) -> T) -> T {
-        let t = Instant::now();
-        let r = f(&mut self.inner);
-        self.clock
-            .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
-        r
-    }
-}
-
-impl<R: Actuators> Actuators for Timed<R> {
-    fn joints(&self) -> &[JointInfo] {
-        self.inner.joints()
-    }
-    fn command(&mut self, targets: &[JointTarget]) -> Result<(), HwError> {
-        self.time(|r| r.command(targets))
-    }
-    fn read_positions(&mut self) -> Result<JointState, HwError> {
-        self.time(|r| r.read_positions())
-    }
-    fn is_settled(&mut self) -> Result<bool, HwError> {
-        self.time(|r| r.is_settled())
-    }
-}
-
-impl<R: DepthCamera> DepthCamera for Timed<R> {
-    fn intrinsics(&self) -> Intrinsics {
-        self.inner.intrinsics()
-    }
-    fn grab(&mut self) -> Result<RgbdFrame, HwError> {
-        self.time(|r| r.grab())
-    }
-    fn skip(&mut self) -> Result<(), HwError> {
-        self.time(|r| r.skip())
-    }
-}
-
-impl<R: EffortSensor> EffortSensor for Timed<R> {
-    fn wrench(&mut self) -> Result<Wrench, HwError> {
-        self.time(|r| r.wrench())
-    }
-    fn readings(&mut self) -> Result<Vec<Wrench>, HwError> {
-        self.time(|r| r.readings())
-    }
-}
 
 type Explorer = BoxExplorer<Timed<SuctionArm>, Timed<TestArm>, Timed<BoxCamera>, Timed<BoxCamera>>;
 
@@ -165,7 +100,7 @@ fn explore_config() -> ExploreConfig {
 
 fn explorer(
     sim: &CardboardSim,
-    clock: &Arc<AtomicU64>,
+    clock: &DeviceClock,
 ) -> Result<Explorer, Box<dyn std::error::Error>> {
     let devices = Devices {
         gripper: Timed::new(sim.suction_arm(), clock),
@@ -278,7 +213,7 @@ type PhaseForce = Vec<(f64, f64)>;
 /// Records the effort profile on the calibration card's hinge.
 fn record_profile(
     seed: u64,
-    clock: &Arc<AtomicU64>,
+    clock: &DeviceClock,
 ) -> Result<(EffortProfile, PhaseForce), Box<dyn std::error::Error>> {
     let spec = calibration_card();
     let sim = world(spec.clone(), seed.wrapping_add(7_000))?;
@@ -402,7 +337,7 @@ fn run_box(
     profile: &EffortProfile,
     profile_run: &[(f64, f64)],
     misplaced: usize,
-    clock: &Arc<AtomicU64>,
+    clock: &DeviceClock,
     out: &Path,
     tag: &str,
 ) -> Result<BoxRun, Box<dyn std::error::Error>> {
@@ -660,7 +595,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => vec![BoxSpec::box_a(), BoxSpec::box_b()],
     };
 
-    let clock = Arc::new(AtomicU64::new(0));
+    let clock = DeviceClock::default();
     let started = Instant::now();
     let (profile, profile_run) = record_profile(seed, &clock)?;
     let mut runs = Vec::new();
@@ -681,7 +616,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )?);
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let device_s = clock.load(Ordering::Relaxed) as f64 * 1e-9;
+    let device_s = clock.seconds();
     let compute_s = wall_s - device_s;
 
     let proposals: Vec<&ProposalRow> = runs.iter().flat_map(|r| &r.proposals).collect();

@@ -14,6 +14,7 @@
 
 use std::time::Instant;
 
+use amb_examples::timed::{DeviceClock, Timed};
 use amb_examples::{Args, progress, rig_from_args, write_metrics};
 use amb_homing::home::{ArmHomingConfig, home_arm, robot_indices};
 use amb_homing::measure::HandReference;
@@ -21,9 +22,7 @@ use amb_homing::neck::{NeckConfig, home_neck, record_reference};
 use amb_homing::poseset::{PoseSetConfig, optimise_pose_set};
 use amb_homing::support::{Clearance, PlaneConfig, fit_support_plane};
 use amb_homing::{ExploratorySpace, Guarded};
-use amb_hw::{
-    Actuators, DepthCamera, HwError, Intrinsics, JointInfo, JointState, JointTarget, RgbdFrame,
-};
+use amb_hw::{Actuators, DepthCamera, JointInfo};
 use amb_kinid::robot::{command_all, settle};
 use amb_kinid::{BootstrapConfig, KinematicModel, bootstrap};
 use amb_sim::Sim;
@@ -40,49 +39,6 @@ fn alpha_of(name: &str) -> f64 {
         25.0
     };
     f64::to_radians(deg)
-}
-
-/// A robot whose device calls are timed: on the simulator they render
-/// frames and step physics, which is the robot's time, not the homing's.
-struct Timed<R> {
-    inner: R,
-    device_s: f64,
-}
-
-impl<R> Timed<R> {
-    fn time<T>(&mut self, f: impl FnOnce(&mut R) -> T) -> T {
-        let t = Instant::now();
-        let r = f(&mut self.inner);
-        self.device_s += t.elapsed().as_secs_f64();
-        r
-    }
-}
-
-impl<R: Actuators> Actuators for Timed<R> {
-    fn joints(&self) -> &[JointInfo] {
-        self.inner.joints()
-    }
-    fn command(&mut self, targets: &[JointTarget]) -> Result<(), HwError> {
-        self.time(|r| r.command(targets))
-    }
-    fn read_positions(&mut self) -> Result<JointState, HwError> {
-        self.time(|r| r.read_positions())
-    }
-    fn is_settled(&mut self) -> Result<bool, HwError> {
-        self.time(|r| r.is_settled())
-    }
-}
-
-impl<R: DepthCamera> DepthCamera for Timed<R> {
-    fn intrinsics(&self) -> Intrinsics {
-        self.inner.intrinsics()
-    }
-    fn grab(&mut self) -> Result<RgbdFrame, HwError> {
-        self.time(|r| r.grab())
-    }
-    fn skip(&mut self) -> Result<(), HwError> {
-        self.time(|r| r.skip())
-    }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -305,10 +261,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let sim = Sim::new(r, &dir)?;
         let clock = sim.clone();
-        let timed = Timed {
-            inner: sim,
-            device_s: 0.0,
-        };
+        // Device calls render frames and step physics: the robot's time,
+        // not the homing's.
+        let device_clock = DeviceClock::default();
+        let timed = Timed::new(sim, &device_clock);
         let mut robot = Guarded::new(timed, space.clone())?;
         let wall = Instant::now();
         let result = home_neck(&mut robot, &reference, &neck_config).and_then(|neck| {
@@ -340,7 +296,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             )
             .map(|arm| (neck, arm))
         });
-        let device = robot.inner().device_s;
+        let device = device_clock.seconds();
         refused += robot.refused();
         compute.push(wall.elapsed().as_secs_f64() - device);
         sim_time.push(clock.time());

@@ -1371,15 +1371,11 @@ where
         self.devices
             .tester
             .command(&[JointTarget::new(joint, 0.0, self.config.test_speed)])?;
-        for _ in 0..self.config.settle_frames {
-            if self.devices.tester.is_settled()? {
-                return Ok(());
-            }
-            self.devices.front.skip()?;
-        }
-        Err(BoxModelError::ArmNotSettled {
-            frames: self.config.settle_frames,
-        })
+        wait_settled(
+            &mut self.devices.tester,
+            &mut self.devices.front,
+            self.config.settle_frames,
+        )
     }
 
     /// Moves the cup up and out of the top camera's view.
@@ -1411,15 +1407,11 @@ where
             commands.push(JointTarget::new(name.as_str(), position, 1.0));
         }
         g.command(&commands)?;
-        for _ in 0..self.config.settle_frames {
-            if self.devices.gripper.is_settled()? {
-                return Ok(());
-            }
-            self.devices.top.skip()?;
-        }
-        Err(BoxModelError::ArmNotSettled {
-            frames: self.config.settle_frames,
-        })
+        wait_settled(
+            &mut self.devices.gripper,
+            &mut self.devices.top,
+            self.config.settle_frames,
+        )
     }
 
     /// Whether the plan's cup positions lie within the holding arm's
@@ -1464,6 +1456,22 @@ where
         }
         Ok(())
     }
+}
+
+/// Waits, a frame of `clock` at a time (the robot's clock), until `arm`
+/// settles; [`BoxModelError::ArmNotSettled`] after `frames`.
+fn wait_settled(
+    arm: &mut impl Actuators,
+    clock: &mut impl DepthCamera,
+    frames: usize,
+) -> Result<(), BoxModelError> {
+    for _ in 0..frames {
+        if arm.is_settled()? {
+            return Ok(());
+        }
+        clock.skip()?;
+    }
+    Err(BoxModelError::ArmNotSettled { frames })
 }
 
 /// The model's outline without its hinges (same edge points and root

@@ -244,7 +244,7 @@ pub fn refine_hinge(
     // ends beside a corner of the cut ends at the corner.
     if config.corner_slack > 0.0 && candidates.get() < config.max_candidates {
         let corners: Vec<usize> = (0..).map_while(|v| model.vertex_edge_point(v)).collect();
-        let beside = |e: usize, c: usize| e != c && (e + 1) % n == c || (c + 1) % n == e;
+        let beside = |e: usize, c: usize| (e + 1) % n == c || (c + 1) % n == e;
         for end in 0..2 {
             let e = if end == 0 { j } else { k };
             if corners.contains(&e) {

@@ -26,20 +26,23 @@ fn a_true_hinge_passes_and_card_without_one_aborts_before_any_damage() {
     let mut camera = sim.front_camera();
     let top = 0.9;
     let speed = 0.2;
+    let mut play = |monitor: Option<&mut HapticMonitor>| {
+        play_test_motion(
+            &mut arm,
+            &mut camera,
+            TEST_JOINT,
+            top,
+            speed,
+            monitor,
+            5000,
+            |_, _| Ok(()),
+        )
+        .unwrap()
+    };
 
     // The baseline: Box B's +x hinge on the ideal hinge line.
     hold_at(&sim, DVec2::ZERO, [0.75, 0.01, -half_pi]);
-    let known = play_test_motion(
-        &mut arm,
-        &mut camera,
-        TEST_JOINT,
-        top,
-        speed,
-        None,
-        5000,
-        |_, _| Ok(()),
-    )
-    .unwrap();
+    let known = play(None);
     assert!(known.abort.is_none() && known.max_phase > top - 0.01);
     let run: Vec<(f64, f64)> = known
         .samples
@@ -53,17 +56,7 @@ fn a_true_hinge_passes_and_card_without_one_aborts_before_any_damage() {
     // Another true hinge (the −x arm's): no abort, the whole motion.
     hold_at(&sim, DVec2::ZERO, [0.75, 0.01, half_pi]);
     let mut monitor = HapticMonitor::new(profile.clone(), config.clone()).unwrap();
-    let other = play_test_motion(
-        &mut arm,
-        &mut camera,
-        TEST_JOINT,
-        top,
-        speed,
-        Some(&mut monitor),
-        5000,
-        |_, _| Ok(()),
-    )
-    .unwrap();
+    let other = play(Some(&mut monitor));
     assert!(
         other.abort.is_none(),
         "a true hinge was called absent: {:?}",
@@ -79,17 +72,7 @@ fn a_true_hinge_passes_and_card_without_one_aborts_before_any_damage() {
     // No hinge: the −y arm is solid card.
     hold_at(&sim, DVec2::new(0.0, 0.02), [0.75, 0.0, 0.0]);
     let mut monitor = HapticMonitor::new(profile, config).unwrap();
-    let solid = play_test_motion(
-        &mut arm,
-        &mut camera,
-        TEST_JOINT,
-        top,
-        speed,
-        Some(&mut monitor),
-        5000,
-        |_, _| Ok(()),
-    )
-    .unwrap();
+    let solid = play(Some(&mut monitor));
     let Some(HapticVerdict::Abort { phase, .. }) = solid.abort else {
         panic!(
             "no abort over solid card: worst excess {}",

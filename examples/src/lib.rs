@@ -5,6 +5,7 @@
 
 pub mod hand;
 pub mod score;
+pub mod timed;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
