@@ -1,0 +1,140 @@
+//! Reading detected lines (thesis 7.3.1.3): each line rectified, read by
+//! the OCR engine as it is and turned a half turn, its words spell-checked.
+//!
+//! The thesis passes both readings on; here the reading with more readable
+//! letters (spelt words of at least [`ReadConfig::min_word_len`] letters
+//! and confidence at least [`ReadConfig::min_confidence`], weighted by
+//! length) is kept and the other dropped, because an upside-down line read
+//! the wrong way round gives garbage in which short dictionary words turn
+//! up by chance, costing precision (set [`ReadConfig::keep_both`] for the
+//! thesis's behaviour). An OCR failure on a line is recorded in that
+//! line's [`LineReading::error`] and the other lines are still read.
+
+use image::GrayImage;
+
+use crate::TextError;
+use crate::detect::TextLine;
+use crate::ocr::{Ocr, OcrWord};
+use crate::quad::Quad;
+use crate::rectify::{RectifyConfig, rectify, turned};
+use crate::spell::Speller;
+
+/// Parameters of reading.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReadConfig {
+    /// How lines are rectified.
+    pub rectify: RectifyConfig,
+    /// Fewest letters of a readable word (shorter spelt words are too often
+    /// OCR noise).
+    pub min_word_len: usize,
+    /// Lowest OCR confidence (0–100) of a readable word.
+    pub min_confidence: f32,
+    /// Keep the readable words of both readings (the thesis), not just the
+    /// better one.
+    pub keep_both: bool,
+}
+
+impl Default for ReadConfig {
+    fn default() -> Self {
+        Self {
+            rectify: RectifyConfig::default(),
+            min_word_len: 3,
+            min_confidence: 50.0,
+            keep_both: false,
+        }
+    }
+}
+
+/// What was read from one line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LineReading {
+    /// Where the line is in the image.
+    pub quad: Quad,
+    /// Whether the kept reading is of the line turned a half turn.
+    pub turned: bool,
+    /// Every word of the kept reading, as the engine gave it.
+    pub words: Vec<OcrWord>,
+    /// The readable words: spelt, long and confident enough, lower case,
+    /// stripped of punctuation.
+    pub readable: Vec<String>,
+    /// The OCR engine's error, if it failed on this line.
+    pub error: Option<String>,
+}
+
+/// The word's letters, lower case, with punctuation at either end removed;
+/// `None` if anything but letters (and inner apostrophes or hyphens) is left.
+pub fn normalise(word: &str) -> Option<String> {
+    let w = word.trim_matches(|c: char| !c.is_alphanumeric());
+    let ok = !w.is_empty()
+        && w.chars()
+            .all(|c| c.is_alphabetic() || c == '\'' || c == '-')
+        && w.chars().next().is_some_and(char::is_alphabetic);
+    ok.then(|| w.to_lowercase())
+}
+
+fn readable(words: &[OcrWord], speller: &dyn Speller, cfg: &ReadConfig) -> Vec<String> {
+    words
+        .iter()
+        .filter(|w| w.confidence >= cfg.min_confidence)
+        .filter_map(|w| normalise(&w.text))
+        .filter(|w| w.chars().count() >= cfg.min_word_len && speller.check(w))
+        .collect()
+}
+
+/// Reads each of `lines` (found in `grey`).
+///
+/// # Errors
+/// [`TextError::InvalidInput`] for an empty image; a line that cannot be
+/// rectified or that the engine fails on gets its error in
+/// [`LineReading::error`] instead.
+pub fn read_lines(
+    grey: &GrayImage,
+    lines: &[TextLine],
+    ocr: &mut dyn Ocr,
+    speller: &dyn Speller,
+    cfg: &ReadConfig,
+) -> Result<Vec<LineReading>, TextError> {
+    if grey.width() == 0 || grey.height() == 0 {
+        return Err(TextError::InvalidInput("the image is empty".into()));
+    }
+    let mut out = Vec::with_capacity(lines.len());
+    for line in lines {
+        let mut reading = LineReading {
+            quad: line.quad,
+            turned: false,
+            words: Vec::new(),
+            readable: Vec::new(),
+            error: None,
+        };
+        let result = (|| -> Result<(), TextError> {
+            let img = rectify(
+                grey,
+                &line.quad,
+                line.letter_height_px,
+                line.polarity,
+                &cfg.rectify,
+            )?;
+            let upright = ocr.read_line(&img)?;
+            let flipped = ocr.read_line(&turned(&img))?;
+            let (ru, rf) = (
+                readable(&upright, speller, cfg),
+                readable(&flipped, speller, cfg),
+            );
+            let letters = |r: &[String]| r.iter().map(|w| w.chars().count()).sum::<usize>();
+            if cfg.keep_both {
+                reading.words = upright.into_iter().chain(flipped).collect();
+                reading.readable = ru.into_iter().chain(rf).collect();
+            } else if letters(&rf) > letters(&ru) {
+                (reading.turned, reading.words, reading.readable) = (true, flipped, rf);
+            } else {
+                (reading.words, reading.readable) = (upright, ru);
+            }
+            Ok(())
+        })();
+        if let Err(e) = result {
+            reading.error = Some(e.to_string());
+        }
+        out.push(reading);
+    }
+    Ok(out)
+}
