@@ -359,8 +359,9 @@ impl Mser {
     /// 2²⁸ pixels.
     ///
     /// # Performance
-    /// Linear in the number of pixels: about 35 ms for a 2048x1536 page of
-    /// text on one core (docs/BENCHMARKS.md).
+    /// Linear in the number of pixels; docs/BENCHMARKS.md has the time for
+    /// a 2048x1536 page of text on one core (`cargo bench -p amb-textsearch
+    /// --bench detect`).
     pub fn detect(
         &mut self,
         image: &GrayImage,
