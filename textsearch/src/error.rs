@@ -28,6 +28,14 @@ pub enum TextError {
         /// What was wrong.
         reason: String,
     },
+    /// A gaze or pose target cannot be reached within the joint limits.
+    #[error("unreachable: {what} (residual {residual})")]
+    Unreachable {
+        /// What was asked for.
+        what: String,
+        /// How far the best reachable answer is (pixels for a gaze).
+        residual: f64,
+    },
     /// A classifier was asked to classify without any words to go on.
     #[error("no words to classify")]
     NoWords,

@@ -11,6 +11,11 @@
 //!   feature;
 //! - [`spell`]: the spell-checker that decides which words are readable;
 //! - [`read`]: a line read both ways round and spell-checked;
+//! - [`filter`]: the held object's points, without background, arm and
+//!   hand (7.3.1.1);
+//! - [`gaze`]: neck angles that centre a target (eq. 7.1) and wrist angles
+//!   that turn a plane to the camera (eq. 7.2);
+//! - [`plane`]: RANSAC planes, and the plane under a text quadrilateral;
 //! - [`cover`]: greedy set cover of quadrilaterals by (pose, zoom) pairs
 //!   (7.3.2.3);
 //! - [`classify`]: multinomial Naive Bayes over the words read (Table 7.2).
@@ -37,8 +42,11 @@ pub mod classify;
 pub mod cover;
 pub mod detect;
 mod error;
+pub mod filter;
+pub mod gaze;
 pub mod mser;
 pub mod ocr;
+pub mod plane;
 mod quad;
 pub mod read;
 pub mod rectify;

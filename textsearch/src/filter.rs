@@ -1,0 +1,262 @@
+//! Object filtering (thesis 7.3.1.1): of the depth camera's cloud keep only
+//! the held object, by dropping the background and the robot's own arm and
+//! hand.
+//!
+//! 1. Points deeper than [`FilterConfig::max_depth_m`] (λ_depth) go.
+//! 2. The arm is a chain of capsules (the thesis's "simple cylinder
+//!    model"): [`arm_capsules`] puts one between each pair of consecutive
+//!    *joint centres*, the points where consecutive revolute axes of the
+//!    kinematic model come closest (for an anthropomorphic arm the
+//!    shoulder, elbow and wrist), posed by forward kinematics at the
+//!    current encoder readings. Points within λ_model of a capsule
+//!    (`parry3d` distance queries) go.
+//! 3. The hand is its surfel model from Chapter 4 posed by forward
+//!    kinematics: points within [`FilterConfig::model_margin_m`] (λ_model)
+//!    of a hand surfel go, found through a hash grid of the posed surfels.
+//!
+//! The thesis used λ_model = 0.1 cm with its hand model. Here the default
+//! is 1 cm: the Kinect's depth noise at arm's length (σ ≈ 0.7 mm) and the
+//! identified model's hand-pose error (1–2 mm) would leave a fringe of hand
+//! points at 1 mm, and the fingers close on the object, away from where
+//! the open-hand model put them.
+
+use std::collections::HashMap;
+
+use amb_kinid::{ChainSide, KinematicModel};
+use amb_surfel::OrganisedCloud;
+use glam::{DAffine3, DVec3, Vec3};
+use parry3d::query::PointQuery;
+use parry3d::shape::Capsule;
+
+use crate::TextError;
+
+/// Parameters of object filtering.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilterConfig {
+    /// λ_depth: points farther along the optical axis go, metres.
+    pub max_depth_m: f32,
+    /// λ_model: points this close to the arm or hand model go, metres.
+    pub model_margin_m: f32,
+    /// Radius of the arm's capsules, metres.
+    pub arm_radius_m: f32,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        Self {
+            max_depth_m: 0.8,
+            model_margin_m: 0.01,
+            arm_radius_m: 0.05,
+        }
+    }
+}
+
+/// A capsule of the arm model, camera frame, metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmCapsule {
+    /// One end.
+    pub a: Vec3,
+    /// The other end.
+    pub b: Vec3,
+    /// Radius.
+    pub radius: f32,
+}
+
+/// The arm's capsules at encoder readings `q`: between consecutive joint
+/// centres of the model's hand-side revolute joints (the midpoints of the
+/// shortest segments between consecutive axes; centres within 2 cm of each
+/// other are one), and from the last centre to the hand. For an arm whose
+/// consecutive axes meet (shoulder, elbow and wrist of an anthropomorphic
+/// arm, as on BERT) these are the joints; two parallel consecutive axes
+/// have no such point, and the midpoint of their points nearest the camera
+/// stands in, which may lie off the arm: such a robot should describe its
+/// arm with its own capsules ([`ObjectFilter::with_capsules`]).
+///
+/// # Errors
+/// [`TextError::InvalidInput`] if `q` does not fit the model.
+pub fn arm_capsules(
+    model: &KinematicModel,
+    q: &[f64],
+    radius: f32,
+) -> Result<Vec<ArmCapsule>, TextError> {
+    let twists = model
+        .twists_at(q)
+        .map_err(|e| TextError::InvalidInput(format!("arm pose: {e}")))?;
+    let hand = model
+        .forward(q)
+        .map_err(|e| TextError::InvalidInput(format!("arm pose: {e}")))?;
+    // Axes (point, direction) of the hand-side revolute joints, in order.
+    let axes: Vec<(DVec3, DVec3)> = model
+        .joints
+        .iter()
+        .zip(&twists)
+        .filter(|(j, _)| j.side == ChainSide::Hand && j.kind == amb_hw::JointKind::Revolute)
+        .filter_map(|(_, t)| {
+            let w = t.omega;
+            let n = w.length();
+            (n > 1e-9).then(|| {
+                let w = w / n;
+                // v = −ω × p, so the point on the axis closest to the origin is ω × v.
+                (w.cross(t.v / n), w)
+            })
+        })
+        .collect();
+    let mut centres: Vec<DVec3> = Vec::new();
+    for pair in axes.windows(2) {
+        let ((p1, d1), (p2, d2)) = (pair[0], pair[1]);
+        let c = closest_midpoint(p1, d1, p2, d2);
+        if centres.last().is_none_or(|l| (*l - c).length() > 0.02) {
+            centres.push(c);
+        }
+    }
+    centres.push(hand.translation);
+    Ok(centres
+        .windows(2)
+        .map(|w| ArmCapsule {
+            a: w[0].as_vec3(),
+            b: w[1].as_vec3(),
+            radius,
+        })
+        .collect())
+}
+
+/// The midpoint of the shortest segment between two lines (or, for
+/// parallel lines, the first line's point and its projection averaged).
+fn closest_midpoint(p1: DVec3, d1: DVec3, p2: DVec3, d2: DVec3) -> DVec3 {
+    let r = p1 - p2;
+    let (a, b, c) = (d1.dot(d1), d1.dot(d2), d2.dot(d2));
+    let (d, e) = (d1.dot(r), d2.dot(r));
+    let den = a * c - b * b;
+    let (s, t) = if den.abs() < 1e-9 {
+        (0.0, e / c)
+    } else {
+        ((b * e - c * d) / den, (a * e - b * d) / den)
+    };
+    0.5 * ((p1 + s * d1) + (p2 + t * d2))
+}
+
+/// The three filters for one arm pose.
+pub struct ObjectFilter {
+    cfg: FilterConfig,
+    capsules: Vec<Capsule>,
+    hand: HashGrid,
+}
+
+impl std::fmt::Debug for ObjectFilter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ObjectFilter")
+            .field("cfg", &self.cfg)
+            .field("capsules", &self.capsules.len())
+            .finish()
+    }
+}
+
+impl ObjectFilter {
+    /// The filter at encoder readings `q`: `hand_in_hand` is the hand
+    /// model's surfel positions in the hand frame of `model`
+    /// (`camera_from_hand_zero`'s frame).
+    ///
+    /// # Errors
+    /// [`TextError::InvalidInput`] if `q` does not fit the model;
+    /// [`TextError::InvalidConfig`] for a non-positive parameter.
+    pub fn new(
+        model: &KinematicModel,
+        q: &[f64],
+        hand_in_hand: &[Vec3],
+        cfg: &FilterConfig,
+    ) -> Result<Self, TextError> {
+        if !(cfg.max_depth_m > 0.0 && cfg.model_margin_m > 0.0 && cfg.arm_radius_m >= 0.0) {
+            return Err(TextError::InvalidConfig {
+                field: "FilterConfig".into(),
+                reason: "max_depth_m and model_margin_m must be > 0, arm_radius_m ≥ 0".into(),
+            });
+        }
+        let capsules = arm_capsules(model, q, cfg.arm_radius_m)?
+            .into_iter()
+            .map(|c| Capsule::new(c.a, c.b, c.radius))
+            .collect();
+        let camera_from_hand: DAffine3 = model
+            .forward(q)
+            .map_err(|e| TextError::InvalidInput(format!("hand pose: {e}")))?;
+        let hand = HashGrid::new(
+            hand_in_hand
+                .iter()
+                .map(|p| camera_from_hand.transform_point3(p.as_dvec3()).as_vec3()),
+            cfg.model_margin_m,
+        );
+        Ok(Self {
+            cfg: cfg.clone(),
+            capsules,
+            hand,
+        })
+    }
+
+    /// The same filter with the arm described by `capsules` (camera frame,
+    /// at the pose the filter was made for) instead of [`arm_capsules`].
+    pub fn with_capsules(mut self, capsules: &[ArmCapsule]) -> Self {
+        self.capsules = capsules
+            .iter()
+            .map(|c| Capsule::new(c.a, c.b, c.radius))
+            .collect();
+        self
+    }
+
+    /// Whether the camera-frame point `p` is kept: not beyond λ_depth, not
+    /// within λ_model of the arm or the hand.
+    pub fn keeps(&self, p: Vec3) -> bool {
+        let margin = self.cfg.model_margin_m;
+        p.is_finite()
+            && p.z <= self.cfg.max_depth_m
+            && self
+                .capsules
+                .iter()
+                .all(|c| c.distance_to_local_point(p, true) > margin)
+            && !self.hand.any_within(p, margin)
+    }
+
+    /// The object's points: indices of the valid points of `cloud` that
+    /// are kept.
+    pub fn object_points(&self, cloud: &OrganisedCloud) -> Vec<usize> {
+        let points = cloud.points();
+        cloud
+            .valid_indices()
+            .filter(|&i| self.keeps(points[i]))
+            .collect()
+    }
+}
+
+/// Points in a uniform hash grid of cell `cell`, for "is any point within
+/// r ≤ cell of p" queries (27 cells).
+struct HashGrid {
+    cell: f32,
+    cells: HashMap<(i32, i32, i32), Vec<Vec3>>,
+}
+
+impl HashGrid {
+    fn new(points: impl Iterator<Item = Vec3>, cell: f32) -> Self {
+        let mut cells: HashMap<(i32, i32, i32), Vec<Vec3>> = HashMap::new();
+        for p in points.filter(|p| p.is_finite()) {
+            cells.entry(Self::key(p, cell)).or_default().push(p);
+        }
+        Self { cell, cells }
+    }
+
+    fn key(p: Vec3, cell: f32) -> (i32, i32, i32) {
+        let k = (p / cell).floor();
+        (k.x as i32, k.y as i32, k.z as i32)
+    }
+
+    fn any_within(&self, p: Vec3, r: f32) -> bool {
+        let (x, y, z) = Self::key(p, self.cell);
+        let r2 = r * r;
+        (-1..=1).any(|dx| {
+            (-1..=1).any(|dy| {
+                (-1..=1).any(|dz| {
+                    self.cells
+                        .get(&(x + dx, y + dy, z + dz))
+                        .is_some_and(|v| v.iter().any(|q| (*q - p).length_squared() <= r2))
+                })
+            })
+        })
+    }
+}
