@@ -18,7 +18,9 @@
 //! - [`plane`]: RANSAC planes, and the plane under a text quadrilateral;
 //! - [`cover`]: greedy set cover of quadrilaterals by (pose, zoom) pairs
 //!   (7.3.2.3);
-//! - [`classify`]: multinomial Naive Bayes over the words read (Table 7.2).
+//! - [`classify`]: multinomial Naive Bayes over the words read (Table 7.2);
+//! - [`explore`]: the exploration process on a robot, with the [`Strategy`]
+//!   trait and the thesis's three strategies, PP, PA and TCZ (7.3.2).
 //!
 //! ```
 //! use amb_textsearch::{TextDetector, DetectConfig};
@@ -42,6 +44,7 @@ pub mod classify;
 pub mod cover;
 pub mod detect;
 mod error;
+pub mod explore;
 pub mod filter;
 pub mod gaze;
 pub mod mser;
@@ -54,5 +57,6 @@ pub mod spell;
 
 pub use detect::{DetectConfig, Paragraph, TextDetector, TextLine};
 pub use error::TextError;
+pub use explore::{Explorer, PlanarAlignment, PreprogrammedPoses, Strategy, TextCentringZooming};
 pub use ocr::{Ocr, OcrWord};
 pub use quad::Quad;

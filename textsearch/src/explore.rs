@@ -1,0 +1,712 @@
+//! The exploration process (thesis 7.3.1, Fig. 7.2) and the search
+//! strategies (7.3.2): the robot holds an object, moves it through a
+//! sequence of (pose, zoom) pairs chosen by a [`Strategy`], photographs it
+//! with the zoom camera at each, and reads the text found there.
+//!
+//! An [`Explorer`] owns the robot's devices (any `amb-hw` implementation)
+//! and what the robot knows of itself: the Chapter 4 kinematic model and
+//! hand model, and the zoom camera's mount. It offers the steps a strategy
+//! is made of: move (every target checked against the joint limits
+//! first), sense the object's points ([`crate::filter`]), gaze
+//! ([`crate::gaze::gaze`], eq. 7.1), align a plane (eq. 7.2), photograph
+//! and detect, photograph and read. Three strategies are built in:
+//!
+//! - [`PreprogrammedPoses`] (PP, 7.3.2.1): fixed poses, gaze at a fixed
+//!   point in hand space, widest zoom.
+//! - [`PlanarAlignment`] (PA, 7.3.2.2): at each PP pose, RANSAC planes of
+//!   the object (≥ λ_r points), the most oblique turned to face the camera
+//!   by the wrist (eq. 7.2) and gazed at; widest zoom.
+//! - [`TextCentringZooming`] (TCZ, 7.3.2.3): at each PP pose, quadrilaterals
+//!   found at the widest zoom; for each a plane under it (a ray into the
+//!   cloud, λ_ray, and PCA; or the thesis's fallback), a pose that faces
+//!   and centres it and the largest zoom that holds it; the fewest of these
+//!   (pose, zoom) pairs that see every quadrilateral, by greedy set cover
+//!   ([`crate::cover`]); each visited and read.
+//!
+//! Users add their own by implementing [`Strategy`].
+
+use amb_hw::{Actuators, ColourFrame, DepthCamera, Intrinsics, JointTarget, ZoomCamera};
+use amb_kinid::{ChainSide, KinematicModel};
+use amb_surfel::{CloudConfig, OrganisedCloud};
+use glam::{DAffine3, DVec3, Vec2, Vec3};
+
+use crate::TextError;
+use crate::cover::greedy_cover;
+use crate::detect::{DetectConfig, Paragraph, TextDetector};
+use crate::filter::{FilterConfig, ObjectFilter};
+use crate::gaze::{GazeConfig, align, gaze, zoom_from_hand};
+use crate::ocr::Ocr;
+use crate::plane::{Plane, RansacConfig, plane_under_ray, ransac_planes};
+use crate::quad::Quad;
+use crate::read::{LineReading, ReadConfig, read_lines};
+use crate::spell::Speller;
+
+/// What the robot knows of itself (Chapter 4 and its rig).
+#[derive(Clone, Debug)]
+pub struct SelfModel {
+    /// The kinematic model from the depth camera to the hand.
+    pub model: KinematicModel,
+    /// The hand model's surfel positions in the model's hand frame.
+    pub hand_in_hand: Vec<Vec3>,
+    /// The zoom camera's optical frame in the depth camera's (rig
+    /// calibration).
+    pub depth_from_zoom: DAffine3,
+    /// Model indices of the wrist joints that eq. 7.2 turns (the thesis:
+    /// BERT's spherical wrist, roll, pitch and yaw).
+    pub wrist: Vec<usize>,
+}
+
+impl SelfModel {
+    /// The last three hand-side joints of `model` as the wrist.
+    pub fn wrist_of(model: &KinematicModel) -> Vec<usize> {
+        let hand: Vec<usize> = (0..model.len())
+            .filter(|&i| model.joints[i].side == ChainSide::Hand)
+            .collect();
+        hand[hand.len().saturating_sub(3)..].to_vec()
+    }
+}
+
+/// Parameters of the exploration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExploreConfig {
+    /// The depth camera's cloud.
+    pub cloud: CloudConfig,
+    /// Object filtering (λ_depth, λ_model).
+    pub filter: FilterConfig,
+    /// Planes of PA.
+    pub ransac: RansacConfig,
+    /// Gaze and alignment.
+    pub gaze: GazeConfig,
+    /// Text detection.
+    pub detect: DetectConfig,
+    /// Reading.
+    pub read: ReadConfig,
+    /// The PP poses: encoder readings of every model joint, in model order
+    /// (the neck entries are replaced by the gaze).
+    pub poses: Vec<Vec<f64>>,
+    /// PP's gaze target t, hand frame, metres.
+    pub target_in_hand: DVec3,
+    /// Joint speed of every move, rad/s.
+    pub speed: f64,
+    /// Longest wait for a move to settle, seconds of device time.
+    pub settle_timeout_s: f64,
+    /// Depth frames let go by after a move before sensing (motion blur,
+    /// settling of the held object).
+    pub settle_frames: usize,
+    /// λ_ray of TCZ, metres (thesis: 1 cm).
+    pub lambda_ray_m: f32,
+    /// Fewest cloud points near a ray hit for its PCA plane; fewer and the
+    /// thesis's fallback (a plane facing the camera at the hand's depth) is used.
+    pub min_ray_points: usize,
+    /// A quadrilateral is held by a zoom level when its corners lie inside
+    /// this fraction of the image (centred).
+    pub fit_fraction: f32,
+    /// A view sees a quadrilateral only if the plane under it faces the
+    /// camera within this angle, radians.
+    pub max_view_angle: f32,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        Self {
+            cloud: CloudConfig::default(),
+            filter: FilterConfig::default(),
+            ransac: RansacConfig::default(),
+            gaze: GazeConfig::default(),
+            detect: DetectConfig::default(),
+            read: ReadConfig::default(),
+            poses: Vec::new(),
+            target_in_hand: DVec3::ZERO,
+            speed: 0.5,
+            settle_timeout_s: 20.0,
+            settle_frames: 2,
+            lambda_ray_m: 0.01,
+            min_ray_points: 20,
+            fit_fraction: 0.9,
+            max_view_angle: 50f32.to_radians(),
+        }
+    }
+}
+
+/// A (pose, zoom) pair: encoder readings of every model joint and a zoom
+/// level index.
+#[derive(Clone, Debug, PartialEq)]
+pub struct View {
+    /// Encoder readings, model order.
+    pub q: Vec<f64>,
+    /// Zoom level index.
+    pub zoom: usize,
+}
+
+/// One photograph and what was made of it.
+#[derive(Clone, Debug)]
+pub struct Shot {
+    /// Where it was taken.
+    pub view: View,
+    /// The image.
+    pub frame: ColourFrame,
+    /// Text found in it.
+    pub paragraphs: Vec<Paragraph>,
+    /// What was read (empty for detection-only shots).
+    pub readings: Vec<LineReading>,
+}
+
+impl Shot {
+    /// The readable words of the shot.
+    pub fn words(&self) -> impl Iterator<Item = &str> {
+        self.readings
+            .iter()
+            .flat_map(|r| r.readable.iter().map(String::as_str))
+    }
+}
+
+/// The result of one strategy's exploration.
+#[derive(Clone, Debug)]
+pub struct Exploration {
+    /// The strategy's name.
+    pub strategy: String,
+    /// Every photograph, in order (detection-only ones included).
+    pub shots: Vec<Shot>,
+    /// Quadrilaterals that a strategy planned views for (TCZ), 0 otherwise.
+    pub quads_planned: usize,
+}
+
+impl Exploration {
+    /// The readable words found, in order, with repeats.
+    pub fn words(&self) -> Vec<String> {
+        self.shots
+            .iter()
+            .flat_map(|s| s.words().map(str::to_owned))
+            .collect()
+    }
+
+    /// Photographs taken.
+    pub fn images(&self) -> usize {
+        self.shots.len()
+    }
+}
+
+/// The robot's devices and self-knowledge, and the steps strategies use.
+pub struct Explorer<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> {
+    /// The arm, neck and depth camera.
+    pub robot: &'a mut R,
+    /// The zoom camera.
+    pub zoom: &'a mut Z,
+    /// What the robot knows of itself.
+    pub me: &'a SelfModel,
+    /// The OCR engine.
+    pub ocr: &'a mut dyn Ocr,
+    /// The spell-checker.
+    pub speller: &'a dyn Speller,
+    /// Parameters.
+    pub cfg: &'a ExploreConfig,
+    detector: TextDetector,
+    /// Intrinsics of the zoom camera at level 0, from its first frame.
+    base: Option<Intrinsics>,
+    /// Robot joint index of each model joint.
+    robot_index: Vec<usize>,
+}
+
+impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'a, R, Z> {
+    /// An explorer.
+    ///
+    /// # Errors
+    /// [`TextError::InvalidInput`] if a model joint is not one of the
+    /// robot's or a PP pose does not fit the model or its limits;
+    /// [`TextError::InvalidConfig`] for a bad detector configuration.
+    pub fn new(
+        robot: &'a mut R,
+        zoom: &'a mut Z,
+        me: &'a SelfModel,
+        ocr: &'a mut dyn Ocr,
+        speller: &'a dyn Speller,
+        cfg: &'a ExploreConfig,
+    ) -> Result<Self, TextError> {
+        let robot_index = me
+            .model
+            .joints
+            .iter()
+            .map(|j| {
+                robot.joint_index(&j.name).map_err(|_| {
+                    TextError::InvalidInput(format!(
+                        "model joint {:?} is not one of the robot's",
+                        j.name
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        for (k, p) in cfg.poses.iter().enumerate() {
+            check_limits(&me.model, p)
+                .map_err(|e| TextError::InvalidInput(format!("PP pose {k}: {e}")))?;
+        }
+        Ok(Self {
+            detector: TextDetector::new(cfg.detect.clone())?,
+            robot,
+            zoom,
+            me,
+            ocr,
+            speller,
+            cfg,
+            base: None,
+            robot_index,
+        })
+    }
+
+    /// The encoder readings of the model's joints now.
+    ///
+    /// # Errors
+    /// Device errors.
+    pub fn current(&mut self) -> Result<Vec<f64>, TextError> {
+        let s = self.robot.read_positions()?;
+        Ok(self.robot_index.iter().map(|&i| s.positions[i]).collect())
+    }
+
+    /// Moves to `q` (model order) and waits for it to settle; every target
+    /// is checked against the model's joint limits before anything moves.
+    ///
+    /// # Errors
+    /// [`TextError::InvalidInput`] for a target outside the limits (nothing
+    /// moves); device errors; [`TextError::Hw`] timeout if it does not settle.
+    pub fn move_to(&mut self, q: &[f64]) -> Result<(), TextError> {
+        check_limits(&self.me.model, q)?;
+        let targets: Vec<JointTarget> = self
+            .me
+            .model
+            .joints
+            .iter()
+            .zip(q)
+            .map(|(j, &v)| JointTarget::new(j.name.clone(), v, self.cfg.speed))
+            .collect();
+        self.robot.command(&targets)?;
+        let frame_s = 1.0 / 30.0;
+        let mut waited = 0.0;
+        while !self.robot.is_settled()? {
+            self.robot.skip()?;
+            waited += frame_s;
+            if waited > self.cfg.settle_timeout_s {
+                return Err(TextError::Hw(amb_hw::HwError::Timeout {
+                    device: "arm".into(),
+                    after_s: waited,
+                }));
+            }
+        }
+        for _ in 0..self.cfg.settle_frames {
+            self.robot.skip()?;
+        }
+        Ok(())
+    }
+
+    /// The object's points now (depth camera frame): a depth frame,
+    /// filtered of background, arm and hand (7.3.1.1).
+    ///
+    /// # Errors
+    /// Device and cloud errors.
+    pub fn object_points(&mut self) -> Result<Vec<Vec3>, TextError> {
+        let q = self.current()?;
+        let frame = self.robot.grab()?;
+        let cloud = OrganisedCloud::from_frame(&frame, &self.cfg.cloud, None)
+            .map_err(|e| TextError::InvalidInput(format!("depth frame: {e}")))?;
+        let filter =
+            ObjectFilter::new(&self.me.model, &q, &self.me.hand_in_hand, &self.cfg.filter)?;
+        let pts = cloud.points();
+        Ok(filter
+            .object_points(&cloud)
+            .into_iter()
+            .map(|i| pts[i])
+            .collect())
+    }
+
+    /// `q` with the neck turned to centre `target_in_hand` in the zoom image
+    /// at level 0 (eq. 7.1).
+    ///
+    /// # Errors
+    /// As [`crate::gaze::gaze`].
+    pub fn gaze(&mut self, q: &[f64], target_in_hand: DVec3) -> Result<Vec<f64>, TextError> {
+        let k = self.intrinsics(0)?;
+        Ok(gaze(
+            &self.me.model,
+            &self.me.depth_from_zoom,
+            &k,
+            q,
+            target_in_hand,
+            &self.cfg.gaze,
+        )?
+        .q)
+    }
+
+    /// The zoom camera's intrinsics at `level`.
+    ///
+    /// # Errors
+    /// [`TextError::InvalidInput`] for a level the camera does not have;
+    /// device errors (the first call photographs once to learn them).
+    pub fn intrinsics(&mut self, level: usize) -> Result<Intrinsics, TextError> {
+        let m = *self.zoom.zoom_levels().get(level).ok_or_else(|| {
+            TextError::InvalidInput(format!(
+                "zoom level {level} of {}",
+                self.zoom.zoom_levels().len()
+            ))
+        })?;
+        let base = match self.base {
+            Some(b) => b,
+            None => {
+                let keep = self.zoom.zoom();
+                self.zoom.set_zoom(0)?;
+                let b = self.zoom.grab()?.intrinsics;
+                self.zoom.set_zoom(keep)?;
+                self.base = Some(b);
+                b
+            }
+        };
+        Ok(base.zoomed(m / self.zoom.zoom_levels()[0]))
+    }
+
+    /// Photographs at zoom `level` from where the robot stands and detects
+    /// text; reads it too if `read`.
+    ///
+    /// # Errors
+    /// Device errors; [`TextError::InvalidInput`] for a bad level.
+    pub fn photograph(&mut self, level: usize, read: bool) -> Result<Shot, TextError> {
+        self.zoom.set_zoom(level)?;
+        let q = self.current()?;
+        let frame = self.zoom.grab()?;
+        if self.base.is_none() && level == 0 {
+            self.base = Some(frame.intrinsics);
+        }
+        let grey = image::imageops::grayscale(&frame.image);
+        let paragraphs = self.detector.detect_grey(&grey)?;
+        let readings = if read {
+            let lines: Vec<_> = paragraphs
+                .iter()
+                .flat_map(|p| p.lines.iter().cloned())
+                .collect();
+            read_lines(&grey, &lines, self.ocr, self.speller, &self.cfg.read)?
+        } else {
+            Vec::new()
+        };
+        Ok(Shot {
+            view: View { q, zoom: level },
+            frame,
+            paragraphs,
+            readings,
+        })
+    }
+
+    /// `(hand_from_camera)` at `q`: the inverse of forward kinematics.
+    fn hand_from_depth(&self, q: &[f64]) -> Result<DAffine3, TextError> {
+        Ok(self
+            .me
+            .model
+            .forward(q)
+            .map_err(|e| TextError::InvalidInput(format!("forward kinematics: {e}")))?
+            .inverse())
+    }
+}
+
+/// Checks `q` against the model's joint limits.
+fn check_limits(model: &KinematicModel, q: &[f64]) -> Result<(), TextError> {
+    if q.len() != model.len() {
+        return Err(TextError::InvalidInput(format!(
+            "{} readings for a {}-joint model",
+            q.len(),
+            model.len()
+        )));
+    }
+    for (j, &v) in model.joints.iter().zip(q) {
+        if !(v >= j.limits.lower && v <= j.limits.upper) {
+            return Err(TextError::InvalidInput(format!(
+                "joint {} at {v} is outside its limits [{}, {}]",
+                j.name, j.limits.lower, j.limits.upper
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// A search strategy: which (pose, zoom) pairs to photograph and read.
+pub trait Strategy {
+    /// A short name for reports ("PP", "PA", "TCZ").
+    fn name(&self) -> &str;
+
+    /// Explores the held object with `explorer`.
+    ///
+    /// # Errors
+    /// Device errors and unreachable poses the strategy cannot do without.
+    fn explore<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &mut self,
+        explorer: &mut Explorer<'_, R, Z>,
+    ) -> Result<Exploration, TextError>;
+}
+
+/// PP (7.3.2.1): each preprogrammed pose, gazing at the fixed hand-space
+/// target, photographed and read at the widest zoom.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PreprogrammedPoses;
+
+impl Strategy for PreprogrammedPoses {
+    fn name(&self) -> &str {
+        "PP"
+    }
+
+    fn explore<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &mut self,
+        ex: &mut Explorer<'_, R, Z>,
+    ) -> Result<Exploration, TextError> {
+        let mut shots = Vec::new();
+        for pose in ex.cfg.poses.clone() {
+            let q = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+            ex.move_to(&q)?;
+            shots.push(ex.photograph(0, true)?);
+        }
+        Ok(Exploration {
+            strategy: self.name().into(),
+            shots,
+            quads_planned: 0,
+        })
+    }
+}
+
+/// PA (7.3.2.2): at each PP pose, the object's most oblique RANSAC plane
+/// (support ≥ λ_r) is turned by the wrist to face the camera (eq. 7.2) and
+/// gazed at, then photographed and read at the widest zoom. Where no
+/// plane is found the PP view is used.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PlanarAlignment;
+
+impl Strategy for PlanarAlignment {
+    fn name(&self) -> &str {
+        "PA"
+    }
+
+    fn explore<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &mut self,
+        ex: &mut Explorer<'_, R, Z>,
+    ) -> Result<Exploration, TextError> {
+        let mut shots = Vec::new();
+        for pose in ex.cfg.poses.clone() {
+            let q0 = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+            ex.move_to(&q0)?;
+            let points = ex.object_points()?;
+            let planes = ransac_planes(&points, &ex.cfg.ransac)?;
+            let chosen = planes
+                .iter()
+                .max_by(|a, b| a.obliquity().total_cmp(&b.obliquity()));
+            if let Some(plane) = chosen {
+                let hand_from_depth = ex.hand_from_depth(&q0)?;
+                let n = hand_from_depth.transform_vector3(plane.normal.as_dvec3());
+                let v = hand_from_depth.transform_point3(plane.point.as_dvec3());
+                let aligned = align(
+                    &ex.me.model,
+                    &ex.me.depth_from_zoom,
+                    &q0,
+                    &ex.me.wrist,
+                    n,
+                    &ex.cfg.gaze,
+                )?;
+                let q = ex.gaze(&aligned.q, v).unwrap_or(aligned.q);
+                ex.move_to(&q)?;
+            }
+            shots.push(ex.photograph(0, true)?);
+        }
+        Ok(Exploration {
+            strategy: self.name().into(),
+            shots,
+            quads_planned: 0,
+        })
+    }
+}
+
+/// TCZ (7.3.2.3); see the module docs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TextCentringZooming;
+
+/// A quadrilateral placed on the object, hand frame.
+#[derive(Clone, Debug)]
+struct PlacedQuad {
+    corners: [DVec3; 4],
+    normal: DVec3,
+    centre: DVec3,
+}
+
+impl Strategy for TextCentringZooming {
+    fn name(&self) -> &str {
+        "TCZ"
+    }
+
+    fn explore<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &mut self,
+        ex: &mut Explorer<'_, R, Z>,
+    ) -> Result<Exploration, TextError> {
+        let mut shots = Vec::new();
+        let mut planned = 0;
+        let levels = ex.zoom.zoom_levels().len();
+        for pose in ex.cfg.poses.clone() {
+            let q0 = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+            ex.move_to(&q0)?;
+            let shot = ex.photograph(0, false)?;
+            let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
+            shots.push(shot);
+            if quads.is_empty() {
+                continue;
+            }
+            let points = ex.object_points()?;
+            let k0 = ex.intrinsics(0)?;
+            let hand_from_depth = ex.hand_from_depth(&q0)?;
+            let placed: Vec<PlacedQuad> = quads
+                .iter()
+                .map(|q| {
+                    place_quad(
+                        q,
+                        &k0,
+                        &ex.me.depth_from_zoom,
+                        &hand_from_depth,
+                        &points,
+                        ex.cfg,
+                    )
+                })
+                .collect();
+            // One view per quadrilateral: faced, centred, most zoomed that holds it.
+            let mut views: Vec<View> = Vec::new();
+            for p in &placed {
+                let Ok(aligned) = align(
+                    &ex.me.model,
+                    &ex.me.depth_from_zoom,
+                    &q0,
+                    &ex.me.wrist,
+                    p.normal,
+                    &ex.cfg.gaze,
+                ) else {
+                    continue;
+                };
+                let Ok(q) = ex.gaze(&aligned.q, p.centre) else {
+                    continue;
+                };
+                let mut best = None;
+                for z in 0..levels {
+                    let k = ex.intrinsics(z)?;
+                    if sees(&ex.me.model, &ex.me.depth_from_zoom, &k, &q, p, ex.cfg)? {
+                        best = Some(z);
+                    }
+                }
+                if let Some(zoom) = best {
+                    views.push(View { q, zoom });
+                }
+            }
+            planned += placed.len();
+            // Which quadrilaterals each view sees, then the fewest views.
+            let mut sets = Vec::with_capacity(views.len());
+            for v in &views {
+                let k = ex.intrinsics(v.zoom)?;
+                let mut set = Vec::new();
+                for (i, p) in placed.iter().enumerate() {
+                    if sees(&ex.me.model, &ex.me.depth_from_zoom, &k, &v.q, p, ex.cfg)? {
+                        set.push(i);
+                    }
+                }
+                sets.push(set);
+            }
+            let cover = greedy_cover(placed.len(), &sets)?;
+            for &i in &cover.chosen {
+                ex.move_to(&views[i].q)?;
+                shots.push(ex.photograph(views[i].zoom, true)?);
+            }
+        }
+        Ok(Exploration {
+            strategy: self.name().into(),
+            shots,
+            quads_planned: planned,
+        })
+    }
+}
+
+/// The plane under `quad` (a ray from the zoom camera through its centre
+/// into the object's points, PCA within λ_ray), or the thesis's fallback
+/// (a plane facing the camera at the hand's depth); its corners are the
+/// image corners' rays cut by that plane. Returned in the hand frame.
+fn place_quad(
+    quad: &Quad,
+    k: &Intrinsics,
+    depth_from_zoom: &DAffine3,
+    hand_from_depth: &DAffine3,
+    points: &[Vec3],
+    cfg: &ExploreConfig,
+) -> PlacedQuad {
+    let origin = depth_from_zoom.translation.as_vec3();
+    let ray = |px: [f32; 2]| -> Vec3 {
+        let d = k.unproject(Vec2::new(px[0], px[1]), 1.0);
+        depth_from_zoom.transform_vector3(d.as_dvec3()).as_vec3()
+    };
+    let centre_ray = ray(quad.centre());
+    let plane = plane_under_ray(
+        points,
+        origin,
+        centre_ray,
+        cfg.lambda_ray_m,
+        cfg.min_ray_points,
+    )
+    .unwrap_or_else(|| {
+        // Fallback: at the hand's depth, facing the zoom camera.
+        let hand_depth = hand_from_depth.inverse().translation.z as f32;
+        let t = (hand_depth - origin.z) / centre_ray.z.max(1e-6);
+        Plane {
+            point: origin + t * centre_ray,
+            normal: -depth_from_zoom.transform_vector3(DVec3::Z).as_vec3(),
+            support: 0,
+        }
+    });
+    let cut = |d: Vec3| -> Vec3 {
+        let den = d.dot(plane.normal);
+        let t = if den.abs() < 1e-6 {
+            0.0
+        } else {
+            (plane.point - origin).dot(plane.normal) / den
+        };
+        origin + t.max(0.0) * d
+    };
+    let corners = quad
+        .corners
+        .map(|c| hand_from_depth.transform_point3(cut(ray(c)).as_dvec3()));
+    PlacedQuad {
+        corners,
+        normal: hand_from_depth
+            .transform_vector3(plane.normal.as_dvec3())
+            .normalize_or(DVec3::Z),
+        centre: hand_from_depth.transform_point3(plane.point.as_dvec3()),
+    }
+}
+
+/// Whether the zoom camera at `q` with intrinsics `k` sees all of `p`
+/// (corners inside `fit_fraction` of the image) facing it within
+/// `max_view_angle`.
+fn sees(
+    model: &KinematicModel,
+    depth_from_zoom: &DAffine3,
+    k: &Intrinsics,
+    q: &[f64],
+    p: &PlacedQuad,
+    cfg: &ExploreConfig,
+) -> Result<bool, TextError> {
+    let zoom_from_hand = zoom_from_hand(model, depth_from_zoom, q)?;
+    let n = zoom_from_hand.transform_vector3(p.normal);
+    let c = zoom_from_hand.transform_point3(p.centre);
+    // Facing: the normal points back along the viewing ray.
+    if c.z <= 0.0 || -n.dot(c.normalize()) < f64::from(cfg.max_view_angle.cos()) {
+        return Ok(false);
+    }
+    let f = f64::from(cfg.fit_fraction);
+    let (hw, hh) = (0.5 * f64::from(k.width) * f, 0.5 * f64::from(k.height) * f);
+    let (cx, cy) = (
+        0.5 * f64::from(k.width) - 0.5,
+        0.5 * f64::from(k.height) - 0.5,
+    );
+    Ok(p.corners.iter().all(|corner| {
+        let x = zoom_from_hand.transform_point3(*corner);
+        if x.z <= 0.0 {
+            return false;
+        }
+        let (u, v) = (
+            f64::from(k.fx) * x.x / x.z + f64::from(k.cx),
+            f64::from(k.fy) * x.y / x.z + f64::from(k.cy),
+        );
+        (u - cx).abs() <= hw && (v - cy).abs() <= hh
+    }))
+}
