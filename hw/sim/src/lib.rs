@@ -47,11 +47,14 @@ mod rig;
 pub mod robot;
 mod sim;
 pub mod stage;
+pub mod texture;
 
 pub use board::{MarkerBoard, TagFamily};
 pub use error::SimError;
 pub use iso9283::{Repeatability, measure_repeatability, repeatability};
 pub use kinect::DepthNoise;
 pub use mesh::TriMesh;
+pub use render::Gloss;
 pub use rig::{CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject};
 pub use sim::{Fault, FaultKind, GroundTruth, Injection, Sim};
+pub use texture::{Texture, TexturedMesh};

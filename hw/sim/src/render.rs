@@ -26,6 +26,17 @@
 //! axis-aligned edge is placed to 1/89 px), so that edges and corners are
 //! anti-aliased and sub-pixel accurate.
 //!
+//! A *textured* mesh ([`TexturedItem`], drawn with
+//! [`Renderer::rasterise_textured`]) carries texture coordinates and normals
+//! at its vertices and an RGB image ([`crate::texture`]): printed packaging.
+//! Each pixel's texture coordinates are found perspective-correctly from its
+//! ray and the triangle's plane (both `u` and `v` are ratios `a·r / n·r` of
+//! functions affine in the ray `r`), as are their derivatives along the row
+//! and the column, which give the footprint for the anisotropic trilinear
+//! lookup; the interpolated vertex normal lights it (texture × (ambient +
+//! Lambert)) and adds an optional Blinn–Phong highlight ([`Gloss`]) that can
+//! saturate, as glossy card and cans glare.
+//!
 //! Nothing here is physically exact; it is what the sensor model in
 //! [`crate::kinect`] needs: exact geometry, per-pixel incidence, texture.
 
@@ -33,6 +44,7 @@ use amb_hw::Intrinsics;
 use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::mesh::TriMesh;
+use crate::texture::{Texture, TexturedMesh};
 
 /// Near clipping plane, metres along the optical axis. Closer geometry still
 /// occludes in colour down to this distance; the depth sensor's own minimum
@@ -206,6 +218,73 @@ pub struct DecoratedItem<'a> {
     pub art: &'a LineArt,
 }
 
+/// Specular reflection of a textured surface: a Blinn–Phong highlight
+/// `255 · strength · max(0, n·h)^exponent` added to every channel (white
+/// light; `h` the unit half-vector between the directions to the light and
+/// to the camera), clipped at 255 with the rest of the colour. Matte card is
+/// `strength = 0`; laminated packaging about 0.3–0.6 with exponents 20–60;
+/// a glossy can up to 1 with 80 or more.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gloss {
+    /// Peak highlight as a fraction of full scale, `>= 0` (0 turns it off).
+    pub strength: f32,
+    /// Blinn–Phong exponent, `>= 1`: larger is a smaller, sharper highlight.
+    pub exponent: f32,
+}
+
+impl Gloss {
+    /// No highlight (matte).
+    pub const MATTE: Gloss = Gloss {
+        strength: 0.0,
+        exponent: 1.0,
+    };
+}
+
+impl Default for Gloss {
+    fn default() -> Self {
+        Self::MATTE
+    }
+}
+
+/// A textured mesh to draw ([`Renderer::rasterise_textured`]).
+#[derive(Clone, Copy, Debug)]
+pub struct TexturedItem<'a> {
+    /// The mesh with its texture coordinates, normals and image.
+    pub mesh: &'a TexturedMesh,
+    /// Pose of the mesh in the camera frame.
+    pub camera_from_mesh: Affine3A,
+    /// Its specular highlight.
+    pub gloss: Gloss,
+}
+
+/// A textured triangle's attributes as ratios of functions affine in the
+/// camera ray `r = (rx, ry, 1)`: level-0 texel coordinates
+/// `x = a·r / n·r`, `y = b·r / n·r`, and the interpolated normal
+/// `∝ (nx·r, ny·r, nz·r)` (`n·r > 0` for rays that see the triangle).
+#[derive(Clone, Copy, Debug)]
+struct TexPlane {
+    a: Vec3A,
+    b: Vec3A,
+    n: Vec3A,
+    nx: Vec3A,
+    ny: Vec3A,
+    nz: Vec3A,
+    /// Index into `Renderer::textures`.
+    texture: u32,
+    gloss: Gloss,
+}
+
+/// What a textured mesh adds to [`Renderer::draw`]: its texture index,
+/// gloss, texel-unit coordinates and camera-frame normals per vertex.
+struct TexSource<'a> {
+    texture: u32,
+    gloss: Gloss,
+    size: [f32; 2],
+    uv: &'a [[f32; 2]],
+    normals: &'a [Vec3],
+}
+
 /// One line of a decorated plane, as functions of the camera ray
 /// `r = (rx, ry, 1)`: signed distance across the line `d = g·r / n·r` and
 /// position along it `t = h·r / n·r` (metres, `n·r > 0`).
@@ -233,6 +312,8 @@ struct ArtPlane {
 const NO_PRINT: u32 = u32::MAX;
 /// No line art on a triangle.
 const NO_ART: u32 = u32::MAX;
+/// No image texture on a triangle.
+const NO_TEX: u32 = u32::MAX;
 
 /// Sub-samples of a printed pixel that straddles a cell edge: a Fibonacci
 /// lattice, sample `i` at `((i + ½) / N, frac(i · G / N + ½ / N))` of the
@@ -272,6 +353,8 @@ struct TriInfo {
     print: u32,
     /// Index into `Renderer::art_planes`, or `NO_ART`.
     art: u32,
+    /// Index into `Renderer::tex_planes`, or `NO_TEX`.
+    tex: u32,
 }
 
 /// Output of one render: ideal (noise-free) depth, incidence and colour.
@@ -300,6 +383,8 @@ pub struct Renderer {
     print_planes: Vec<PrintPlane>,
     art_planes: Vec<ArtPlane>,
     art_rays: Vec<ArtRay>,
+    tex_planes: Vec<TexPlane>,
+    textures: Vec<std::sync::Arc<Texture>>,
     texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
     /// `(u − cx) / fx` for every column `u`.
     ray_x: Vec<f32>,
@@ -325,6 +410,8 @@ impl Renderer {
             print_planes: Vec::new(),
             art_planes: Vec::new(),
             art_rays: Vec::new(),
+            tex_planes: Vec::new(),
+            textures: Vec::new(),
             texture: value_noise_texture(0x5eed_7e47),
             ray_x: (0..intrinsics.width)
                 .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
@@ -338,6 +425,20 @@ impl Renderer {
     /// The camera's intrinsics.
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics
+    }
+
+    /// Changes the camera's intrinsics (a zoom lens, a new image size);
+    /// buffers are resized on the next rasterisation.
+    pub fn set_intrinsics(&mut self, intrinsics: Intrinsics) {
+        self.intrinsics = intrinsics;
+        self.ray_x = (0..intrinsics.width)
+            .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
+            .collect();
+        self.tri_id.clear();
+        self.inv_z.clear();
+        let n = intrinsics.pixel_count();
+        self.inv_z.resize(n, 0.0);
+        self.tri_id.resize(n, u32::MAX);
     }
 
     /// Renders `items` seen by a camera whose light direction (unit, towards
@@ -386,6 +487,19 @@ impl Renderer {
         decorated: &[DecoratedItem<'_>],
         light_in_camera: Vec3,
     ) {
+        self.rasterise_textured(items, printed, decorated, &[], light_in_camera);
+    }
+
+    /// [`Renderer::rasterise_decorated`] with `textured` items as well,
+    /// shaded from their image textures (see the module docs).
+    pub fn rasterise_textured(
+        &mut self,
+        items: &[DrawItem<'_>],
+        printed: &[PrintedItem<'_>],
+        decorated: &[DecoratedItem<'_>],
+        textured: &[TexturedItem<'_>],
+        light_in_camera: Vec3,
+    ) {
         let n = self.intrinsics.pixel_count();
         self.light_in_camera = Vec3A::from(light_in_camera.normalize_or(Vec3::Z));
         self.inv_z.clear();
@@ -397,16 +511,37 @@ impl Renderer {
         self.print_planes.clear();
         self.art_planes.clear();
         self.art_rays.clear();
+        self.tex_planes.clear();
+        self.textures.clear();
         for item in items {
-            self.draw(item, None, NO_ART);
+            self.draw(item, None, NO_ART, None);
         }
         for p in printed {
             self.prints.push(p.print.clone());
-            self.draw(&p.item, Some(self.prints.len() as u32 - 1), NO_ART);
+            self.draw(&p.item, Some(self.prints.len() as u32 - 1), NO_ART, None);
         }
         for d in decorated {
             let art = self.add_art_plane(d);
-            self.draw(&d.item, None, art);
+            self.draw(&d.item, None, art, None);
+        }
+        for t in textured {
+            let m = t.mesh;
+            self.textures.push(m.texture().clone());
+            let item = DrawItem {
+                mesh: m.mesh(),
+                camera_from_mesh: t.camera_from_mesh,
+                albedo: Vec3::ONE,
+                texture_seed: 0,
+            };
+            let tex = m.texture();
+            let source = TexSource {
+                texture: self.textures.len() as u32 - 1,
+                gloss: t.gloss,
+                size: [tex.width() as f32, tex.height() as f32],
+                uv: m.uv(),
+                normals: m.normals(),
+            };
+            self.draw(&item, None, NO_ART, Some(&source));
         }
     }
 
@@ -458,8 +593,14 @@ impl Renderer {
     }
 
     /// Adds one mesh's triangles to the z-buffer; `print` indexes
-    /// `self.prints` for a printed mesh.
-    fn draw(&mut self, item: &DrawItem<'_>, print: Option<u32>, art: u32) {
+    /// `self.prints` for a printed mesh, `tex` describes a textured one.
+    fn draw(
+        &mut self,
+        item: &DrawItem<'_>,
+        print: Option<u32>,
+        art: u32,
+        tex: Option<&TexSource<'_>>,
+    ) {
         let m = item.mesh;
         self.cam_verts.clear();
         self.cam_verts.extend(
@@ -546,6 +687,10 @@ impl Renderer {
                 }
                 _ => NO_PRINT,
             };
+            let tex_plane = match tex {
+                Some(src) => self.add_tex_plane(src, item, t, [a, b, c], normal),
+                None => NO_TEX,
+            };
             let tri_index = self.tris.len() as u32;
             self.tris.push(TriInfo {
                 normal,
@@ -563,6 +708,7 @@ impl Renderer {
                 } else {
                     NO_ART
                 },
+                tex: tex_plane,
             });
             // Near-plane clipping (Sutherland–Hodgman against z = NEAR_PLANE).
             let verts = [a, b, c];
@@ -589,6 +735,53 @@ impl Renderer {
                 }
             }
         }
+    }
+
+    /// Precomputes a textured triangle's ray functions (see [`TexPlane`]);
+    /// `v` are its camera-frame vertices and `normal` its unit normal
+    /// facing the camera.
+    fn add_tex_plane(
+        &mut self,
+        src: &TexSource<'_>,
+        item: &DrawItem<'_>,
+        t: &[u32; 3],
+        v: [Vec3A; 3],
+        normal: Vec3A,
+    ) -> u32 {
+        let [a, b, c] = v;
+        // n·r > 0 for the rays that see the face; p = r·d / (n·r) on it.
+        let n = -normal;
+        let d = n.dot(a);
+        let (e1, e2) = (b - a, c - a);
+        let cross = e1.cross(e2);
+        let nn = cross.length_squared();
+        if !(nn > 0.0) {
+            return NO_TEX;
+        }
+        // Barycentric coordinates s, t of p: s = sv·(p − a), t = tv·(p − a).
+        let sv = e2.cross(cross) / nn;
+        let tv = cross.cross(e1) / nn;
+        // A vertex attribute f, linear on the plane (g·p + h), as a ratio.
+        let row = |f: [f32; 3]| {
+            let g = sv * (f[1] - f[0]) + tv * (f[2] - f[0]);
+            let h = f[0] - g.dot(a);
+            g * d + n * h
+        };
+        let idx = t.map(|i| i as usize);
+        let uv = idx.map(|i| src.uv[i]);
+        let rot = item.camera_from_mesh.matrix3;
+        let nrm = idx.map(|i| rot * Vec3A::from(src.normals[i]));
+        self.tex_planes.push(TexPlane {
+            a: row(uv.map(|q| q[0] * src.size[0])),
+            b: row(uv.map(|q| q[1] * src.size[1])),
+            n,
+            nx: row(nrm.map(|q| q.x)),
+            ny: row(nrm.map(|q| q.y)),
+            nz: row(nrm.map(|q| q.z)),
+            texture: src.texture,
+            gloss: src.gloss,
+        });
+        self.tex_planes.len() as u32 - 1
     }
 
     /// Scan-converts one triangle (camera frame, all z ≥ near).
@@ -745,6 +938,9 @@ impl Renderer {
             if t.art != NO_ART {
                 self.shade_art(t.art, v, u..end, rgb);
             }
+            if t.tex != NO_TEX {
+                self.shade_textured(t, v, u..end, rgb);
+            }
             u = end;
         }
     }
@@ -819,6 +1015,56 @@ impl Renderer {
                     *c = (*c as f32 * f + 0.5).min(255.0) as u8;
                 }
             }
+        }
+    }
+
+    /// Overwrites the colour of pixels `us` of row `v`, which show the
+    /// textured triangle `t`: filtered texture × (ambient + Lambert) with
+    /// the interpolated normal, plus the Blinn–Phong highlight.
+    fn shade_textured(&self, t: &TriInfo, v: usize, us: std::ops::Range<usize>, rgb: &mut [u8]) {
+        let p = &self.tex_planes[t.tex as usize];
+        let tex = &self.textures[p.texture as usize];
+        let k = &self.intrinsics;
+        let ry = (v as f32 - k.cy) / k.fy;
+        let (inv_fx, inv_fy) = (1.0 / k.fx, 1.0 / k.fy);
+        let light = self.light_in_camera;
+        let (ambient, diffuse) = (self.ambient, 1.0 - self.ambient);
+        let gloss = p.gloss;
+        for u in us {
+            let r = Vec3A::new(self.ray_x[u], ry, 1.0);
+            let nr = p.n.dot(r);
+            if !(nr > 0.0) {
+                continue;
+            }
+            let inv = 1.0 / nr;
+            let (ar, br) = (p.a.dot(r), p.b.dot(r));
+            let (x, y) = (ar * inv, br * inv);
+            // Texel derivatives along the row (x) and down the column (y).
+            let inv2 = inv * inv;
+            let d_dx = [
+                (p.a.x * nr - p.n.x * ar) * inv2 * inv_fx,
+                (p.b.x * nr - p.n.x * br) * inv2 * inv_fx,
+            ];
+            let d_dy = [
+                (p.a.y * nr - p.n.y * ar) * inv2 * inv_fy,
+                (p.b.y * nr - p.n.y * br) * inv2 * inv_fy,
+            ];
+            let albedo = tex.sample(x, y, d_dx, d_dy);
+            let normal = Vec3A::new(p.nx.dot(r), p.ny.dot(r), p.nz.dot(r)).normalize_or(t.normal);
+            let lambert = normal.dot(light).max(0.0);
+            let mut c = Vec3A::from(albedo) * (ambient + diffuse * lambert);
+            if gloss.strength > 0.0 && lambert > 0.0 {
+                let half = (light - r.normalize()).normalize_or_zero();
+                let nh = normal.dot(half);
+                if nh > 0.0 {
+                    c += Vec3A::splat(255.0 * gloss.strength * nh.powf(gloss.exponent));
+                }
+            }
+            let c = c.clamp(Vec3A::ZERO, Vec3A::splat(255.0)) + Vec3A::splat(0.5);
+            let px = &mut rgb[3 * u..3 * u + 3];
+            px[0] = c.x as u8;
+            px[1] = c.y as u8;
+            px[2] = c.z as u8;
         }
     }
 
@@ -1081,5 +1327,180 @@ mod tests {
         let expect = 525.0 * 0.495 / (v as f32 - 239.5);
         let z = 1.0 / out.inv_depth[v * 640 + 320];
         assert!((z - expect).abs() < 1e-4, "{z}");
+    }
+
+    /// A `side` x `side` m square facing the camera (normal −z) at depth
+    /// `z`, textured with `tex` (u along +x, v along +y).
+    fn textured_square(side: f32, tex: Texture) -> TexturedMesh {
+        let h = 0.5 * side;
+        let mesh = TriMesh {
+            positions: vec![
+                Vec3::new(-h, -h, 0.0),
+                Vec3::new(h, -h, 0.0),
+                Vec3::new(h, h, 0.0),
+                Vec3::new(-h, h, 0.0),
+            ],
+            // Counter-clockwise seen from the camera at −z.
+            triangles: vec![[0, 2, 1], [0, 3, 2]],
+            closed: true,
+        };
+        let uv = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let normals = vec![Vec3::NEG_Z; 4];
+        TexturedMesh::new(mesh, uv, Some(normals), std::sync::Arc::new(tex)).unwrap()
+    }
+
+    fn checker(size: usize, square: usize) -> Texture {
+        let mut rgb = vec![0u8; 3 * size * size];
+        for y in 0..size {
+            for x in 0..size {
+                if ((x / square) + (y / square)).is_multiple_of(2) {
+                    rgb[3 * (y * size + x)..3 * (y * size + x) + 3].fill(255);
+                }
+            }
+        }
+        Texture::from_rgb8(size as u32, size as u32, rgb).unwrap()
+    }
+
+    fn render_textured(r: &mut Renderer, items: &[TexturedItem<'_>], light: Vec3) -> IdealFrame {
+        let mut out = IdealFrame::new();
+        r.rasterise_textured(&[], &[], &[], items, light);
+        let k = *r.intrinsics();
+        let (w, h) = (k.width as usize, k.height as usize);
+        out.inv_depth.resize(w * h, 0.0);
+        out.cos2_incidence.resize(w * h, 0.0);
+        out.colour.resize(3 * w * h, 0);
+        for v in 0..h {
+            r.shade_row(
+                v,
+                &mut out.inv_depth[v * w..(v + 1) * w],
+                &mut out.cos2_incidence[v * w..(v + 1) * w],
+                &mut out.colour[3 * v * w..3 * (v + 1) * w],
+            );
+        }
+        out
+    }
+
+    #[test]
+    fn textured_square_shows_its_checker_edges_where_they_project() {
+        // 0.2 m square, 8 x 8 checker squares of 2.5 cm, turned 20° about
+        // the vertical axis at 0.8 m: perspective-correct or not shows.
+        let mesh = textured_square(0.2, checker(256, 32));
+        let k = Intrinsics::kinect_v1();
+        let mut r = Renderer::new(k);
+        r.ambient = 1.0; // texture only
+        let pose = Affine3A::from_translation(Vec3::new(0.0, 0.0, 0.8))
+            * Affine3A::from_rotation_y(20f32.to_radians());
+        let item = TexturedItem {
+            mesh: &mesh,
+            camera_from_mesh: pose,
+            gloss: Gloss::MATTE,
+        };
+        let out = render_textured(&mut r, &[item], Vec3::NEG_Z);
+        // Row through the middle of checker row 3 (y = −0.0125 m on the square).
+        let p = pose.transform_point3(Vec3::new(0.0, -0.0125, 0.0));
+        let v = k.project(p).unwrap().y.round() as usize;
+        let lum = |u: usize| out.colour[3 * (v * 640 + u)] as f32;
+        let mut checked = 0;
+        for col in 1..8 {
+            // Vertical edge between checker columns col − 1 and col.
+            let x = -0.1 + 0.025 * col as f32;
+            // The ray of row v meets the square at some y; the edge is the
+            // line x = const on the square, projected.
+            let e0 = k
+                .project(pose.transform_point3(Vec3::new(x, -0.05, 0.0)))
+                .unwrap();
+            let e1 = k
+                .project(pose.transform_point3(Vec3::new(x, 0.05, 0.0)))
+                .unwrap();
+            let expect = e0.x + (e1.x - e0.x) * (v as f32 - e0.y) / (e1.y - e0.y);
+            // Sub-pixel crossing of the 50% level around it.
+            let u0 = expect.floor() as usize - 2;
+            let crossing = (u0..u0 + 4).find_map(|u| {
+                let (a, b) = (lum(u) - 127.5, lum(u + 1) - 127.5);
+                (a * b < 0.0).then(|| u as f32 + a / (a - b))
+            });
+            let found = crossing.unwrap_or_else(|| panic!("no edge near {expect}"));
+            assert!(
+                (found - expect).abs() < 0.5,
+                "edge {col}: {found} vs {expect}"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 7);
+        // Inside a checker square the colour is the texel's.
+        let c = k
+            .project(pose.transform_point3(Vec3::new(-0.0875, -0.0875, 0.0)))
+            .unwrap();
+        assert_eq!(
+            out.colour[3 * (c.y.round() as usize * 640 + c.x.round() as usize)],
+            255
+        );
+    }
+
+    #[test]
+    fn far_minified_checker_averages_to_grey_without_moire() {
+        // A one-texel checker of 1024² texels over 0.5 m at 3 m: about 0.085
+        // px per texel. Point sampling would alias it into blotches of 0 and
+        // 255; filtered, every pixel is grey.
+        let mesh = textured_square(0.5, checker(1024, 1));
+        let k = Intrinsics::kinect_v1();
+        let mut r = Renderer::new(k);
+        r.ambient = 1.0;
+        let pose = Affine3A::from_translation(Vec3::new(0.0, 0.0, 3.0))
+            * Affine3A::from_rotation_y(30f32.to_radians());
+        let item = TexturedItem {
+            mesh: &mesh,
+            camera_from_mesh: pose,
+            gloss: Gloss::MATTE,
+        };
+        let out = render_textured(&mut r, &[item], Vec3::NEG_Z);
+        let mut n = 0;
+        let mut worst = 0.0f32;
+        for v in 220..260 {
+            for u in 300..340 {
+                if out.inv_depth[v * 640 + u] > 0.0 {
+                    let c = out.colour[3 * (v * 640 + u)] as f32;
+                    worst = worst.max((c - 127.5).abs());
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 1000, "{n} pixels on the square");
+        assert!(worst < 6.0, "a pixel is {worst} levels from grey");
+    }
+
+    #[test]
+    fn gloss_brightens_only_near_the_mirror_direction() {
+        let grey = Texture::from_rgb8(4, 4, vec![100; 48]).unwrap();
+        let mesh = textured_square(1.0, grey);
+        let k = Intrinsics::kinect_v1();
+        let mut r = Renderer::new(k);
+        // Light from up-left of the camera: the mirror point of a plane at
+        // z = 1 facing the camera lies where the half-vector is the normal.
+        let light = Vec3::new(-0.3, -0.2, -1.0).normalize();
+        let pose = Affine3A::from_translation(Vec3::new(0.0, 0.0, 1.0));
+        let mut item = TexturedItem {
+            mesh: &mesh,
+            camera_from_mesh: pose,
+            gloss: Gloss::MATTE,
+        };
+        let matte = render_textured(&mut r, &[item], light);
+        item.gloss = Gloss {
+            strength: 0.8,
+            exponent: 200.0,
+        };
+        let glossy = render_textured(&mut r, &[item], light);
+        // Mirror point: the half-vector of the light and the view
+        // direction −p/|p| is the normal −z there, so p ∝ (lx, ly, −lz).
+        let m = k.project(Vec3::new(-0.3, -0.2, 1.0)).unwrap();
+        let at = |f: &IdealFrame, u: f32, v: f32| {
+            f.colour[3 * (v.round() as usize * 640 + u.round() as usize)] as i32
+        };
+        assert!(at(&glossy, m.x, m.y) >= 250, "{}", at(&glossy, m.x, m.y)); // saturates
+        assert!(at(&glossy, m.x, m.y) - at(&matte, m.x, m.y) > 100);
+        // Far from it, nothing changes.
+        for (u, v) in [(620.0, 20.0), (620.0, 460.0), (20.0, 460.0)] {
+            assert!((at(&glossy, u, v) - at(&matte, u, v)).abs() <= 1, "{u},{v}");
+        }
     }
 }
