@@ -34,6 +34,31 @@ pub enum SimError {
         /// What was wrong.
         reason: String,
     },
+    /// A printed object's description ([`crate::printed::ObjectSpec`]) could
+    /// not be read or is invalid.
+    #[error("object spec {file}: {field}: {reason}")]
+    ObjectSpec {
+        /// The JSON file (or `<memory>` for a spec built in code).
+        file: PathBuf,
+        /// The offending field (e.g. `faces[1].text[0].font`), or
+        /// `line L, column C` for a syntax or type error.
+        field: String,
+        /// What was wrong.
+        reason: String,
+    },
+    /// An object cannot be presented, grasped or released
+    /// (`Sim::grasp_presented`).
+    #[error("held object: {reason}")]
+    HeldObject {
+        /// What was wrong (nothing presented, the hand too far away...).
+        reason: String,
+    },
+    /// The rig has no `[zoom_camera]` section.
+    #[error("rig {rig:?} has no [zoom_camera]")]
+    NoZoomCamera {
+        /// The rig's name.
+        rig: String,
+    },
     /// An argument was unusable (e.g. an empty list of measurements).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
