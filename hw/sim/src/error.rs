@@ -47,7 +47,7 @@ pub enum SimError {
         reason: String,
     },
     /// An object cannot be presented, grasped or released
-    /// (`Sim::grasp_presented`).
+    /// ([`crate::Sim::grasp_presented`]).
     #[error("held object: {reason}")]
     HeldObject {
         /// What was wrong (nothing presented, the hand too far away...).

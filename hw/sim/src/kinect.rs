@@ -425,7 +425,12 @@ impl KinectSensor {
 /// (triangular on −15..15, zero mean, σ = √(2·(16² − 1)/12) = 4.61 before
 /// scaling; fixed point with 8 fractional bits). Bytes are drawn in bulk so
 /// that the loop vectorises.
-fn add_colour_noise(sigma: f32, rng: &mut impl Rng, bytes: &mut Vec<u8>, colour: &mut [u8]) {
+pub(crate) fn add_colour_noise(
+    sigma: f32,
+    rng: &mut impl Rng,
+    bytes: &mut Vec<u8>,
+    colour: &mut [u8],
+) {
     if !(sigma > 0.0) {
         return;
     }

@@ -57,6 +57,10 @@ pub use kinect::DepthNoise;
 pub use mesh::TriMesh;
 pub use printed::{ObjectSpec, PrintedObject};
 pub use render::Gloss;
-pub use rig::{CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject};
-pub use sim::{Fault, FaultKind, GroundTruth, Injection, Sim};
+pub use rig::{
+    CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject, ZoomMount,
+};
+pub use sim::{
+    Fault, FaultKind, GRASP_REACH_M, GroundTruth, HoldState, Injection, Sim, SimZoomCamera,
+};
 pub use texture::{Texture, TexturedMesh};

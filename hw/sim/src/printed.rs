@@ -2,7 +2,7 @@
 //! coloured artwork and lines of text, described in JSON ([`ObjectSpec`])
 //! and built into textured meshes ([`PrintedObject`]) that the simulator's
 //! cameras draw when the object is presented to or held by the robot
-//! (`Sim::present_object`).
+//! ([`crate::Sim::present_object`]).
 //!
 //! # Shapes and their faces
 //!

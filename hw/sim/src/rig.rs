@@ -38,6 +38,10 @@ pub struct Rig {
     pub frame_rate_hz: f64,
     /// The RGB-D camera.
     pub camera: CameraMount,
+    /// The high-resolution colour zoom camera (thesis 7.2: a Canon
+    /// PowerShot beside the Kinect), if the robot has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zoom_camera: Option<ZoomMount>,
     /// Actuated joints, in command order.
     pub joints: Vec<RigJoint>,
     /// Noise sources.
@@ -69,6 +73,101 @@ pub struct CameraMount {
     /// v1, 640x480, f = 525 px).
     #[serde(default = "Intrinsics::kinect_v1")]
     pub intrinsics: Intrinsics,
+}
+
+/// Where the zoom camera is and what its lens does (`[zoom_camera]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZoomMount {
+    /// Link the camera is fixed to, or `"world"`.
+    pub link: String,
+    /// Origin of the optical frame (x right, y down, z forward) in the mount
+    /// frame, metres.
+    pub xyz: [f64; 3],
+    /// Orientation of the optical frame in the mount frame as URDF
+    /// roll-pitch-yaw, degrees.
+    pub rpy_deg: [f64; 3],
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Focal length at the widest zoom (magnification 1), pixels; the
+    /// principal point is the image centre.
+    pub focal_px: f32,
+    /// Zoom levels as magnifications of `focal_px`, increasing, the first
+    /// `1.0` (thesis 7.3.1: four levels z₁…z₄).
+    #[serde(default = "default_zoom_levels")]
+    pub zoom_levels: Vec<f32>,
+    /// Time a photo takes from the grab call to the exposure (shutter lag
+    /// and settling), seconds: simulated time advances by this, rounded to
+    /// whole frames of `frame_rate_hz` and at least one.
+    #[serde(default = "default_capture_delay")]
+    pub capture_delay_s: f64,
+    /// Standard deviation of the lens's Gaussian blur, pixels (`0` for
+    /// none). Optics, not noise: [`Noise::off`] leaves it.
+    #[serde(default = "default_blur")]
+    pub blur_sigma_px: f32,
+}
+
+fn default_zoom_levels() -> Vec<f32> {
+    vec![1.0, 1.7, 2.9, 5.0]
+}
+
+fn default_capture_delay() -> f64 {
+    0.2
+}
+
+fn default_blur() -> f32 {
+    0.6
+}
+
+impl ZoomMount {
+    /// Intrinsics at magnification 1: principal point at the image centre.
+    pub fn base_intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.focal_px,
+            fy: self.focal_px,
+            cx: 0.5 * (self.width as f32 - 1.0),
+            cy: 0.5 * (self.height as f32 - 1.0),
+        }
+    }
+
+    /// Intrinsics at zoom level `level` ([`Intrinsics::zoomed`]), `None`
+    /// for a level out of range.
+    pub fn intrinsics(&self, level: usize) -> Option<Intrinsics> {
+        self.zoom_levels
+            .get(level)
+            .map(|&z| self.base_intrinsics().zoomed(z))
+    }
+
+    fn validate(&self) -> Result<(), (String, String)> {
+        let bad = |f: &str, r: &str| Err((f.to_owned(), r.to_owned()));
+        if self.width == 0 || self.height == 0 || self.width > 8192 || self.height > 8192 {
+            return bad("width / height", "must be 1 to 8192 pixels");
+        }
+        if !(self.focal_px.is_finite() && self.focal_px > 0.0) {
+            return bad("focal_px", "must be finite and positive");
+        }
+        let z = &self.zoom_levels;
+        if z.first() != Some(&1.0) {
+            return bad("zoom_levels", "must start with 1.0");
+        }
+        if !z.windows(2).all(|w| w[1] > w[0]) || !z.iter().all(|v| v.is_finite()) {
+            return bad("zoom_levels", "must be finite and increasing");
+        }
+        if !(self.capture_delay_s >= 0.0 && self.capture_delay_s <= 60.0) {
+            return bad("capture_delay_s", "must be in [0, 60] seconds");
+        }
+        if !(self.blur_sigma_px >= 0.0 && self.blur_sigma_px <= 5.0) {
+            return bad("blur_sigma_px", "must be in [0, 5] pixels");
+        }
+        if !self.xyz.iter().chain(&self.rpy_deg).all(|v| v.is_finite()) {
+            return bad("xyz / rpy_deg", "must be finite");
+        }
+        Ok(())
+    }
 }
 
 /// One actuated joint.
@@ -104,6 +203,13 @@ pub struct Noise {
     /// Joint play: each commanded position settles within a Gaussian error of
     /// this standard deviation, degrees (mm for prismatic joints).
     pub joint_play_deg: f64,
+    /// Zoom camera colour noise per channel, standard deviation in 8-bit
+    /// levels.
+    pub zoom_colour_sigma: f32,
+    /// Sway of an object a person presents to the robot
+    /// ([`crate::Sim::present_object`]): amplitude of its slow wander,
+    /// metres (and `sway / 0.1 m` radians of turn).
+    pub hand_sway_m: f64,
 }
 
 impl Default for Noise {
@@ -113,6 +219,8 @@ impl Default for Noise {
             depth: DepthNoise::default(),
             colour_sigma: 2.0,
             joint_play_deg: 0.009,
+            zoom_colour_sigma: 1.5,
+            hand_sway_m: 0.002,
         }
     }
 }
@@ -126,6 +234,8 @@ impl Noise {
             depth: DepthNoise::exact(),
             colour_sigma: 0.0,
             joint_play_deg: 0.0,
+            zoom_colour_sigma: 0.0,
+            hand_sway_m: 0.0,
         }
     }
 }
@@ -289,7 +399,12 @@ impl Rig {
             ));
         }
         let n = &self.noise;
-        if !(n.joint_play_deg >= 0.0 && n.colour_sigma >= 0.0 && n.depth.sigma_at_1m >= 0.0) {
+        if !(n.joint_play_deg >= 0.0
+            && n.colour_sigma >= 0.0
+            && n.depth.sigma_at_1m >= 0.0
+            && n.zoom_colour_sigma >= 0.0
+            && n.hand_sway_m >= 0.0)
+        {
             return Err(bad(
                 "noise".into(),
                 "standard deviations must be non-negative".into(),
@@ -326,6 +441,10 @@ impl Rig {
                     "must be positive".into(),
                 ));
             }
+        }
+        if let Some(z) = &self.zoom_camera {
+            z.validate()
+                .map_err(|(field, reason)| bad(format!("zoom_camera.{field}"), reason))?;
         }
         if let Some(b) = &self.scene.marker_board {
             b.validate()

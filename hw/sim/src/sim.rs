@@ -6,8 +6,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 use amb_hw::image::RgbImage;
 use amb_hw::{
-    Actuators, DepthCamera, DepthImage, HwError, Intrinsics, JointInfo, JointKind, JointLimits,
-    JointState, JointTarget, RgbdFrame,
+    Actuators, ColourFrame, DepthCamera, DepthImage, HwError, Intrinsics, JointInfo, JointKind,
+    JointLimits, JointState, JointTarget, RgbdFrame, ZoomCamera,
 };
 use glam::{Affine3A, DAffine3, DQuat, DVec3, EulerRot, Vec3};
 use rand::SeedableRng;
@@ -16,10 +16,11 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::SimError;
 use crate::collision::{CollisionChecker, Obstacle};
-use crate::kinect::KinectSensor;
+use crate::kinect::{KinectSensor, add_colour_noise};
 use crate::mesh::TriMesh;
-use crate::render::{DrawItem, Print, PrintedItem, Renderer};
-use crate::rig::{DEFAULT_URDF, Rig};
+use crate::printed::{ObjectSpec, PrintedObject};
+use crate::render::{DrawItem, Print, PrintedItem, Renderer, TexturedItem};
+use crate::rig::{DEFAULT_URDF, Rig, ZoomMount};
 use crate::robot::{JointType, MeshPaths, RobotModel};
 
 /// A fault the simulated robot suffered: the run can be scored for damage.
@@ -134,6 +135,118 @@ struct SceneItem {
     print: Option<Arc<Print>>,
 }
 
+/// The zoom camera's mount, lens state and buffers.
+struct ZoomState {
+    mount: ZoomMount,
+    link: Option<usize>,
+    link_from_camera: DAffine3,
+    level: usize,
+    renderer: Renderer,
+    rng: Xoshiro256PlusPlus,
+    noise_bytes: Vec<u8>,
+    blur_scratch: Vec<u8>,
+}
+
+/// How the object in front of the robot is held.
+#[derive(Clone, Copy, Debug)]
+enum Hold {
+    /// A person holds it at this pose (plus sway with these phases).
+    Presented {
+        world_from_object: DAffine3,
+        phase: [f64; 4],
+    },
+    /// The robot's hand holds it.
+    Grasped { hand_from_object: DAffine3 },
+}
+
+struct HeldObject {
+    object: Arc<PrintedObject>,
+    hold: Hold,
+}
+
+/// Who holds the object in front of the robot ([`Sim::hold_state`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum HoldState {
+    /// No object.
+    Nothing,
+    /// A person holds an object in front of the robot
+    /// ([`Sim::present_object`]).
+    Presented,
+    /// The robot's hand holds it ([`Sim::grasp_presented`]).
+    Grasped,
+}
+
+/// Largest distance a presented object may move into the robot's grasp,
+/// metres ([`Sim::grasp_presented`]).
+pub const GRASP_REACH_M: f64 = 0.15;
+
+/// Which camera a frame is drawn for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum CameraKind {
+    Depth,
+    Zoom,
+}
+
+/// A mesh, its camera_from_mesh, albedo and texture seed.
+type SceneMesh = (Arc<TriMesh>, DAffine3, Vec3, u32);
+
+/// Everything one camera draws this frame: meshes with their
+/// camera_from_mesh, albedo and texture seed; printed boards; textured
+/// objects.
+struct SceneDraw {
+    items: Vec<SceneMesh>,
+    printed: Vec<(SceneMesh, Arc<Print>)>,
+    textured: Vec<(Arc<PrintedObject>, DAffine3)>,
+}
+
+impl SceneDraw {
+    /// Rasterises everything into `renderer`.
+    fn rasterise(&self, renderer: &mut Renderer, light_in_camera: Vec3) {
+        let draw: Vec<DrawItem<'_>> = self
+            .items
+            .iter()
+            .map(|(m, pose, colour, seed)| DrawItem {
+                mesh: m,
+                camera_from_mesh: affine_f32(pose),
+                albedo: *colour,
+                texture_seed: *seed,
+            })
+            .collect();
+        let printed: Vec<PrintedItem<'_>> = self
+            .printed
+            .iter()
+            .map(|((m, pose, colour, seed), print)| PrintedItem {
+                item: DrawItem {
+                    mesh: m,
+                    camera_from_mesh: affine_f32(pose),
+                    albedo: *colour,
+                    texture_seed: *seed,
+                },
+                print,
+            })
+            .collect();
+        let textured: Vec<TexturedItem<'_>> = self
+            .textured
+            .iter()
+            .flat_map(|(o, pose)| {
+                let pose = affine_f32(pose);
+                let gloss = o.spec().gloss;
+                o.parts().iter().map(move |mesh| TexturedItem {
+                    mesh,
+                    camera_from_mesh: pose,
+                    gloss,
+                })
+            })
+            .collect();
+        if textured.is_empty() {
+            renderer.rasterise_printed(&draw, &printed, light_in_camera);
+        } else {
+            renderer.rasterise_textured(&draw, &printed, &[], &textured, light_in_camera);
+        }
+    }
+}
+
 struct World {
     rig: Rig,
     robot: RobotModel,
@@ -161,6 +274,9 @@ struct World {
     blind_frames: u32,
     last_frame: Option<(DepthImage, RgbImage)>,
     occluder: Option<Occluder>,
+    zoom: Option<ZoomState>,
+    held: Option<HeldObject>,
+    rng_sway: Xoshiro256PlusPlus,
 }
 
 /// A simulated robot with an RGB-D camera, implementing [`Actuators`] and
@@ -428,6 +544,34 @@ impl Sim {
 
         let seed = rig.noise.seed;
         let intrinsics = rig.camera.intrinsics;
+        let zoom = match &rig.zoom_camera {
+            None => None,
+            Some(m) => {
+                let link = if m.link == "world" {
+                    None
+                } else {
+                    Some(robot.link_index(&m.link).ok_or_else(|| {
+                        rig_err(
+                            "zoom_camera.link".into(),
+                            format!("no link {:?} in the URDF", m.link),
+                        )
+                    })?)
+                };
+                Some(ZoomState {
+                    link,
+                    link_from_camera: DAffine3::from_rotation_translation(
+                        rpy_deg(m.rpy_deg),
+                        DVec3::from_array(m.xyz),
+                    ),
+                    level: 0,
+                    renderer: Renderer::new(m.base_intrinsics()),
+                    rng: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x200e_0004),
+                    noise_bytes: Vec::new(),
+                    blur_scratch: Vec::new(),
+                    mount: m.clone(),
+                })
+            }
+        };
         let world = World {
             renderer: Renderer::new(intrinsics),
             sensor: KinectSensor::new(rig.noise.depth.clone(), rig.noise.colour_sigma, seed),
@@ -453,6 +597,9 @@ impl Sim {
             blind_frames: 0,
             last_frame: None,
             occluder: None,
+            zoom,
+            held: None,
+            rng_sway: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5a7a_0005),
         };
         Ok(Self {
             world: Arc::new(Mutex::new(world)),
@@ -530,6 +677,175 @@ impl Sim {
     pub fn ground_truth(&self) -> GroundTruth {
         GroundTruth { sim: self.clone() }
     }
+
+    /// A handle to the robot's high-resolution zoom camera (the rig's
+    /// `[zoom_camera]`), sharing this simulated world like a clone of the
+    /// `Sim`: its photos show the robot, the scene and any presented or
+    /// held object.
+    ///
+    /// # Errors
+    /// [`SimError::NoZoomCamera`] if the rig has none.
+    pub fn zoom_camera(&self) -> Result<SimZoomCamera, SimError> {
+        let w = self.lock();
+        match &w.zoom {
+            Some(z) => Ok(SimZoomCamera {
+                sim: self.clone(),
+                levels: z.mount.zoom_levels.clone().into(),
+            }),
+            None => Err(SimError::NoZoomCamera {
+                rig: w.rig.name.clone(),
+            }),
+        }
+    }
+
+    /// A person holds the object `spec` describes in front of the robot at
+    /// `world_from_object` (URDF root frame): the cameras see it from the
+    /// next frame on. It sways slowly about that pose, by
+    /// [`Noise::hand_sway_m`](crate::Noise::hand_sway_m) (a sum of slow
+    /// sines with seeded phases: about 0.2–0.4 Hz). It is not a collision
+    /// obstacle. An object already presented is replaced.
+    ///
+    /// # Errors
+    /// [`SimError::ObjectSpec`] if the spec is invalid,
+    /// [`SimError::HeldObject`] if the hand holds an object or the pose is
+    /// not finite.
+    pub fn present_object(
+        &mut self,
+        spec: &ObjectSpec,
+        world_from_object: DAffine3,
+    ) -> Result<(), SimError> {
+        let object = Arc::new(spec.build()?);
+        self.present_built(object, world_from_object)
+    }
+
+    /// [`Sim::present_object`] with an object already built (its textures
+    /// are shared, not copied).
+    ///
+    /// # Errors
+    /// As [`Sim::present_object`].
+    pub fn present_built(
+        &mut self,
+        object: Arc<PrintedObject>,
+        world_from_object: DAffine3,
+    ) -> Result<(), SimError> {
+        if !world_from_object.is_finite() {
+            return Err(SimError::HeldObject {
+                reason: "the presented pose is not finite".into(),
+            });
+        }
+        let mut w = self.lock();
+        if let Some(HeldObject {
+            hold: Hold::Grasped { .. },
+            object: held,
+        }) = &w.held
+        {
+            return Err(SimError::HeldObject {
+                reason: format!("the hand holds {:?}: release it first", held.spec().name),
+            });
+        }
+        let phase = std::array::from_fn(|_| {
+            let u: f64 = StandardNormal.sample(&mut w.rng_sway);
+            u * std::f64::consts::PI
+        });
+        w.held = Some(HeldObject {
+            object,
+            hold: Hold::Presented {
+                world_from_object,
+                phase,
+            },
+        });
+        Ok(())
+    }
+
+    /// Closes the hand on the presented object: from now on it is fixed to
+    /// the hand link at `hand_from_object` and moves with it (the thesis's
+    /// robot reaches out, the person places the object in its hand, the hand
+    /// closes: 7.3.1). Play the reach motion first: the object moves from
+    /// where the person holds it to where the grasp puts it, and that
+    /// distance must be at most [`GRASP_REACH_M`].
+    ///
+    /// # Errors
+    /// [`SimError::HeldObject`] if nothing is presented, the hand already
+    /// holds it, the grasp is not finite, or the hand is too far away.
+    pub fn grasp_presented(&mut self, hand_from_object: DAffine3) -> Result<(), SimError> {
+        if !hand_from_object.is_finite() {
+            return Err(SimError::HeldObject {
+                reason: "the grasp pose is not finite".into(),
+            });
+        }
+        let mut w = self.lock();
+        let world_from_hand = w.poses[w.hand_link];
+        let time = w.time;
+        let sway = w.rig.noise.hand_sway_m;
+        let Some(held) = &mut w.held else {
+            return Err(SimError::HeldObject {
+                reason: "nothing is presented to grasp".into(),
+            });
+        };
+        let Hold::Presented {
+            world_from_object,
+            phase,
+        } = held.hold
+        else {
+            return Err(SimError::HeldObject {
+                reason: "the hand already holds the object".into(),
+            });
+        };
+        let now = swayed(world_from_object, phase, sway, time);
+        let target = world_from_hand * hand_from_object;
+        let gap = (now.translation - target.translation).length();
+        if gap > GRASP_REACH_M {
+            return Err(SimError::HeldObject {
+                reason: format!(
+                    "the grasp would move {:?} by {:.3} m, more than {GRASP_REACH_M} m:                      bring the hand closer",
+                    held.object.spec().name,
+                    gap
+                ),
+            });
+        }
+        held.hold = Hold::Grasped { hand_from_object };
+        Ok(())
+    }
+
+    /// The person takes the object back (presented or held): it leaves the
+    /// scene.
+    ///
+    /// # Errors
+    /// [`SimError::HeldObject`] if there is none.
+    pub fn release_object(&mut self) -> Result<(), SimError> {
+        match self.lock().held.take() {
+            Some(_) => Ok(()),
+            None => Err(SimError::HeldObject {
+                reason: "there is no object to release".into(),
+            }),
+        }
+    }
+
+    /// Whether an object is in front of the robot and who holds it (what the
+    /// robot knows from its own gripper).
+    pub fn hold_state(&self) -> HoldState {
+        match self.lock().held.as_ref().map(|h| h.hold) {
+            None => HoldState::Nothing,
+            Some(Hold::Presented { .. }) => HoldState::Presented,
+            Some(Hold::Grasped { .. }) => HoldState::Grasped,
+        }
+    }
+}
+
+/// `world_from_object` displaced by a person's sway of amplitude `amp`
+/// (metres; `amp / 0.1 m` radians) at `time`.
+fn swayed(world_from_object: DAffine3, phase: [f64; 4], amp: f64, time: f64) -> DAffine3 {
+    if amp <= 0.0 {
+        return world_from_object;
+    }
+    let tau = std::f64::consts::TAU;
+    let s = |f: f64, p: f64| (tau * f * time + p).sin();
+    let offset = DVec3::new(s(0.23, phase[0]), s(0.31, phase[1]), s(0.37, phase[2])) * amp;
+    let turn = DQuat::from_rotation_z(amp / 0.1 * s(0.19, phase[3]));
+    let mut out = world_from_object;
+    out.translation += offset;
+    out.matrix3 = glam::DMat3::from_quat(turn) * out.matrix3;
+    out
 }
 
 impl World {
@@ -632,16 +948,44 @@ impl World {
         }
     }
 
-    fn render(&mut self) -> (DepthImage, RgbImage) {
-        let world_from_camera = self.world_from_camera();
+    /// Where the object in front of the robot is now, if there is one.
+    fn world_from_object(&self) -> Option<DAffine3> {
+        let h = self.held.as_ref()?;
+        Some(match h.hold {
+            Hold::Presented {
+                world_from_object,
+                phase,
+            } => swayed(
+                world_from_object,
+                phase,
+                self.rig.noise.hand_sway_m,
+                self.time,
+            ),
+            Hold::Grasped { hand_from_object } => self.poses[self.hand_link] * hand_from_object,
+        })
+    }
+
+    fn world_from_zoom_camera(&self) -> Option<DAffine3> {
+        let z = self.zoom.as_ref()?;
+        Some(match z.link {
+            Some(l) => self.poses[l] * z.link_from_camera,
+            None => z.link_from_camera,
+        })
+    }
+
+    /// Everything a camera at `world_from_camera` sees now: robot, scene,
+    /// distractor, the occluder (which passes in front of the depth camera)
+    /// and the presented or held object.
+    fn scene_draw(&self, world_from_camera: DAffine3, camera: CameraKind) -> SceneDraw {
         let camera_from_world = world_from_camera.inverse();
-        // Mesh, camera_from_mesh, albedo, texture seed.
-        type Item = (Arc<TriMesh>, DAffine3, Vec3, u32);
-        let mut items: Vec<Item> = Vec::new();
-        let mut printed: Vec<(Item, Arc<Print>)> = Vec::new();
+        let mut draw = SceneDraw {
+            items: Vec::new(),
+            printed: Vec::new(),
+            textured: Vec::new(),
+        };
         for (li, link) in self.robot.links.iter().enumerate() {
             for (vi, v) in link.visuals.iter().enumerate() {
-                items.push((
+                draw.items.push((
                     v.mesh.clone(),
                     camera_from_world * self.poses[li] * v.link_from_mesh,
                     v.colour,
@@ -657,8 +1001,8 @@ impl World {
                 1000 + i as u32,
             );
             match &s.print {
-                None => items.push(item),
-                Some(p) => printed.push((item, p.clone())),
+                None => draw.items.push(item),
+                Some(p) => draw.printed.push((item, p.clone())),
             }
         }
         let sc = &self.rig.scene;
@@ -667,51 +1011,51 @@ impl World {
             let c = DVec3::from_array(sc.distractor_centre)
                 + DVec3::Y * sc.distractor_amplitude * phase.sin();
             let pose = DAffine3::from_rotation_translation(DQuat::from_rotation_z(0.5 * phase), c);
-            items.push((
+            draw.items.push((
                 self.distractor_mesh.clone(),
                 camera_from_world * pose,
                 Vec3::new(0.3, 0.6, 0.35),
                 2000,
             ));
         }
-        if let Some(o) = &mut self.occluder {
+        if let Some(o) = &self.occluder {
             let s = o.elapsed as f64 / o.frames as f64;
             let half_width = o.distance * 0.7; // beyond the ±31° field of view
             let x = -half_width + 2.0 * half_width * s;
-            items.push((
+            // It passes in front of the depth camera.
+            let kinect_from_occluder = DAffine3::from_translation(DVec3::new(x, 0.0, o.distance));
+            let camera_from_occluder = match camera {
+                CameraKind::Depth => kinect_from_occluder,
+                CameraKind::Zoom => {
+                    camera_from_world * self.world_from_camera() * kinect_from_occluder
+                }
+            };
+            draw.items.push((
                 self.occluder_mesh.clone(),
-                DAffine3::from_translation(DVec3::new(x, 0.0, o.distance)),
+                camera_from_occluder,
                 Vec3::new(0.5, 0.2, 0.2),
                 3000,
             ));
         }
-        self.advance_occluder();
-        let draw: Vec<DrawItem<'_>> = items
-            .iter()
-            .map(|(m, pose, colour, seed)| DrawItem {
-                mesh: m,
-                camera_from_mesh: affine_f32(pose),
-                albedo: *colour,
-                texture_seed: *seed,
-            })
-            .collect();
-        let printed: Vec<PrintedItem<'_>> = printed
-            .iter()
-            .map(|((m, pose, colour, seed), print)| PrintedItem {
-                item: DrawItem {
-                    mesh: m,
-                    camera_from_mesh: affine_f32(pose),
-                    albedo: *colour,
-                    texture_seed: *seed,
-                },
-                print,
-            })
-            .collect();
-        // Light from above, behind and to the left of the robot (it lights the wall).
+        if let (Some(h), Some(pose)) = (&self.held, self.world_from_object()) {
+            draw.textured
+                .push((h.object.clone(), camera_from_world * pose));
+        }
+        draw
+    }
+
+    /// Light direction (unit, towards the light) in a camera's frame: from
+    /// above, behind and to the left of the robot (it lights the wall).
+    fn light_in(world_from_camera: &DAffine3) -> Vec3 {
         let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
-        let light_cam = camera_from_world.matrix3 * light_world;
-        self.renderer
-            .rasterise_printed(&draw, &printed, light_cam.as_vec3());
+        (world_from_camera.inverse().matrix3 * light_world).as_vec3()
+    }
+
+    fn render(&mut self) -> (DepthImage, RgbImage) {
+        let world_from_camera = self.world_from_camera();
+        let draw = self.scene_draw(world_from_camera, CameraKind::Depth);
+        self.advance_occluder();
+        draw.rasterise(&mut self.renderer, Self::light_in(&world_from_camera));
         let k = self.rig.camera.intrinsics;
         let (w, h) = (k.width, k.height);
         let (depth, colour) = self.sensor.capture(&self.renderer);
@@ -719,6 +1063,308 @@ impl World {
         let depth = DepthImage::from_vec(w, h, depth).unwrap_or_else(|_| DepthImage::new(w, h));
         let image = RgbImage::from_raw(w, h, colour).unwrap_or_else(|| RgbImage::new(w, h));
         (depth, image)
+    }
+
+    /// Takes a zoom-camera photo: waits the capture delay (the joints move
+    /// on), renders at the current zoom, blurs, adds noise. `None` without
+    /// a zoom camera.
+    fn zoom_photo(&mut self) -> Option<ColourFrame> {
+        let mut z = self.zoom.take()?;
+        let frames = (z.mount.capture_delay_s * self.rig.frame_rate_hz)
+            .round()
+            .max(1.0) as u32;
+        for _ in 0..frames {
+            self.step();
+        }
+        let k = z
+            .mount
+            .intrinsics(z.level)
+            .unwrap_or_else(|| z.mount.base_intrinsics());
+        if *z.renderer.intrinsics() != k {
+            z.renderer.set_intrinsics(k);
+        }
+        self.zoom = Some(z);
+        let world_from_camera = self.world_from_zoom_camera()?;
+        let draw = self.scene_draw(world_from_camera, CameraKind::Zoom);
+        let mut z = self.zoom.take()?;
+        draw.rasterise(&mut z.renderer, Self::light_in(&world_from_camera));
+        let mut colour = shade_parallel(&z.renderer);
+        let (w, h) = (k.width as usize, k.height as usize);
+        gaussian_blur_rgb(
+            &mut colour,
+            &mut z.blur_scratch,
+            w,
+            h,
+            z.mount.blur_sigma_px,
+        );
+        add_colour_noise(
+            self.rig.noise.zoom_colour_sigma,
+            &mut z.rng,
+            &mut z.noise_bytes,
+            &mut colour,
+        );
+        self.zoom = Some(z);
+        let image = RgbImage::from_raw(k.width, k.height, colour)
+            .unwrap_or_else(|| RgbImage::new(k.width, k.height));
+        Some(ColourFrame {
+            image,
+            intrinsics: k,
+            timestamp: self.time,
+        })
+    }
+}
+
+/// Shades every row of a rasterised frame into RGB8, on up to two threads
+/// (rows are independent).
+fn shade_parallel(renderer: &Renderer) -> Vec<u8> {
+    let k = renderer.intrinsics();
+    let (w, h) = (k.width as usize, k.height as usize);
+    let mut colour = vec![0u8; 3 * w * h];
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 2);
+    let rows_per = h.div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        for (chunk, rgb) in colour.chunks_mut(3 * w * rows_per).enumerate() {
+            scope.spawn(move || {
+                let (mut iz, mut c2) = (vec![0.0f32; w], vec![0.0f32; w]);
+                for (i, row) in rgb.chunks_exact_mut(3 * w).enumerate() {
+                    renderer.shade_row(chunk * rows_per + i, &mut iz, &mut c2, row);
+                }
+            });
+        }
+    });
+    colour
+}
+
+/// Separable Gaussian blur of an RGB8 image (standard deviation `sigma`
+/// pixels, kernel radius ⌈3σ⌉, edges clamped), on up to two threads;
+/// nothing for `sigma <= 0`. Weights are fixed point summing to exactly 256,
+/// so that 16-bit accumulators cannot overflow (255 · 256 < 2^16), flat
+/// regions stay flat and the loops vectorise 8 or 16 lanes wide.
+pub(crate) fn gaussian_blur_rgb(
+    rgb: &mut [u8],
+    scratch: &mut Vec<u8>,
+    w: usize,
+    h: usize,
+    sigma: f32,
+) {
+    if !(sigma > 0.0) || w == 0 || h == 0 || rgb.len() != 3 * w * h {
+        return;
+    }
+    let weights = blur_weights(sigma);
+    let r = weights.len() / 2;
+    let stride = 3 * w;
+    scratch.resize(rgb.len(), 0);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 2);
+    let rows_per = h.div_ceil(threads).max(1);
+    // Horizontal: rgb -> scratch, each row through a copy padded with its
+    // edge pixels.
+    std::thread::scope(|scope| {
+        for (src, dst) in rgb
+            .chunks(stride * rows_per)
+            .zip(scratch.chunks_mut(stride * rows_per))
+        {
+            let weights = &weights;
+            scope.spawn(move || {
+                let mut padded = vec![0u8; stride + 6 * r];
+                let mut acc = vec![0u16; stride];
+                for (s, d) in src.chunks_exact(stride).zip(dst.chunks_exact_mut(stride)) {
+                    padded[3 * r..3 * r + stride].copy_from_slice(s);
+                    for i in 0..r {
+                        padded[3 * i..3 * i + 3].copy_from_slice(&s[..3]);
+                        let at = 3 * (r + w + i);
+                        padded[at..at + 3].copy_from_slice(&s[stride - 3..]);
+                    }
+                    acc.fill(128); // rounding
+                    for (i, &wt) in weights.iter().enumerate() {
+                        for (a, &p) in acc.iter_mut().zip(&padded[3 * i..3 * i + stride]) {
+                            *a += wt * p as u16;
+                        }
+                    }
+                    for (o, &a) in d.iter_mut().zip(&acc) {
+                        *o = (a >> 8) as u8;
+                    }
+                }
+            });
+        }
+    });
+    // Vertical: scratch -> rgb, whole rows at a time.
+    let scratch: &[u8] = scratch;
+    std::thread::scope(|scope| {
+        for (chunk, out) in rgb.chunks_mut(stride * rows_per).enumerate() {
+            let weights = &weights;
+            scope.spawn(move || {
+                let mut acc = vec![0u16; stride];
+                for (j, o) in out.chunks_exact_mut(stride).enumerate() {
+                    let y = chunk * rows_per + j;
+                    acc.fill(128);
+                    for (i, &wt) in weights.iter().enumerate() {
+                        let sy = (y + i).saturating_sub(r).min(h - 1);
+                        let src = &scratch[sy * stride..(sy + 1) * stride];
+                        for (a, &p) in acc.iter_mut().zip(src) {
+                            *a += wt * p as u16;
+                        }
+                    }
+                    for (o, &a) in o.iter_mut().zip(&acc) {
+                        *o = (a >> 8) as u8;
+                    }
+                }
+            });
+        }
+    });
+}
+
+/// Gaussian weights of standard deviation `sigma` pixels over radius
+/// ⌈3σ⌉, in 1/256 units summing to exactly 256 (the centre takes the
+/// rounding remainder).
+fn blur_weights(sigma: f32) -> Vec<u16> {
+    let radius = (3.0 * sigma).ceil() as usize;
+    let raw: Vec<f32> = (0..=2 * radius)
+        .map(|i| {
+            let d = i as f32 - radius as f32;
+            (-0.5 * d * d / (sigma * sigma)).exp()
+        })
+        .collect();
+    let total: f32 = raw.iter().sum();
+    let mut weights: Vec<u16> = raw
+        .iter()
+        .map(|v| (v / total * 256.0).round() as u16)
+        .collect();
+    let sum: u16 = weights.iter().sum();
+    weights[radius] = (weights[radius] + 256).saturating_sub(sum);
+    weights
+}
+
+#[cfg(test)]
+mod blur_tests {
+    use super::*;
+
+    #[test]
+    fn blur_keeps_flat_regions_and_spreads_an_edge_symmetrically() {
+        let (w, h) = (32, 8);
+        let mut img = vec![0u8; 3 * w * h];
+        for y in 0..h {
+            for x in w / 2..w {
+                img[3 * (y * w + x)..3 * (y * w + x) + 3].fill(200);
+            }
+        }
+        let mut scratch = Vec::new();
+        gaussian_blur_rgb(&mut img, &mut scratch, w, h, 0.6);
+        let at = |x: usize| img[3 * (4 * w + x)] as i32;
+        assert_eq!((at(0), at(5), at(w - 1)), (0, 0, 200)); // flat stays flat
+        // Symmetric about the edge between x = 15 and 16.
+        assert!((at(15) + at(16) - 200).abs() <= 1, "{} {}", at(15), at(16));
+        assert!(at(15) > 10 && at(16) < 190, "{} {}", at(15), at(16));
+        assert_eq!(at(13), 0);
+        assert_eq!(blur_weights(0.6).iter().sum::<u16>(), 256);
+        assert_eq!(blur_weights(2.0).len(), 13);
+    }
+}
+
+/// The robot's high-resolution zoom camera (thesis 7.2), from
+/// [`Sim::zoom_camera`]: a handle on the shared simulated world.
+///
+/// [`ZoomCamera::grab`] takes a still photo: simulated time advances by the
+/// rig's `zoom_camera.capture_delay_s` (0.2 s on the built-in rig, rounded
+/// to whole frames, at least one; the joints move on meanwhile, the depth
+/// camera's frames in that time are not delivered), then the whole scene —
+/// robot, background, the presented or held object — is rendered from the
+/// camera's pose at the current zoom's intrinsics
+/// ([`Intrinsics::zoomed`]), blurred by the lens (`blur_sigma_px`, 0.6 px),
+/// given seeded colour noise ([`Noise::zoom_colour_sigma`](crate::Noise),
+/// 1.5 levels; off with [`crate::Noise::off`]) and quantised to 8 bits,
+/// highlights saturating at 255. The zoom level is a property of the
+/// camera, shared by every handle.
+///
+/// ```
+/// use amb_hw::ZoomCamera;
+/// let sim = amb_sim::Sim::default_rig()?;
+/// let mut camera = sim.zoom_camera()?;
+/// assert_eq!(camera.zoom_levels(), [1.0, 1.7, 2.9, 5.0]);
+/// camera.set_zoom(3)?;
+/// let photo = camera.grab()?;
+/// assert_eq!((photo.image.width(), photo.image.height()), (2048, 1536));
+/// assert!((photo.intrinsics.fx - 5.0 * 2196.0).abs() < 1e-2);
+/// assert!(camera.set_zoom(4).is_err());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone)]
+pub struct SimZoomCamera {
+    sim: Sim,
+    levels: Arc<[f32]>,
+}
+
+impl std::fmt::Debug for SimZoomCamera {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimZoomCamera")
+            .field("levels", &self.levels)
+            .field("zoom", &self.zoom())
+            .finish()
+    }
+}
+
+impl SimZoomCamera {
+    /// Intrinsics at the current zoom level.
+    pub fn intrinsics(&self) -> Intrinsics {
+        let w = self.sim.lock();
+        w.zoom
+            .as_ref()
+            .and_then(|z| z.mount.intrinsics(z.level))
+            .unwrap_or_else(Intrinsics::kinect_v1)
+    }
+
+    /// Intrinsics at zoom level `level`, `None` out of range.
+    pub fn intrinsics_at(&self, level: usize) -> Option<Intrinsics> {
+        let w = self.sim.lock();
+        w.zoom.as_ref().and_then(|z| z.mount.intrinsics(level))
+    }
+
+    /// The zoom camera's fixed pose in the depth camera's optical frame
+    /// when both are on the same link (or both fixed in the world): the
+    /// extrinsic calibration a stereo calibration would give, known to the
+    /// robot like the cameras' intrinsics. `None` if they are on different
+    /// links.
+    pub fn depth_camera_from_zoom_camera(&self) -> Option<DAffine3> {
+        let w = self.sim.lock();
+        let z = w.zoom.as_ref()?;
+        (z.link == w.camera_link).then(|| w.link_from_camera.inverse() * z.link_from_camera)
+    }
+}
+
+impl ZoomCamera for SimZoomCamera {
+    fn zoom_levels(&self) -> &[f32] {
+        &self.levels
+    }
+
+    fn set_zoom(&mut self, level: usize) -> Result<(), HwError> {
+        if level >= self.levels.len() {
+            return Err(HwError::InvalidArgument {
+                what: format!(
+                    "zoom level {level}: this camera has levels 0 to {}",
+                    self.levels.len() - 1
+                ),
+            });
+        }
+        if let Some(z) = &mut self.sim.lock().zoom {
+            z.level = level;
+        }
+        Ok(())
+    }
+
+    fn zoom(&self) -> usize {
+        self.sim.lock().zoom.as_ref().map_or(0, |z| z.level)
+    }
+
+    fn grab(&mut self) -> Result<ColourFrame, HwError> {
+        self.sim
+            .lock()
+            .zoom_photo()
+            .ok_or_else(|| HwError::InvalidArgument {
+                what: "the rig has no zoom camera".into(),
+            })
     }
 }
 
@@ -899,6 +1545,38 @@ impl GroundTruth {
     /// The robot model (links, joints, geometry) as loaded from the URDF.
     pub fn robot(&self) -> RobotModel {
         self.sim.lock().robot.clone()
+    }
+
+    /// Pose of the zoom camera's optical frame in the world frame (`None`
+    /// without a zoom camera).
+    pub fn world_from_zoom_camera(&self) -> Option<DAffine3> {
+        self.sim.lock().world_from_zoom_camera()
+    }
+
+    /// Pose of the presented or held object in the world frame, sway
+    /// included (`None` if there is none).
+    pub fn world_from_object(&self) -> Option<DAffine3> {
+        self.sim.lock().world_from_object()
+    }
+
+    /// Pose of the presented or held object in the depth camera's frame.
+    pub fn camera_from_object(&self) -> Option<DAffine3> {
+        let w = self.sim.lock();
+        Some(w.world_from_camera().inverse() * w.world_from_object()?)
+    }
+
+    /// Pose of the presented or held object in the zoom camera's frame.
+    pub fn zoom_camera_from_object(&self) -> Option<DAffine3> {
+        let w = self.sim.lock();
+        Some(w.world_from_zoom_camera()?.inverse() * w.world_from_object()?)
+    }
+
+    /// The presented or held object's description (its
+    /// [`ObjectSpec::ground_truth_text`] is what reading is scored
+    /// against).
+    pub fn object_spec(&self) -> Option<ObjectSpec> {
+        let w = self.sim.lock();
+        w.held.as_ref().map(|h| h.object.spec().clone())
     }
 
     /// Number of collision pairs tested each step.
