@@ -273,6 +273,9 @@ struct TexPlane {
     /// Index into `Renderer::textures`.
     texture: u32,
     gloss: Gloss,
+    /// Smallest `n·h` whose highlight reaches half an 8-bit level
+    /// (`(0.5 / (255 · strength))^(1/exponent)`): below it `powf` is skipped.
+    gloss_min_nh: f32,
 }
 
 /// What a textured mesh adds to [`Renderer::draw`]: its texture index,
@@ -780,6 +783,11 @@ impl Renderer {
             nz: row(nrm.map(|q| q.z)),
             texture: src.texture,
             gloss: src.gloss,
+            gloss_min_nh: if src.gloss.strength > 0.0 {
+                (0.5 / (255.0 * src.gloss.strength)).powf(1.0 / src.gloss.exponent.max(1.0))
+            } else {
+                f32::INFINITY
+            },
         });
         self.tex_planes.len() as u32 - 1
     }
@@ -892,9 +900,19 @@ impl Renderer {
             let t = &self.tris[id as usize];
             // Per run: the ray-dependent parts are affine in rx.
             let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+            let rr0 = ry * ry + 1.0;
+            if t.tex != NO_TEX {
+                // Image-textured: cos² here, the colour from the texture.
+                for (c2, &rx) in cos2[u..end].iter_mut().zip(&ray_x[u..end]) {
+                    let nr = na * rx + nb;
+                    *c2 = nr * nr / (rx * rx + rr0);
+                }
+                self.shade_textured(t, v, u..end, rgb);
+                u = end;
+                continue;
+            }
             let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
             let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-            let rr0 = ry * ry + 1.0;
             let base =
                 t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
             let (u0, v0) = (t.tex_u0, t.tex_v0);
@@ -937,9 +955,6 @@ impl Renderer {
             }
             if t.art != NO_ART {
                 self.shade_art(t.art, v, u..end, rgb);
-            }
-            if t.tex != NO_TEX {
-                self.shade_textured(t, v, u..end, rgb);
             }
             u = end;
         }
@@ -1053,10 +1068,10 @@ impl Renderer {
             let normal = Vec3A::new(p.nx.dot(r), p.ny.dot(r), p.nz.dot(r)).normalize_or(t.normal);
             let lambert = normal.dot(light).max(0.0);
             let mut c = Vec3A::from(albedo) * (ambient + diffuse * lambert);
-            if gloss.strength > 0.0 && lambert > 0.0 {
+            if lambert > 0.0 && p.gloss_min_nh < 1.0 {
                 let half = (light - r.normalize()).normalize_or_zero();
                 let nh = normal.dot(half);
-                if nh > 0.0 {
+                if nh > p.gloss_min_nh {
                     c += Vec3A::splat(255.0 * gloss.strength * nh.powf(gloss.exponent));
                 }
             }

@@ -564,7 +564,13 @@ impl Sim {
                         DVec3::from_array(m.xyz),
                     ),
                     level: 0,
-                    renderer: Renderer::new(m.base_intrinsics()),
+                    // Sized on the first photo: a rig that never takes one
+                    // does not hold 25 MB of buffers.
+                    renderer: Renderer::new(Intrinsics {
+                        width: 1,
+                        height: 1,
+                        ..m.base_intrinsics()
+                    }),
                     rng: Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x200e_0004),
                     noise_bytes: Vec::new(),
                     blur_scratch: Vec::new(),
