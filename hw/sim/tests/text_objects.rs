@@ -275,3 +275,27 @@ fn zoom_photos_are_noisy_seeded_and_noise_free_when_switched_off() {
     let (q1, q2) = (grab(&quiet), grab(&quiet));
     assert_eq!(q1, q2, "no noise, nothing moves: identical photos");
 }
+
+#[test]
+fn example_objects_load_build_and_carry_their_words() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/text_objects");
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
+        let spec = ObjectSpec::from_json_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let object = spec.build().unwrap();
+        let words = spec.ground_truth_text();
+        assert!(words.len() >= 15, "{}: {} words", spec.name, words.len());
+        // Textures stay within the documented budget.
+        assert!(object.texture_bytes() < 160 << 20, "{}", spec.name);
+        names.push(spec.name);
+    }
+    names.sort();
+    let count = names.len();
+    names.dedup();
+    assert_eq!(names.len(), count, "object names are unique");
+    assert!(count >= 6, "{names:?}");
+}
