@@ -42,16 +42,25 @@ mod gauss;
 mod iso9283;
 pub mod kinect;
 pub mod mesh;
+pub mod printed;
 pub mod render;
 mod rig;
 pub mod robot;
 mod sim;
 pub mod stage;
+pub mod texture;
 
 pub use board::{MarkerBoard, TagFamily};
 pub use error::SimError;
 pub use iso9283::{Repeatability, measure_repeatability, repeatability};
 pub use kinect::DepthNoise;
 pub use mesh::TriMesh;
-pub use rig::{CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject};
-pub use sim::{Fault, FaultKind, GroundTruth, Injection, Sim};
+pub use printed::{ObjectSpec, PrintedObject};
+pub use render::Gloss;
+pub use rig::{
+    CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject, ZoomMount,
+};
+pub use sim::{
+    Fault, FaultKind, GRASP_REACH_M, GroundTruth, HoldState, Injection, Sim, SimZoomCamera,
+};
+pub use texture::{Texture, TexturedMesh};
