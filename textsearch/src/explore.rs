@@ -88,7 +88,8 @@ pub struct ExploreConfig {
     pub target_in_hand: DVec3,
     /// Joint speed of every move, rad/s.
     pub speed: f64,
-    /// Longest wait for a move to settle, seconds of device time.
+    /// Longest wait for a move to settle beyond twice its travel time at
+    /// the joints' speeds, seconds of device time.
     pub settle_timeout_s: f64,
     /// Depth frames let go by after a move before sensing (motion blur,
     /// settling of the held object).
@@ -118,7 +119,7 @@ impl Default for ExploreConfig {
             poses: Vec::new(),
             target_in_hand: DVec3::ZERO,
             speed: 0.5,
-            settle_timeout_s: 20.0,
+            settle_timeout_s: 5.0,
             settle_frames: 2,
             lambda_ray_m: 0.01,
             min_ray_points: 20,
@@ -277,13 +278,26 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             .zip(q)
             .map(|(j, &v)| JointTarget::new(j.name.clone(), v, self.cfg.speed))
             .collect();
+        // The longest the move should take at the joints' speeds, doubled,
+        // plus the settling allowance.
+        let now = self.current()?;
+        let infos = self.robot.joints();
+        let travel_s = self
+            .robot_index
+            .iter()
+            .zip(q.iter().zip(&now))
+            .map(|(&i, (a, b))| {
+                (a - b).abs() / self.cfg.speed.min(infos[i].limits.max_speed).max(1e-6)
+            })
+            .fold(0.0, f64::max);
+        let deadline = 2.0 * travel_s + self.cfg.settle_timeout_s;
         self.robot.command(&targets)?;
         let frame_s = 1.0 / 30.0;
         let mut waited = 0.0;
         while !self.robot.is_settled()? {
             self.robot.skip()?;
             waited += frame_s;
-            if waited > self.cfg.settle_timeout_s {
+            if waited > deadline {
                 return Err(TextError::Hw(amb_hw::HwError::Timeout {
                     device: "arm".into(),
                     after_s: waited,

@@ -1,0 +1,549 @@
+//! Thesis Chapter 7 end to end on the simulated robot (noise and glare
+//! on): objects are handed to the robot, which reads the text on them by
+//! moving them in front of its zoom camera with each search strategy (PP,
+//! PA, TCZ), and identifies each object from the words it read.
+//!
+//! 1. The robot's self-model: Chapter 4's kinematic model and hand model
+//!    (`amb_kinid::bootstrap`, or `--model DIR` from an earlier run), and
+//!    the zoom camera's mount beside the depth camera (the rig's design,
+//!    as a camera-to-camera calibration would give it).
+//! 2. For each object (`--objects DIR`, JSON per object; default the
+//!    objects in `hw/sim/assets/text_objects`) and each of `--trials`
+//!    presentations: a person holds the object in front of the robot, the
+//!    robot sees it with the depth filter of 7.3.1 (points nearer than
+//!    λ_depth, not arm or hand), reaches out (a recorded motion), and the
+//!    person puts it in its hand at a random grasp (which face is towards
+//!    the robot, turned by a random quarter and ±15°, offset by up to
+//!    1 cm). Each strategy then explores it from the same grasp.
+//! 3. Scoring: the readable words of a strategy's exploration (unique)
+//!    against the object's ground-truth text: correct if the word is on
+//!    the object; precision = correct / all; recall = correct / the
+//!    object's distinct words that could be read at all (≥ 3 letters and
+//!    in the dictionary). A multinomial Naive Bayes classifier trained on
+//!    every object's ground-truth text identifies each presentation from
+//!    the words TCZ read (Table 7.2).
+//!
+//! Ground truth (object texts, object poses) is read only to set up the
+//! presentation (the person's job) and to score and train the classifier.
+//!
+//! Needs the `tesseract` feature (Debian: `libtesseract-dev
+//! libleptonica-dev tesseract-ocr-eng clang hunspell-en-us`):
+//!
+//! ```text
+//! cargo run --release --features tesseract --example text -- --out out/text --seed 0
+//! cargo run --release --features tesseract --example text -- --objects my_objects/ --trials 3 --out out/mine
+//! ```
+//!
+//! Writes `DIR/metrics.json`, `DIR/report.md` (Tables 7.1 and 7.2 beside
+//! the thesis's), `DIR/<object>_tcz.png` (a TCZ photograph with the
+//! detected lines) and `DIR/<object>_pp.png`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use amb_examples::{Args, rig_from_args, write_metrics};
+use amb_homing::measure::HandReference;
+use amb_hw::{Actuators, DepthCamera};
+use amb_kinid::{BootstrapConfig, KinematicModel, bootstrap};
+use amb_sim::{ObjectSpec, Sim};
+use amb_textsearch::classify::NaiveBayes;
+use amb_textsearch::explore::{Exploration, ExploreConfig, Explorer, SelfModel, Shot};
+use amb_textsearch::filter::ObjectFilter;
+use amb_textsearch::ocr::TesseractOcr;
+use amb_textsearch::read::normalise;
+use amb_textsearch::spell::{Hunspell, Speller};
+use amb_textsearch::{PlanarAlignment, PreprogrammedPoses, Strategy, TextCentringZooming};
+use glam::{DAffine3, DMat3, DQuat, DVec3, EulerRot, Vec3};
+use image::{Rgb, RgbImage};
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde_json::json;
+
+const STRATEGIES: [&str; 3] = ["PP", "PA", "TCZ"];
+
+fn rpy(rpy_deg: [f64; 3]) -> DQuat {
+    let [r, p, y] = rpy_deg.map(f64::to_radians);
+    DQuat::from_euler(EulerRot::ZYX, y, p, r)
+}
+
+/// Per object and strategy: sums over trials.
+#[derive(Default, Clone)]
+struct Tally {
+    trials: usize,
+    correct: usize,
+    incorrect: usize,
+    recall: f64,
+    images: usize,
+    quads: usize,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse(&[
+        ("out", "output folder"),
+        ("seed", "noise and grasp seed (default 0)"),
+        (
+            "objects",
+            "folder of object JSON files (default hw/sim/assets/text_objects)",
+        ),
+        ("trials", "presentations per object (default 10)"),
+        (
+            "model",
+            "folder with model.json and hand_reference.{ply,json} (default: bootstrap now)",
+        ),
+        ("rig", "rig TOML (default: the built-in BERT rig)"),
+    ]);
+    let out = args
+        .path("out")
+        .unwrap_or_else(|| PathBuf::from("out/text"));
+    std::fs::create_dir_all(&out)?;
+    let seed: u64 = args.get("seed", 0);
+    let trials: usize = args.get("trials", 10);
+    let objects_dir = args
+        .path("objects")
+        .unwrap_or_else(|| PathBuf::from("hw/sim/assets/text_objects"));
+    let mut specs: Vec<ObjectSpec> = Vec::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&objects_dir)?
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    for f in &files {
+        specs.push(ObjectSpec::from_json_file(f)?);
+    }
+    if specs.is_empty() {
+        return Err(format!("no object JSON in {}", objects_dir.display()).into());
+    }
+    let t_all = Instant::now();
+
+    // 1. The self-model.
+    let (rig, dir) = rig_from_args(&args, seed)?;
+    let zoom_mount = rig
+        .zoom_camera
+        .clone()
+        .ok_or("the rig has no [zoom_camera]")?;
+    if zoom_mount.link != rig.camera.link {
+        return Err("the zoom camera must be on the depth camera's link".into());
+    }
+    let head_from_depth = DAffine3::from_rotation_translation(
+        rpy(rig.camera.rpy_deg),
+        DVec3::from_array(rig.camera.xyz),
+    );
+    let head_from_zoom = DAffine3::from_rotation_translation(
+        rpy(zoom_mount.rpy_deg),
+        DVec3::from_array(zoom_mount.xyz),
+    );
+    let depth_from_zoom = head_from_depth.inverse() * head_from_zoom;
+    let mut sim = Sim::new(rig.clone(), &dir)?;
+    let (model, hand) = match args.path("model") {
+        Some(from) => (
+            KinematicModel::from_json(&std::fs::read_to_string(from.join("model.json"))?)?,
+            HandReference::load(&from)?,
+        ),
+        None => {
+            let t = Instant::now();
+            let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
+            eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
+            let hand = HandReference::from_bootstrap(&boot);
+            std::fs::write(out.join("model.json"), boot.model.to_json()?)?;
+            hand.save(&out)?;
+            (boot.model, hand)
+        }
+    };
+    let hand_from_surfels = hand.model_from_hand.inverse();
+    let hand_in_hand: Vec<Vec3> = hand
+        .model
+        .positions()
+        .iter()
+        .map(|p| hand_from_surfels.transform_point3(p.as_dvec3()).as_vec3())
+        .collect();
+    let me = SelfModel {
+        wrist: SelfModel::wrist_of(&model),
+        model: model.clone(),
+        hand_in_hand,
+        depth_from_zoom,
+    };
+
+    // The receiving pose (the zero reference: the hand centred in view)
+    // and the six PP poses: the wrist turned to show the object's faces.
+    let zero = model.zero_readings();
+    let index = |name: &str| {
+        model
+            .joint_index(name)
+            .ok_or_else(|| format!("the model has no joint {name}"))
+    };
+    let (roll, pitch, yaw) = (
+        index("r_wrist_roll")?,
+        index("r_wrist_pitch")?,
+        index("r_wrist_yaw")?,
+    );
+    let pose = |dr: f64, dp: f64, dy: f64| -> Vec<f64> {
+        let mut q = zero.clone();
+        for (i, d) in [(roll, dr), (pitch, dp), (yaw, dy)] {
+            let l = &model.joints[i].limits;
+            q[i] = (q[i] + d.to_radians()).clamp(l.lower + 0.02, l.upper - 0.02);
+        }
+        q
+    };
+    let poses = vec![
+        pose(0.0, 0.0, 0.0),
+        pose(90.0, 0.0, 0.0),
+        pose(-90.0, 0.0, 0.0),
+        pose(0.0, 40.0, 0.0),
+        pose(0.0, -40.0, 0.0),
+        pose(115.0, 0.0, 30.0),
+    ];
+    let mut cfg = ExploreConfig {
+        poses,
+        ..ExploreConfig::default()
+    };
+
+    let speller = Hunspell::debian_en_us()?;
+    let mut ocr = TesseractOcr::new(None, "eng")?;
+    let mut zoom = sim.zoom_camera()?;
+    let gt = sim.ground_truth();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x7e47_0007);
+
+    // The classifier, trained on the ground-truth texts.
+    let texts: Vec<(String, String)> = specs
+        .iter()
+        .map(|s| (s.name.clone(), s.ground_truth_text().join(" ")))
+        .collect();
+    let docs: Vec<(&str, &str)> = texts
+        .iter()
+        .map(|(a, b)| (a.as_str(), b.as_str()))
+        .collect();
+    let classifier = NaiveBayes::train(&docs, 1.0)?;
+
+    let mut tallies: BTreeMap<(String, &str), Tally> = BTreeMap::new();
+    let mut confusion: BTreeMap<(String, String), usize> = BTreeMap::new();
+    let mut faults = 0usize;
+    let bar = amb_examples::progress((specs.len() * trials) as u64, "presentations");
+    for spec in &specs {
+        let built = std::sync::Arc::new(spec.build()?);
+        let truth: BTreeSet<String> = spec
+            .ground_truth_text()
+            .iter()
+            .filter_map(|w| normalise(w))
+            .collect();
+        let readable: BTreeSet<String> = truth
+            .iter()
+            .filter(|w| w.chars().count() >= 3 && speller.check(w))
+            .cloned()
+            .collect();
+        let mut sample_saved = [false; 3];
+        for trial in 0..trials {
+            // The robot waits at the receiving pose, hand open.
+            let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
+            let moved = ex.move_to(&zero);
+            drop(ex);
+            if let Err(e) = moved {
+                return Err(format!(
+                    "{e}; faults {:?}; q {:?} zero {zero:?}",
+                    sim.faults(),
+                    sim.read_positions()?.positions
+                )
+                .into());
+            }
+            // 2. The person holds the object in front of the hand, a face
+            // towards the robot.
+            let world_from_camera = gt.world_from_camera();
+            let world_from_hand = gt.world_from_link(&rig.hand_link).ok_or("no hand link")?;
+            let camera_from_hand = world_from_camera.inverse() * world_from_hand;
+            let camera_from_object = grasp_pose(spec, camera_from_hand.translation, &mut rng);
+            sim.present_built(built.clone(), world_from_camera * camera_from_object)?;
+            // The depth filter sees something nearer than λ_depth that is
+            // not the robot.
+            let seen = wait_for_object(&mut sim, &me, &cfg)?;
+            if !seen {
+                return Err(format!("{}: the presented object was not seen", spec.name).into());
+            }
+            // The recorded reach (the hand is already there) and the grasp.
+            let world_from_object = gt.world_from_object().ok_or("the object vanished")?;
+            sim.grasp_presented(world_from_hand.inverse() * world_from_object)?;
+            // PP's gaze target: the object's centre, measured once per grasp
+            // from the filtered cloud at the receiving pose.
+            cfg.target_in_hand = {
+                let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
+                let pts = ex.object_points()?;
+                let q = ex.current()?;
+                let hand_from_depth = model.forward(&q)?.inverse();
+                let c =
+                    pts.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / pts.len().max(1) as f64;
+                hand_from_depth.transform_point3(c)
+            };
+            let mut tcz_words = Vec::new();
+            for (k, name) in STRATEGIES.iter().enumerate() {
+                let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
+                let result = ex.move_to(&zero).and_then(|()| match *name {
+                    "PP" => PreprogrammedPoses.explore(&mut ex),
+                    "PA" => PlanarAlignment.explore(&mut ex),
+                    _ => TextCentringZooming.explore(&mut ex),
+                });
+                drop(ex);
+                let result: Exploration = result.map_err(|e| {
+                    format!(
+                        "{} trial {trial} {name}: {e}; faults {:?}",
+                        spec.name,
+                        sim.faults()
+                    )
+                })?;
+                let words = result.words();
+                let found: BTreeSet<String> = words.iter().cloned().collect();
+                let correct = found.iter().filter(|w| truth.contains(*w)).count();
+                let t = tallies.entry((spec.name.clone(), name)).or_default();
+                t.trials += 1;
+                t.correct += correct;
+                t.incorrect += found.len() - correct;
+                t.recall +=
+                    found.intersection(&readable).count() as f64 / readable.len().max(1) as f64;
+                t.images += result.images();
+                t.quads += result.quads_planned;
+                if !sample_saved[k]
+                    && let Some(shot) = result.shots.iter().rev().find(|s| !s.readings.is_empty())
+                {
+                    save_shot(
+                        shot,
+                        &out.join(format!(
+                            "{}_{}.png",
+                            spec.name.replace(' ', "_"),
+                            name.to_lowercase()
+                        )),
+                    )?;
+                    sample_saved[k] = true;
+                }
+                if *name == "TCZ" {
+                    tcz_words = words;
+                }
+            }
+            let predicted = classifier
+                .classify(tcz_words.iter().map(String::as_str))
+                .map(|p| p.class)
+                .unwrap_or_else(|_| "(no words)".into());
+            *confusion.entry((spec.name.clone(), predicted)).or_default() += 1;
+            sim.release_object()?;
+            faults += sim.faults().len();
+            bar.inc(1);
+            bar.set_message(format!("{} {}", spec.name, trial));
+        }
+    }
+    bar.finish_and_clear();
+    let compute_s = t_all.elapsed().as_secs_f64();
+
+    // Tables and metrics.
+    let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    let mut report = String::new();
+    writeln!(report, "# Chapter 7: reading text on held objects\n")?;
+    writeln!(
+        report,
+        "{} objects × {trials} presentations, seed {seed}, noise and glare on.\n",
+        names.len()
+    )?;
+    writeln!(
+        report,
+        "## Table 7.1\n\n| object | strategy | avg correct | avg incorrect | precision | recall | images |\n|---|---|---|---|---|---|---|"
+    )?;
+    let mut by_strategy: BTreeMap<&str, (usize, usize, f64, usize, usize, usize)> = BTreeMap::new();
+    let mut recall_min_tcz = f64::INFINITY;
+    let mut per_object = serde_json::Map::new();
+    for name in &names {
+        let mut obj = serde_json::Map::new();
+        for s in STRATEGIES {
+            let t = tallies.get(&(name.clone(), s)).cloned().unwrap_or_default();
+            let n = t.trials.max(1) as f64;
+            let precision = t.correct as f64 / (t.correct + t.incorrect).max(1) as f64;
+            let recall = t.recall / n;
+            writeln!(
+                report,
+                "| {name} | {s} | {:.1} | {:.1} | {precision:.2} | {recall:.2} | {:.1} |",
+                t.correct as f64 / n,
+                t.incorrect as f64 / n,
+                t.images as f64 / n
+            )?;
+            let e = by_strategy.entry(s).or_default();
+            e.0 += t.correct;
+            e.1 += t.incorrect;
+            e.2 += recall;
+            e.3 += t.images;
+            e.4 += t.trials;
+            e.5 += t.quads;
+            if s == "TCZ" {
+                recall_min_tcz = recall_min_tcz.min(recall);
+            }
+            obj.insert(
+                s.into(),
+                json!({"precision": precision, "recall": recall, "images": t.images as f64 / n,
+                "avg_correct": t.correct as f64 / n, "avg_incorrect": t.incorrect as f64 / n}),
+            );
+        }
+        per_object.insert(name.clone(), obj.into());
+    }
+    let mut precision_by = serde_json::Map::new();
+    let mut recall_by = serde_json::Map::new();
+    let mut images_by = serde_json::Map::new();
+    for (s, (c, i, r, img, n, _)) in &by_strategy {
+        precision_by.insert((*s).into(), json!(*c as f64 / (*c + *i).max(1) as f64));
+        recall_by.insert((*s).into(), json!(r / names.len() as f64));
+        images_by.insert((*s).into(), json!(*img as f64 / (*n).max(1) as f64));
+    }
+    let tcz = by_strategy.get("TCZ").cloned().unwrap_or_default();
+    // TCZ's photographs per detected quad: the zoomed ones (all but one
+    // per PP pose) over the quadrilaterals planned for.
+    let tcz_zoomed = tcz.3.saturating_sub(tcz.4 * cfg.poses.len());
+    let images_per_quad_tcz = tcz_zoomed as f64 / tcz.5.max(1) as f64;
+    writeln!(
+        report,
+        "\nThesis (Table 7.1): TCZ recall 0.15–0.46, precision 0.30–0.52; PP and PA 6 images, TCZ about 18.\n"
+    )?;
+    writeln!(report, "## Table 7.2 (classification from TCZ's words)\n")?;
+    let mut header = String::from("| true \\ predicted |");
+    for n in &names {
+        write!(header, " {n} |")?;
+    }
+    writeln!(
+        report,
+        "{header} (no words) |\n|{}",
+        "---|".repeat(names.len() + 2)
+    )?;
+    let mut correct_class = 0;
+    for t in &names {
+        let mut row = format!("| {t} |");
+        for p in names.iter().map(String::as_str).chain(["(no words)"]) {
+            let k = confusion
+                .get(&(t.clone(), p.to_owned()))
+                .copied()
+                .unwrap_or(0);
+            if t == p {
+                correct_class += k;
+            }
+            write!(row, " {k} |")?;
+        }
+        writeln!(report, "{row}")?;
+    }
+    let accuracy = correct_class as f64 / (names.len() * trials).max(1) as f64;
+    writeln!(
+        report,
+        "\nAccuracy {:.1}% (thesis: 97/100). TCZ needed {images_per_quad_tcz:.2} zoomed images per detected quadrilateral.\n",
+        100.0 * accuracy
+    )?;
+    writeln!(report, "Compute {compute_s:.0} s; faults {faults}.")?;
+    std::fs::write(out.join("report.md"), &report)?;
+    eprintln!("{report}");
+    write_metrics(
+        &out,
+        &json!({
+            "objects": names.len(),
+            "trials": trials,
+            "precision_by_strategy": precision_by,
+            "recall_by_strategy": recall_by,
+            "recall_min_tcz": recall_min_tcz,
+            "images_per_object_by_strategy": images_by,
+            "tcz_images_per_quad": images_per_quad_tcz,
+            "classification_accuracy": accuracy,
+            "per_object": per_object,
+            "faults": faults,
+            "compute_s": compute_s,
+        }),
+    )?;
+    Ok(())
+}
+
+/// Where the person holds the object (camera frame): in front of the hand
+/// (towards the camera by half the object's depth plus 3 cm), a random
+/// face towards the robot, turned about the line of sight by a random
+/// quarter turn and ±15°, offset up to 1 cm.
+fn grasp_pose(spec: &ObjectSpec, hand_in_camera: DVec3, rng: &mut Xoshiro256PlusPlus) -> DAffine3 {
+    // Object axes that may face the camera, as (object axis → camera −z).
+    let faces = [
+        DVec3::NEG_Y,
+        DVec3::Y,
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Z,
+        DVec3::NEG_Z,
+    ];
+    let face = faces[(rng.random::<u32>() % faces.len() as u32) as usize];
+    // Rotation taking `face` to camera −z (towards the camera).
+    let to_camera = DQuat::from_rotation_arc(face, DVec3::NEG_Z);
+    let quarter = (rng.random::<u32>() % 4) as f64 * std::f64::consts::FRAC_PI_2;
+    let jitter = (rng.random::<f64>() - 0.5) * 30f64.to_radians();
+    let about_view = DQuat::from_axis_angle(DVec3::Z, quarter + jitter);
+    let rotation = about_view * to_camera;
+    let half_depth = match &spec.shape {
+        amb_sim::printed::Shape::Box { size_m } => {
+            let s = DVec3::new(
+                f64::from(size_m[0]),
+                f64::from(size_m[1]),
+                f64::from(size_m[2]),
+            );
+            0.5 * s.dot(face.abs())
+        }
+        amb_sim::printed::Shape::Cylinder { radius_m, height_m } => {
+            if face.z != 0.0 {
+                0.5 * f64::from(*height_m)
+            } else {
+                f64::from(*radius_m)
+            }
+        }
+        _ => 0.03,
+    };
+    let offset = DVec3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 0.0) * 0.02;
+    let centre = hand_in_camera + DVec3::new(0.0, 0.0, -(half_depth + 0.03)) + offset;
+    DAffine3::from_mat3_translation(DMat3::from_quat(rotation), centre)
+}
+
+/// Watches the depth camera for up to 3 s for an object: at least 500
+/// points nearer than λ_depth that are neither arm nor hand.
+fn wait_for_object(
+    sim: &mut Sim,
+    me: &SelfModel,
+    cfg: &ExploreConfig,
+) -> Result<bool, Box<dyn std::error::Error>> {
+    for _ in 0..90 {
+        let state = sim.read_positions()?;
+        let q: Vec<f64> = me
+            .model
+            .joints
+            .iter()
+            .map(|j| sim.joint_index(&j.name).map(|i| state.positions[i]))
+            .collect::<Result<_, _>>()?;
+        let frame = sim.grab()?;
+        let cloud = amb_surfel::OrganisedCloud::from_frame(&frame, &cfg.cloud, None)?;
+        let filter = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &cfg.filter)?;
+        if filter.object_points(&cloud).len() >= 500 {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+/// Saves a photograph with its detected lines drawn (green: read as is,
+/// blue: read turned, red: nothing readable).
+fn save_shot(shot: &Shot, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let mut img: RgbImage = shot.frame.image.clone();
+    for r in &shot.readings {
+        let colour = if r.readable.is_empty() {
+            Rgb([230, 30, 30])
+        } else if r.turned {
+            Rgb([40, 90, 255])
+        } else {
+            Rgb([30, 200, 60])
+        };
+        for i in 0..4 {
+            let (a, b) = (r.quad.corners[i], r.quad.corners[(i + 1) % 4]);
+            for t in 0..3 {
+                let o = t as f32 - 1.0;
+                imageproc::drawing::draw_line_segment_mut(
+                    &mut img,
+                    (a[0] + o, a[1] + o),
+                    (b[0] + o, b[1] + o),
+                    colour,
+                );
+            }
+        }
+    }
+    img.save(path)?;
+    Ok(())
+}
