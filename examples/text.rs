@@ -247,13 +247,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 )
                 .into());
             }
-            // 2. The person holds the object in front of the hand, a face
-            // towards the robot.
+            // 2. The person holds the object where the robot's hand will
+            // close on it.
             let world_from_camera = gt.world_from_camera();
             let world_from_hand = gt.world_from_link(&rig.hand_link).ok_or("no hand link")?;
             let camera_from_hand = world_from_camera.inverse() * world_from_hand;
-            let camera_from_object = grasp_pose(spec, camera_from_hand.translation, &mut rng);
-            sim.present_built(built.clone(), world_from_camera * camera_from_object)?;
+            let hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+            sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
             // The depth filter sees something nearer than λ_depth that is
             // not the robot.
             let seen = wait_for_object(&mut sim, &me, &cfg)?;
@@ -261,8 +261,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 return Err(format!("{}: the presented object was not seen", spec.name).into());
             }
             // The recorded reach (the hand is already there) and the grasp.
-            let world_from_object = gt.world_from_object().ok_or("the object vanished")?;
-            sim.grasp_presented(world_from_hand.inverse() * world_from_object)?;
+            sim.grasp_presented(hand_from_object)?;
             // PP's gaze target: the object's centre, measured once per grasp
             // from the filtered cloud at the receiving pose.
             cfg.target_in_hand = {
@@ -450,12 +449,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Where the person holds the object (camera frame): in front of the hand
-/// (towards the camera by half the object's depth plus 3 cm), a random
-/// face towards the robot, turned about the line of sight by a random
-/// quarter turn and ±15°, offset up to 1 cm.
-fn grasp_pose(spec: &ObjectSpec, hand_in_camera: DVec3, rng: &mut Xoshiro256PlusPlus) -> DAffine3 {
-    // Object axes that may face the camera, as (object axis → camera −z).
+/// The grasp, in the hand link's frame: the object against the palm (a
+/// 8.5 x 9 cm plate 3 cm thick whose centre is 8.5 cm below the hand
+/// link, on BERT's hand), on the side of the palm that faces the camera at
+/// the receiving pose, with a random face of the object outwards, turned
+/// about the palm's normal by a random quarter turn and ±15°, and slid
+/// along the palm by up to 1 cm.
+fn grasp_pose(
+    spec: &ObjectSpec,
+    camera_from_hand: &DAffine3,
+    rng: &mut Xoshiro256PlusPlus,
+) -> DAffine3 {
+    let palm_centre = DVec3::new(0.004, 0.0, -0.085);
+    let outward = if camera_from_hand.transform_vector3(DVec3::Y).z < 0.0 {
+        DVec3::Y
+    } else {
+        DVec3::NEG_Y
+    };
     let faces = [
         DVec3::NEG_Y,
         DVec3::Y,
@@ -465,12 +475,10 @@ fn grasp_pose(spec: &ObjectSpec, hand_in_camera: DVec3, rng: &mut Xoshiro256Plus
         DVec3::NEG_Z,
     ];
     let face = faces[(rng.random::<u32>() % faces.len() as u32) as usize];
-    // Rotation taking `face` to camera −z (towards the camera).
-    let to_camera = DQuat::from_rotation_arc(face, DVec3::NEG_Z);
     let quarter = (rng.random::<u32>() % 4) as f64 * std::f64::consts::FRAC_PI_2;
     let jitter = (rng.random::<f64>() - 0.5) * 30f64.to_radians();
-    let about_view = DQuat::from_axis_angle(DVec3::Z, quarter + jitter);
-    let rotation = about_view * to_camera;
+    let rotation =
+        DQuat::from_axis_angle(outward, quarter + jitter) * DQuat::from_rotation_arc(face, outward);
     let half_depth = match &spec.shape {
         amb_sim::printed::Shape::Box { size_m } => {
             let s = DVec3::new(
@@ -487,10 +495,10 @@ fn grasp_pose(spec: &ObjectSpec, hand_in_camera: DVec3, rng: &mut Xoshiro256Plus
                 f64::from(*radius_m)
             }
         }
-        _ => 0.03,
+        _ => 0.02,
     };
-    let offset = DVec3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 0.0) * 0.02;
-    let centre = hand_in_camera + DVec3::new(0.0, 0.0, -(half_depth + 0.03)) + offset;
+    let slide = DVec3::new(rng.random::<f64>() - 0.5, 0.0, rng.random::<f64>() - 0.5) * 0.02;
+    let centre = palm_centre + outward * (0.015 + 0.003 + half_depth) + slide;
     DAffine3::from_mat3_translation(DMat3::from_quat(rotation), centre)
 }
 
@@ -522,6 +530,9 @@ fn wait_for_object(
 /// Saves a photograph with its detected lines drawn (green: read as is,
 /// blue: read turned, red: nothing readable).
 fn save_shot(shot: &Shot, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    if std::env::var_os("AMB_TEXT_RAW").is_some() {
+        shot.frame.image.save(path.with_extension("raw.png"))?;
+    }
     let mut img: RgbImage = shot.frame.image.clone();
     for r in &shot.readings {
         let colour = if r.readable.is_empty() {

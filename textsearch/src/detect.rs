@@ -158,6 +158,9 @@ pub struct TextLine {
     pub letters: usize,
     /// Median extent of its letters across the line, pixels.
     pub letter_height_px: f32,
+    /// Median MSER threshold of its letters, grey level: ink is `≤` it
+    /// ([`Polarity::DarkOnLight`]) or `≥` it ([`Polarity::LightOnDark`]).
+    pub ink_level: u8,
     /// The ink's polarity.
     pub polarity: Polarity,
 }
@@ -406,9 +409,13 @@ impl TextDetector {
                 .min_by(|&x, &y| thickness(x).total_cmp(&thickness(y)))
                 .unwrap_or(best);
             // Letters along the row in order, split at wide gaps.
-            let mut spans: Vec<([f32; 2], [f32; 2])> = members
+            let mut spans: Vec<([f32; 2], [f32; 2], u8)> = members
                 .iter()
-                .map(|m| span(std::slice::from_ref(m), fine))
+                .zip(&row)
+                .map(|(m, &k)| {
+                    let (a, p) = span(std::slice::from_ref(m), fine);
+                    (a, p, letters[group[k]].region.level)
+                })
                 .collect();
             spans.sort_by(|l, r| l.0[0].total_cmp(&r.0[0]));
             let mut heights: Vec<f32> = spans.iter().map(|s| s.1[1] - s.1[0]).collect();
@@ -434,18 +441,22 @@ impl TextDetector {
                 let mut a = [f32::INFINITY, f32::NEG_INFINITY];
                 let mut p = [f32::INFINITY, f32::NEG_INFINITY];
                 let mut hs = Vec::with_capacity(part.len());
+                let mut levels = Vec::with_capacity(part.len());
                 for s in part {
                     a = [a[0].min(s.0[0]), a[1].max(s.0[1])];
                     p = [p[0].min(s.1[0]), p[1].max(s.1[1])];
                     hs.push(s.1[1] - s.1[0]);
+                    levels.push(s.2);
                 }
                 hs.sort_by(f32::total_cmp);
+                levels.sort_unstable();
                 drafts.push(Draft {
                     deg: fine,
                     a,
                     p,
                     letters: part.len(),
                     letter_h: hs[hs.len() / 2],
+                    ink_level: levels[levels.len() / 2],
                     polarity,
                 });
             }
@@ -513,6 +524,7 @@ impl TextDetector {
                             quad: d.quad(line_pad),
                             letters: d.letters,
                             letter_height_px: d.letter_h,
+                            ink_level: d.ink_level,
                             polarity: d.polarity,
                         },
                     ));
@@ -536,6 +548,7 @@ struct Draft {
     p: [f32; 2],
     letters: usize,
     letter_h: f32,
+    ink_level: u8,
     polarity: Polarity,
 }
 

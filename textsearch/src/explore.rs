@@ -105,6 +105,12 @@ pub struct ExploreConfig {
     /// A view sees a quadrilateral only if the plane under it faces the
     /// camera within this angle, radians.
     pub max_view_angle: f32,
+    /// Keep only text that lies on the held object: the object's points
+    /// (7.3.1.1) are projected into the photograph and text whose centre
+    /// is not on them is dropped before it is read or planned for. Beyond
+    /// the thesis, whose detector also fired on the robot and the room:
+    /// the robot's fingers side by side look like a word.
+    pub mask_with_object: bool,
 }
 
 impl Default for ExploreConfig {
@@ -125,6 +131,7 @@ impl Default for ExploreConfig {
             min_ray_points: 20,
             fit_fraction: 0.9,
             max_view_angle: 50f32.to_radians(),
+            mask_with_object: true,
         }
     }
 }
@@ -387,7 +394,17 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             self.base = Some(frame.intrinsics);
         }
         let grey = image::imageops::grayscale(&frame.image);
-        let paragraphs = self.detector.detect_grey(&grey)?;
+        let mut paragraphs = self.detector.detect_grey(&grey)?;
+        if self.cfg.mask_with_object && !paragraphs.is_empty() {
+            let points = self.object_points()?;
+            let mask = ObjectMask::new(
+                &points,
+                &self.me.depth_from_zoom,
+                &frame.intrinsics,
+                self.robot.intrinsics().fx,
+            );
+            paragraphs.retain(|p| mask.contains(p.quad.centre()));
+        }
         let readings = if read {
             let lines: Vec<_> = paragraphs
                 .iter()
@@ -413,6 +430,72 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             .forward(q)
             .map_err(|e| TextError::InvalidInput(format!("forward kinematics: {e}")))?
             .inverse())
+    }
+}
+
+/// Where the held object is in a photograph: the cells of a coarse grid
+/// over the image that its points (depth camera frame) project into,
+/// grown by one cell. The cell is 8 depth-camera pixels' footprint, so the
+/// sparse projection of the depth image covers the object without holes.
+struct ObjectMask {
+    cell: f32,
+    cols: usize,
+    rows: usize,
+    on: Vec<bool>,
+}
+
+impl ObjectMask {
+    fn new(points: &[Vec3], depth_from_zoom: &DAffine3, k: &Intrinsics, depth_fx: f32) -> Self {
+        let cell = (8.0 * k.fx / depth_fx.max(1.0)).max(4.0);
+        let cols = (k.width as f32 / cell).ceil() as usize + 1;
+        let rows = (k.height as f32 / cell).ceil() as usize + 1;
+        let mut hit = vec![false; cols * rows];
+        let zoom_from_depth = depth_from_zoom.inverse();
+        for p in points {
+            let z = zoom_from_depth.transform_point3(p.as_dvec3()).as_vec3();
+            if let Some(px) = k.project(z)
+                && k.contains(px)
+            {
+                let (c, r) = ((px.x / cell) as usize, (px.y / cell) as usize);
+                hit[r.min(rows - 1) * cols + c.min(cols - 1)] = true;
+            }
+        }
+        let mut on = hit.clone();
+        for r in 0..rows {
+            for c in 0..cols {
+                if hit[r * cols + c] {
+                    for (dr, dc) in [
+                        (0, 1),
+                        (2, 1),
+                        (1, 0),
+                        (1, 2),
+                        (0, 0),
+                        (0, 2),
+                        (2, 0),
+                        (2, 2),
+                    ] {
+                        let (rr, cc) = ((r + dr).wrapping_sub(1), (c + dc).wrapping_sub(1));
+                        if rr < rows && cc < cols {
+                            on[rr * cols + cc] = true;
+                        }
+                    }
+                }
+            }
+        }
+        Self {
+            cell,
+            cols,
+            rows,
+            on,
+        }
+    }
+
+    fn contains(&self, p: [f32; 2]) -> bool {
+        if !(p[0] >= 0.0 && p[1] >= 0.0) {
+            return false;
+        }
+        let (c, r) = ((p[0] / self.cell) as usize, (p[1] / self.cell) as usize);
+        c < self.cols && r < self.rows && self.on[r * self.cols + c]
     }
 }
 

@@ -32,6 +32,9 @@ pub struct ReadConfig {
     /// Keep the readable words of both readings (the thesis), not just the
     /// better one.
     pub keep_both: bool,
+    /// Binarise each line at its letters' ink level ([`crate::rectify`]);
+    /// otherwise only its contrast is stretched.
+    pub binarise: bool,
 }
 
 impl Default for ReadConfig {
@@ -41,6 +44,7 @@ impl Default for ReadConfig {
             min_word_len: 3,
             min_confidence: 50.0,
             keep_both: false,
+            binarise: true,
         }
     }
 }
@@ -112,6 +116,7 @@ pub fn read_lines(
                 &line.quad,
                 line.letter_height_px,
                 line.polarity,
+                cfg.binarise.then_some(line.ink_level),
                 &cfg.rectify,
             )?;
             let upright = ocr.read_line(&img)?;

@@ -5,11 +5,18 @@
 //! height puts the line's letters at [`RectifyConfig::letter_height_px`]
 //! (Tesseract reads best with letters some 20–40 px tall) by a projective
 //! warp (`imageproc`), bilinear. Bright print on dark is inverted, so the
-//! engine always sees dark ink on light paper; the contrast is stretched
-//! between the line's 2nd and 98th percentiles, and a margin of the
-//! paper's grey is put round it (Tesseract misreads letters that touch
-//! the image border, and a margin of real image would bring in the
-//! neighbouring lines).
+//! engine always sees dark ink on light paper.
+//!
+//! With the line's ink level (its letters' MSER threshold,
+//! [`crate::TextLine::ink_level`]) the line is *binarised* at that level
+//! and ink that touches the rectangle's border (a letter cut by the image
+//! edge, the object's silhouette, a neighbouring line) is removed: the
+//! letters' own threshold is immune to the shading and glare that
+//! mislead a global threshold, and Tesseract reads clean ink far better.
+//! Without it the contrast is stretched between the line's 2nd and 98th
+//! percentiles. Either way a margin of paper is put round it (Tesseract
+//! misreads letters that touch the image border, and a margin of real
+//! image would bring in the neighbouring lines).
 //!
 //! ```
 //! use amb_textsearch::{Quad, rectify::{RectifyConfig, rectify}, mser::Polarity};
@@ -20,7 +27,7 @@
 //! });
 //! let quad = Quad::from_frame([50.0, 50.0], [0.0, 1.0], 44.0, 14.0);
 //! let cfg = RectifyConfig { letter_height_px: 20.0, margin: 0.5, ..RectifyConfig::default() };
-//! let out = rectify(&img, &quad, 10.0, Polarity::DarkOnLight, &cfg)?;
+//! let out = rectify(&img, &quad, 10.0, Polarity::DarkOnLight, None, &cfg)?;
 //! // 44 x 14 px scaled by 2, plus a 10 px margin all round.
 //! assert_eq!(out.dimensions(), (88 + 20, 28 + 20));
 //! assert!(out.get_pixel(54, 24)[0] < 60); // ink in the middle
@@ -58,7 +65,8 @@ impl Default for RectifyConfig {
 
 /// The line in `quad` of `grey` as a horizontal, dark-on-light image.
 /// `letter_height_px` is the line's letter height in `grey`
-/// ([`crate::TextLine::letter_height_px`]), `polarity` its ink.
+/// ([`crate::TextLine::letter_height_px`]), `polarity` its ink, `ink_level`
+/// its letters' threshold (binarise there) or `None` (stretch contrast).
 ///
 /// # Errors
 /// [`TextError::InvalidInput`] for a degenerate or non-finite quadrilateral,
@@ -69,6 +77,7 @@ pub fn rectify(
     quad: &Quad,
     letter_height_px: f32,
     polarity: Polarity,
+    ink_level: Option<u8>,
     cfg: &RectifyConfig,
 ) -> Result<GrayImage, TextError> {
     if !(cfg.letter_height_px >= 4.0) || !cfg.letter_height_px.is_finite() {
@@ -128,19 +137,19 @@ pub fn rectify(
         Border::Replicate,
         &mut out,
     );
+    let (x0, y0) = (margin as u32, margin as u32);
+    let (x1, y1) = ((x0 + w as u32).min(ow), (y0 + h as u32).min(oh));
+    if let Some(level) = ink_level {
+        binarise(&mut out, level, polarity, [x0, y0, x1, y1]);
+        return Ok(out);
+    }
     if polarity == Polarity::LightOnDark {
         image::imageops::invert(&mut out);
     }
     // Stretch the line's contrast, then paint the margin with its paper.
-    let (x0, y0, x1, y1) = (
-        margin as u32,
-        margin as u32,
-        margin as u32 + w as u32,
-        margin as u32 + h as u32,
-    );
     let mut hist = [0u32; 256];
-    for y in y0..y1.min(oh) {
-        for x in x0..x1.min(ow) {
+    for y in y0..y1 {
+        for x in x0..x1 {
             hist[out.get_pixel(x, y)[0] as usize] += 1;
         }
     }
@@ -169,6 +178,110 @@ pub fn rectify(
         };
     }
     Ok(out)
+}
+
+/// Ink (black) where `out` is on the ink side of `level` inside `rect`
+/// (`[x0, y0, x1, y1)`), paper (white) elsewhere, without the ink
+/// components that touch the rectangle's border.
+fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4]) {
+    let (w, h) = out.dimensions();
+    let [x0, y0, x1, y1] = rect;
+    let ink: Vec<bool> = out
+        .enumerate_pixels()
+        .map(|(x, y, p)| {
+            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+            inside
+                && match polarity {
+                    Polarity::DarkOnLight => p.0[0] <= level,
+                    Polarity::LightOnDark => p.0[0] >= level,
+                }
+        })
+        .collect();
+    // Flood the ink from the rectangle's border and drop what is reached.
+    let mut dropped = vec![false; ink.len()];
+    let mut todo: Vec<usize> = Vec::new();
+    let idx = |x: u32, y: u32| y as usize * w as usize + x as usize;
+    for x in x0..x1 {
+        for y in [y0, y1.saturating_sub(1)] {
+            todo.push(idx(x, y));
+        }
+    }
+    for y in y0..y1 {
+        for x in [x0, x1.saturating_sub(1)] {
+            todo.push(idx(x, y));
+        }
+    }
+    while let Some(i) = todo.pop() {
+        if i >= ink.len() || !ink[i] || dropped[i] {
+            continue;
+        }
+        dropped[i] = true;
+        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+        if x > 0 {
+            todo.push(i - 1);
+        }
+        if x + 1 < w {
+            todo.push(i + 1);
+        }
+        if y > 0 {
+            todo.push(i - w as usize);
+        }
+        if y + 1 < h {
+            todo.push(i + w as usize);
+        }
+    }
+    // Keep the grey levels (their anti-aliasing helps the OCR engine) of
+    // the kept ink and the pixels next to it, stretched from the darkest
+    // ink to the paper; everything else is paper.
+    let keep: Vec<bool> = (0..ink.len()).map(|i| ink[i] && !dropped[i]).collect();
+    let near = |i: usize| {
+        let (x, y) = ((i % w as usize) as i64, (i / w as usize) as i64);
+        (-1..=1).any(|dy| {
+            (-1..=1).any(|dx| {
+                let (xx, yy) = (x + dx, y + dy);
+                xx >= 0
+                    && yy >= 0
+                    && xx < i64::from(w)
+                    && yy < i64::from(h)
+                    && keep[yy as usize * w as usize + xx as usize]
+            })
+        })
+    };
+    // Ink darkness, 0 at the paper to 1 at the darkest ink, whatever the polarity.
+    let darkness = |v: u8| -> f32 {
+        match polarity {
+            Polarity::DarkOnLight => 255.0 - f32::from(v),
+            Polarity::LightOnDark => f32::from(v),
+        }
+    };
+    let (mut paper, mut np, mut deepest) = (0.0f64, 0u64, 0.0f32);
+    for (i, p) in out.pixels().enumerate() {
+        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+        if x >= x0 && x < x1 && y >= y0 && y < y1 {
+            let d = darkness(p.0[0]);
+            if keep[i] {
+                deepest = deepest.max(d);
+            } else if !ink[i] {
+                paper += f64::from(d);
+                np += 1;
+            }
+        }
+    }
+    let paper = if np > 0 {
+        (paper / np as f64) as f32
+    } else {
+        0.0
+    };
+    let span = (deepest - paper).max(1.0);
+    let grey: Vec<u8> = out.pixels().map(|p| p.0[0]).collect();
+    for (i, p) in out.pixels_mut().enumerate() {
+        p.0[0] = if near(i) {
+            let t = ((darkness(grey[i]) - paper) / span).clamp(0.0, 1.0);
+            (255.0 * (1.0 - t)).round() as u8
+        } else {
+            255
+        };
+    }
 }
 
 /// `image` turned a half turn (to read a line that was upside down).
