@@ -265,6 +265,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // PP's gaze target: the object's centre, measured once per grasp
             // from the filtered cloud at the receiving pose.
             cfg.target_in_hand = {
+                // (see below)
                 let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
                 let pts = ex.object_points()?;
                 let q = ex.current()?;
@@ -289,6 +290,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         sim.faults()
                     )
                 })?;
+                for n in &result.notes {
+                    eprintln!("{} trial {trial} {name}: {n}", spec.name);
+                }
                 let words = result.words();
                 let found: BTreeSet<String> = words.iter().cloned().collect();
                 let correct = found.iter().filter(|w| truth.contains(*w)).count();
@@ -312,6 +316,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         )),
                     )?;
                     sample_saved[k] = true;
+                }
+                if let Some(dir) = std::env::var_os("AMB_TEXT_SHOTS") {
+                    let dir = PathBuf::from(dir);
+                    std::fs::create_dir_all(&dir)?;
+                    for (i, shot) in result.shots.iter().enumerate() {
+                        let f = format!(
+                            "{}_{trial}_{}_{i:02}_z{}.png",
+                            spec.name.replace(' ', "_"),
+                            name.to_lowercase(),
+                            shot.view.zoom
+                        );
+                        save_shot(shot, &dir.join(f))?;
+                    }
                 }
                 if *name == "TCZ" {
                     tcz_words = words;

@@ -177,6 +177,9 @@ pub struct Exploration {
     pub shots: Vec<Shot>,
     /// Quadrilaterals that a strategy planned views for (TCZ), 0 otherwise.
     pub quads_planned: usize,
+    /// What did not go to plan and how the strategy carried on (a gaze
+    /// out of the neck's reach, a view not planned), for the report.
+    pub notes: Vec<String>,
 }
 
 impl Exploration {
@@ -549,8 +552,9 @@ impl Strategy for PreprogrammedPoses {
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
         let mut shots = Vec::new();
-        for pose in ex.cfg.poses.clone() {
-            let q = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+        let mut notes = Vec::new();
+        for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
+            let q = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q)?;
             shots.push(ex.photograph(0, true)?);
         }
@@ -558,6 +562,7 @@ impl Strategy for PreprogrammedPoses {
             strategy: self.name().into(),
             shots,
             quads_planned: 0,
+            notes,
         })
     }
 }
@@ -579,8 +584,9 @@ impl Strategy for PlanarAlignment {
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
         let mut shots = Vec::new();
-        for pose in ex.cfg.poses.clone() {
-            let q0 = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+        let mut notes = Vec::new();
+        for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
+            let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
             let points = ex.object_points()?;
             let planes = ransac_planes(&points, &ex.cfg.ransac)?;
@@ -599,8 +605,13 @@ impl Strategy for PlanarAlignment {
                     n,
                     &ex.cfg.gaze,
                 )?;
-                let q = ex.gaze(&aligned.q, v).unwrap_or(aligned.q);
+                let q = gaze_or_stay(ex, aligned.q, v, k, &mut notes);
                 ex.move_to(&q)?;
+            } else {
+                notes.push(format!(
+                    "pose {k}: no plane of {} points",
+                    ex.cfg.ransac.min_support
+                ));
             }
             shots.push(ex.photograph(0, true)?);
         }
@@ -608,7 +619,26 @@ impl Strategy for PlanarAlignment {
             strategy: self.name().into(),
             shots,
             quads_planned: 0,
+            notes,
         })
+    }
+}
+
+/// `pose` with the neck gazing at `target` (hand frame), or `pose` as it
+/// is (noted) when the gaze is out of reach.
+fn gaze_or_stay<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+    ex: &mut Explorer<'_, R, Z>,
+    pose: Vec<f64>,
+    target: DVec3,
+    k: usize,
+    notes: &mut Vec<String>,
+) -> Vec<f64> {
+    match ex.gaze(&pose, target) {
+        Ok(q) => q,
+        Err(e) => {
+            notes.push(format!("pose {k}: {e}; neck left as posed"));
+            pose
+        }
     }
 }
 
@@ -634,10 +664,11 @@ impl Strategy for TextCentringZooming {
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
         let mut shots = Vec::new();
+        let mut notes = Vec::new();
         let mut planned = 0;
         let levels = ex.zoom.zoom_levels().len();
-        for pose in ex.cfg.poses.clone() {
-            let q0 = ex.gaze(&pose, ex.cfg.target_in_hand).unwrap_or(pose);
+        for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
+            let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
             let shot = ex.photograph(0, false)?;
             let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
@@ -711,6 +742,7 @@ impl Strategy for TextCentringZooming {
             strategy: self.name().into(),
             shots,
             quads_planned: planned,
+            notes,
         })
     }
 }

@@ -14,6 +14,10 @@
 //!    kinematics: points within [`FilterConfig::model_margin_m`] (λ_model)
 //!    of a hand surfel go, found through a hash grid of the posed surfels.
 //!
+//! 4. Beyond the thesis: points farther than
+//!    [`FilterConfig::max_hand_distance_m`] from the hand go. The held
+//!    object is in the hand; a table or a person within λ_depth is not.
+//!
 //! The thesis used λ_model = 0.1 cm with its hand model. Here the default
 //! is 1 cm: the Kinect's depth noise at arm's length (σ ≈ 0.7 mm) and the
 //! identified model's hand-pose error (1–2 mm) would leave a fringe of hand
@@ -39,6 +43,8 @@ pub struct FilterConfig {
     pub model_margin_m: f32,
     /// Radius of the arm's capsules, metres.
     pub arm_radius_m: f32,
+    /// Points farther than this from the hand frame's origin go, metres.
+    pub max_hand_distance_m: f32,
 }
 
 impl Default for FilterConfig {
@@ -47,6 +53,7 @@ impl Default for FilterConfig {
             max_depth_m: 0.8,
             model_margin_m: 0.01,
             arm_radius_m: 0.05,
+            max_hand_distance_m: 0.3,
         }
     }
 }
@@ -140,6 +147,7 @@ pub struct ObjectFilter {
     cfg: FilterConfig,
     capsules: Vec<Capsule>,
     hand: HashGrid,
+    hand_origin: Vec3,
 }
 
 impl std::fmt::Debug for ObjectFilter {
@@ -165,10 +173,14 @@ impl ObjectFilter {
         hand_in_hand: &[Vec3],
         cfg: &FilterConfig,
     ) -> Result<Self, TextError> {
-        if !(cfg.max_depth_m > 0.0 && cfg.model_margin_m > 0.0 && cfg.arm_radius_m >= 0.0) {
+        if !(cfg.max_depth_m > 0.0
+            && cfg.model_margin_m > 0.0
+            && cfg.arm_radius_m >= 0.0
+            && cfg.max_hand_distance_m > 0.0)
+        {
             return Err(TextError::InvalidConfig {
                 field: "FilterConfig".into(),
-                reason: "max_depth_m and model_margin_m must be > 0, arm_radius_m ≥ 0".into(),
+                reason: "max_depth_m, model_margin_m and max_hand_distance_m must be > 0, arm_radius_m ≥ 0".into(),
             });
         }
         let capsules = arm_capsules(model, q, cfg.arm_radius_m)?
@@ -188,6 +200,7 @@ impl ObjectFilter {
             cfg: cfg.clone(),
             capsules,
             hand,
+            hand_origin: camera_from_hand.translation.as_vec3(),
         })
     }
 
@@ -207,6 +220,7 @@ impl ObjectFilter {
         let margin = self.cfg.model_margin_m;
         p.is_finite()
             && p.z <= self.cfg.max_depth_m
+            && (p - self.hand_origin).length() <= self.cfg.max_hand_distance_m
             && self
                 .capsules
                 .iter()

@@ -211,6 +211,8 @@ fn the_filter_drops_background_arm_and_hand_and_keeps_the_object() {
     // An object held 8 cm in front of the hand, clear of the arm.
     assert!(f.keeps(Vec3::new(0.15, 0.0, 0.48)));
     assert!(!f.keeps(Vec3::new(f32::NAN, 0.0, 0.5)));
+    // A table top 40 cm from the hand, nearer than λ_depth.
+    assert!(!f.keeps(Vec3::new(0.15, 0.45, 0.6)));
     assert!(ObjectFilter::new(&m, &q[..2], &hand, &FilterConfig::default()).is_err());
     let bad = FilterConfig {
         model_margin_m: 0.0,
