@@ -9,12 +9,18 @@
 //! - `step/default_rig_moving`: one actuator step (joint motion and
 //!   collision checks) without rendering.
 //! - `kinect/apply`: the depth sensor model alone on a rendered frame.
+//! - `held/kinect_grab`: one RGB-D frame (noise on) with a printed box
+//!   (`assets/text_objects/crackers.json`) held in the hand beside it.
+//! - `held/zoom_grab_zoom_1`, `held/zoom_grab_zoom_5`: one 2048x1536 zoom
+//!   camera photo of the same scene at the widest and tightest zoom: six
+//!   actuator steps (the 0.2 s capture delay), rasterisation, shading on two
+//!   threads, lens blur, colour noise.
 
-use amb_hw::{Actuators, DepthCamera, JointTarget};
+use amb_hw::{Actuators, DepthCamera, JointTarget, ZoomCamera};
 use amb_sim::render::{DrawItem, IdealFrame, Renderer};
-use amb_sim::{DepthNoise, Noise, Rig, Sim, TriMesh};
+use amb_sim::{DepthNoise, Noise, ObjectSpec, Rig, Sim, TriMesh};
 use criterion::{Criterion, criterion_group, criterion_main};
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3};
 use rand::SeedableRng;
 use std::hint::black_box;
 use std::path::Path;
@@ -96,10 +102,56 @@ fn bench(c: &mut Criterion) {
     });
 }
 
+/// The built-in rig (noise on) holding the crackers box beside its hand,
+/// its front towards the depth camera.
+fn holding_sim() -> Sim {
+    let mut sim = Sim::default_rig().expect("default rig");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/text_objects/crackers.json");
+    let spec = ObjectSpec::from_json_file(&path).expect("crackers");
+    let gt = sim.ground_truth();
+    let world_from_camera = gt.world_from_camera();
+    let world_from_hand = gt.world_from_link("r_hand").expect("hand");
+    let hand = (world_from_camera.inverse() * world_from_hand).translation;
+    // Box x → camera x, y → camera z (front −y faces the camera), z → −y.
+    let camera_from_object = DAffine3::from_mat3_translation(
+        DMat3::from_cols(DVec3::X, DVec3::Z, DVec3::NEG_Y),
+        hand + DVec3::new(-0.12, -0.04, 0.04),
+    );
+    let world_from_object = world_from_camera * camera_from_object;
+    sim.present_object(&spec, world_from_object)
+        .expect("present");
+    sim.grasp_presented(world_from_hand.inverse() * world_from_object)
+        .expect("grasp");
+    sim
+}
+
+fn bench_held(c: &mut Criterion) {
+    let mut g = c.benchmark_group("held");
+    let mut sim = holding_sim();
+    g.bench_function("kinect_grab", |b| {
+        b.iter(|| black_box(sim.grab().expect("grab")))
+    });
+    let mut camera = sim.zoom_camera().expect("zoom camera");
+    for level in [0, 3] {
+        camera.set_zoom(level).expect("zoom");
+        let name = format!("zoom_grab_zoom_{}", camera.zoom_levels()[level]);
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(camera.grab().expect("photo")))
+        });
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3));
     targets = bench
 }
 
-criterion_main!(benches);
+criterion_group! {
+    name = held;
+    config = Criterion::default().sample_size(10).measurement_time(std::time::Duration::from_secs(5));
+    targets = bench_held
+}
+
+criterion_main!(benches, held);

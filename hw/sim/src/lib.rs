@@ -17,6 +17,13 @@
 //! - **Faults on demand** ([`Injection`]): dropped frames, a frozen camera,
 //!   encoder glitches, an occluder.
 //! - **Ground truth** ([`GroundTruth`]) for scoring, behind an explicit call.
+//! - **Printed objects and a zoom camera** (thesis Chapter 7): household
+//!   packages with coloured artwork and text described in JSON
+//!   ([`printed::ObjectSpec`]), drawn with image textures ([`texture`]:
+//!   anisotropic trilinear filtering, glare); a person presents them
+//!   ([`Sim::present_object`]) and the hand holds them
+//!   ([`Sim::grasp_presented`]); a 2048x1536 four-level zoom camera on the
+//!   head ([`Sim::zoom_camera`], [`amb_hw::ZoomCamera`]).
 //! - **Cardboard world** ([`cardboard`], thesis Chapter 6): a flat-pack box
 //!   on a table, top and front cameras, a suction arm, a hinge-test arm
 //!   with a 100 Hz effort sensor; the card bends only along true hinges.

@@ -7,9 +7,10 @@
 //! or in the Kinect), so a lookup is *anisotropic trilinear*: the pixel's
 //! footprint in the texture is the parallelogram spanned by the derivatives
 //! of the texture coordinates along the image rows and columns; up to
-//! [`MAX_ANISOTROPY`] trilinear probes are spread along its longer side, each
-//! at the mip level whose texels match the footprint's shorter side (or its
-//! longer side divided by the probe count, if that is larger). Magnified
+//! [`MAX_ANISOTROPY`] trilinear probes (one per 1.25 units of aspect ratio,
+//! rounded up) are spread along its longer side, each at the mip level
+//! whose texels match the footprint's longer side divided by the probe
+//! count (or its shorter side, if that is larger). Magnified
 //! texels are interpolated bilinearly. The mip chain is built by 2x2 box
 //! averaging, so a minified pattern converges to its mean rather than to a
 //! moiré of samples.
@@ -180,7 +181,10 @@ impl Texture {
             // Magnified (or degenerate): bilinear on the full image.
             return self.bilinear(0, x, y);
         }
-        let probes = ((major / minor.max(1e-6)).ceil() as usize).clamp(1, MAX_ANISOTROPY);
+        // A footprint up to 1.25 times longer than wide takes one probe
+        // (its long side sets the level): a nearly isotropic footprint is
+        // not worth twice the lookups.
+        let probes = ((major / minor.max(1e-6) - 0.25).ceil() as usize).clamp(1, MAX_ANISOTROPY);
         let footprint = (major / probes as f32).max(minor);
         let lod = footprint.max(1.0).log2();
         if probes == 1 {
