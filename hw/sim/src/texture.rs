@@ -139,14 +139,18 @@ impl Texture {
         let fx = (x * l.scale_x - 0.5).clamp(0.0, (l.width - 1) as f32);
         let fy = (y * l.scale_y - 0.5).clamp(0.0, (l.height - 1) as f32);
         let (x0, y0) = (fx as usize, fy as usize);
-        let (x1, y1) = ((x0 + 1).min(l.width - 1), (y0 + 1).min(l.height - 1));
         let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
-        let at = |x: usize, y: usize| {
-            let i = 3 * (y * l.width + x);
-            Vec3::new(l.rgb[i] as f32, l.rgb[i + 1] as f32, l.rgb[i + 2] as f32)
+        // The 2x2 neighbourhood as offsets from the first texel (0 at the
+        // last column or row: clamp to edge), fetched from one slice.
+        let dx = if x0 + 1 < l.width { 3 } else { 0 };
+        let dy = if y0 + 1 < l.height { 3 * l.width } else { 0 };
+        let i = 3 * (y0 * l.width + x0);
+        let Some(p) = l.rgb.get(i..i + dx + dy + 3) else {
+            return Vec3::ZERO; // unreachable: the clamps keep i in range
         };
-        let top = at(x0, y0).lerp(at(x1, y0), tx);
-        let bottom = at(x0, y1).lerp(at(x1, y1), tx);
+        let at = |o: usize| Vec3::new(p[o] as f32, p[o + 1] as f32, p[o + 2] as f32);
+        let top = at(0).lerp(at(dx), tx);
+        let bottom = at(dy).lerp(at(dy + dx), tx);
         top.lerp(bottom, ty)
     }
 
@@ -186,7 +190,7 @@ impl Texture {
         // not worth twice the lookups.
         let probes = ((major / minor.max(1e-6) - 0.25).ceil() as usize).clamp(1, MAX_ANISOTROPY);
         let footprint = (major / probes as f32).max(minor);
-        let lod = footprint.max(1.0).log2();
+        let lod = fast_log2(footprint.max(1.0));
         if probes == 1 {
             return self.trilinear(lod, x, y);
         }
@@ -197,6 +201,17 @@ impl Texture {
         }
         sum / probes as f32
     }
+}
+
+/// `log2(x)` for finite `x > 0` to within 0.005 (exponent bits plus a
+/// quadratic in the mantissa): plenty for choosing a mip level, without a
+/// libm call per pixel.
+#[inline]
+fn fast_log2(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let exponent = ((bits >> 23) & 0xff) as f32 - 127.0;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // [1, 2)
+    exponent + (-0.344_845 * m + 2.024_658) * m - 1.674_873
 }
 
 /// The next mip level of `l` (2x2 box average; an odd last row or column
@@ -334,6 +349,14 @@ mod tests {
             }
         }
         Texture::from_rgb8(size as u32, size as u32, rgb).unwrap()
+    }
+
+    #[test]
+    fn fast_log2_is_within_a_few_thousandths() {
+        for i in 0..2000 {
+            let x = 1.0 + i as f32 * 0.731;
+            assert!((fast_log2(x) - x.log2()).abs() < 0.005, "{x}");
+        }
     }
 
     #[test]
