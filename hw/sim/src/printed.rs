@@ -76,6 +76,49 @@ use crate::texture::{Texture, TexturedMesh};
 /// exceed it at `texels_per_mm` is rasterised more coarsely.
 pub const MAX_FACE_TEXELS: usize = 6_000_000;
 
+/// The example objects of `assets/text_objects/` (file stem, JSON),
+/// embedded: household packages like the thesis's test set (7.4, Fig. 7.5)
+/// with invented texts. Load them with [`example_objects`].
+pub const EXAMPLE_OBJECTS: [(&str, &str); 7] = [
+    (
+        "coffee_cup",
+        include_str!("../assets/text_objects/coffee_cup.json"),
+    ),
+    (
+        "crackers",
+        include_str!("../assets/text_objects/crackers.json"),
+    ),
+    (
+        "energy_drink",
+        include_str!("../assets/text_objects/energy_drink.json"),
+    ),
+    ("gravy", include_str!("../assets/text_objects/gravy.json")),
+    (
+        "ibuprofen",
+        include_str!("../assets/text_objects/ibuprofen.json"),
+    ),
+    (
+        "magazine",
+        include_str!("../assets/text_objects/magazine.json"),
+    ),
+    ("peas", include_str!("../assets/text_objects/peas.json")),
+];
+
+/// The embedded example objects ([`EXAMPLE_OBJECTS`]), parsed and
+/// validated, in that order.
+///
+/// # Errors
+/// [`SimError::ObjectSpec`] naming the asset if one is invalid (a bug: a
+/// test checks them all).
+pub fn example_objects() -> Result<Vec<ObjectSpec>, SimError> {
+    EXAMPLE_OBJECTS
+        .iter()
+        .map(|(stem, json)| {
+            ObjectSpec::from_json_str(json, Path::new(&format!("assets/text_objects/{stem}.json")))
+        })
+        .collect()
+}
+
 const DEJAVU_SANS: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 const DEJAVU_SANS_BOLD: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-Bold.ttf");
 const DEJAVU_SERIF: &[u8] = include_bytes!("../assets/fonts/DejaVuSerif.ttf");

@@ -711,6 +711,34 @@ impl Sim {
     /// sines with seeded phases: about 0.2–0.4 Hz). It is not a collision
     /// obstacle. An object already presented is replaced.
     ///
+    /// ```
+    /// use amb_hw::{DepthCamera, ZoomCamera};
+    /// use amb_sim::{HoldState, Sim, printed};
+    /// use glam::{DAffine3, DVec3};
+    ///
+    /// let mut sim = Sim::default_rig()?;
+    /// let gt = sim.ground_truth(); // scoring only
+    /// let spec = &printed::example_objects()?[4]; // ibuprofen
+    /// // A person holds the box 6 cm from the hand's origin (as if after
+    /// // the reach motion); the hand then closes on it there.
+    /// let world_from_hand = gt.world_from_link("r_hand").unwrap();
+    /// let hand_from_object = DAffine3::from_translation(DVec3::new(0.0, 0.0, -0.06));
+    /// sim.present_object(spec, world_from_hand * hand_from_object)?;
+    /// sim.grasp_presented(hand_from_object)?;
+    /// assert_eq!(sim.hold_state(), HoldState::Grasped);
+    ///
+    /// let depth_frame = sim.grab()?; // the Kinect sees it
+    /// let mut zoom = sim.zoom_camera()?;
+    /// zoom.set_zoom(2)?;
+    /// let photo = zoom.grab()?; // 2048x1536 at 2.9x
+    /// assert!(gt.zoom_camera_from_object().is_some());
+    /// let truth = gt.object_spec().unwrap().ground_truth_text();
+    /// assert!(truth.contains(&"Ibuprofen".to_string()));
+    /// sim.release_object()?;
+    /// # let _ = (depth_frame, photo);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
     /// # Errors
     /// [`SimError::ObjectSpec`] if the spec is invalid,
     /// [`SimError::HeldObject`] if the hand holds an object or the pose is

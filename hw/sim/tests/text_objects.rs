@@ -298,4 +298,10 @@ fn example_objects_load_build_and_carry_their_words() {
     names.dedup();
     assert_eq!(names.len(), count, "object names are unique");
     assert!(count >= 6, "{names:?}");
+    // The embedded copies are these files.
+    let embedded = amb_sim::printed::example_objects().unwrap();
+    assert_eq!(embedded.len(), count);
+    for spec in &embedded {
+        assert!(names.contains(&spec.name), "{}", spec.name);
+    }
 }
