@@ -305,3 +305,16 @@ fn example_objects_load_build_and_carry_their_words() {
         assert!(names.contains(&spec.name), "{}", spec.name);
     }
 }
+
+#[test]
+fn a_zoom_camera_on_the_rig_leaves_the_depth_camera_frames_unchanged() {
+    let mut with = Sim::default_rig().unwrap();
+    let mut rig = Rig::default_rig();
+    rig.zoom_camera = None;
+    let mut without = Sim::new(rig, Path::new(".")).unwrap();
+    for _ in 0..3 {
+        let (a, b) = (with.grab().unwrap(), without.grab().unwrap());
+        assert_eq!(a.depth, b.depth);
+        assert_eq!(a.colour, b.colour);
+    }
+}
