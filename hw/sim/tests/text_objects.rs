@@ -140,6 +140,30 @@ fn presented_object_appears_where_projection_says_and_zoom_magnifies_it() {
         assert!(mean_at(&photo.image, centre.x, centre.y, 3) < 15.0);
         let blank = face_pixel(&k, &c_from_o, [90.0, 80.0]);
         assert!(mean_at(&photo.image, blank.x, blank.y, 3) > 150.0);
+        // The text line "Ibuprofen Tablets" (6 mm caps, baseline at y = 120
+        // mm from x = 10 mm) has dark ink pixels; the blank face between
+        // the rectangle and it has none.
+        let dark_in = |lo: [f64; 2], hi: [f64; 2]| {
+            let (a, b) = (face_pixel(&k, &c_from_o, lo), face_pixel(&k, &c_from_o, hi));
+            let mut dark = 0;
+            for v in a.y as u32..b.y as u32 {
+                for u in a.x as u32..b.x as u32 {
+                    let p = photo.image.get_pixel(u, v).0;
+                    dark += (p.iter().map(|&c| c as u32).sum::<u32>() < 3 * 80) as u32;
+                }
+            }
+            dark
+        };
+        let ink = dark_in([10.0, 114.5], [60.0, 119.5]);
+        let area = {
+            let (a, b) = (
+                face_pixel(&k, &c_from_o, [10.0, 114.5]),
+                face_pixel(&k, &c_from_o, [60.0, 119.5]),
+            );
+            (b.x - a.x) * (b.y - a.y)
+        };
+        assert!(ink as f32 > 0.15 * area, "{ink} dark of {area} pixels");
+        assert_eq!(dark_in([60.0, 60.0], [110.0, 105.0]), 0);
         // Its left and right edges: the 50% crossings along the
         // rectangle's middle row lie where the edges project (< 1 px at
         // either zoom).
