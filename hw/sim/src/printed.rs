@@ -1435,6 +1435,63 @@ mod tests {
                 );
             }
         }
+        // No face is mirrored: face x (texture u) and face y (texture v)
+        // seen from outside are right and down, so ∂p/∂u × ∂p/∂v points
+        // into the object, against the outward triangle normal.
+        for shape in [
+            Shape::Box {
+                size_m: [0.1, 0.2, 0.3],
+            },
+            Shape::Cylinder {
+                radius_m: 0.04,
+                height_m: 0.12,
+            },
+            Shape::Sheet {
+                width_m: 0.2,
+                height_m: 0.28,
+                thickness_m: 0.004,
+                bend_radius_m: 0.2,
+            },
+            Shape::Bag {
+                size_m: [0.2, 0.0, 0.3],
+                puff_m: 0.03,
+            },
+        ] {
+            let spec = ObjectSpec {
+                name: "t".into(),
+                shape: shape.clone(),
+                gloss: Gloss::MATTE,
+                colour: default_colour(),
+                texels_per_mm: 1.0,
+                faces: Vec::new(),
+            };
+            let obj = spec.build().unwrap();
+            for (part, name) in obj.parts().iter().zip(obj.part_names()) {
+                if name == "edge" {
+                    continue;
+                }
+                let (m, uv) = (part.mesh(), part.uv());
+                let mut checked = 0;
+                for t in &m.triangles {
+                    let [p0, p1, p2] = t.map(|i| m.positions[i as usize]);
+                    let [u0, u1, u2] = t.map(|i| Vec2::from(uv[i as usize]));
+                    let (e1, e2, d1, d2) = (p1 - p0, p2 - p0, u1 - u0, u2 - u0);
+                    let det = d1.x * d2.y - d2.x * d1.y;
+                    if det.abs() < 1e-9 {
+                        continue;
+                    }
+                    let pu = (e1 * d2.y - e2 * d1.y) / det;
+                    let pv = (e2 * d1.x - e1 * d2.x) / det;
+                    let outward = e1.cross(e2);
+                    assert!(
+                        pu.cross(pv).dot(outward) < 0.0,
+                        "{shape:?} {name}: mirrored"
+                    );
+                    checked += 1;
+                }
+                assert!(checked > 0, "{shape:?} {name}");
+            }
+        }
         // A bent sheet: the front's normals face −y at its middle and turn
         // towards ±x at its edges.
         let spec = ObjectSpec {
