@@ -714,23 +714,31 @@ impl Sim {
     /// ```
     /// use amb_hw::{DepthCamera, ZoomCamera};
     /// use amb_sim::{HoldState, Sim, printed};
-    /// use glam::{DAffine3, DVec3};
+    /// use glam::{DAffine3, DMat3, DVec3};
     ///
     /// let mut sim = Sim::default_rig()?;
-    /// let gt = sim.ground_truth(); // scoring only
+    /// let gt = sim.ground_truth(); // for placing and scoring only
     /// let spec = &printed::example_objects()?[4]; // ibuprofen
-    /// // A person holds the box 6 cm from the hand's origin (as if after
-    /// // the reach motion); the hand then closes on it there.
+    /// // A person holds the box beside the hand, its front (−y) facing the
+    /// // depth camera and its top (+z) up in the image.
+    /// let world_from_camera = gt.world_from_camera();
     /// let world_from_hand = gt.world_from_link("r_hand").unwrap();
-    /// let hand_from_object = DAffine3::from_translation(DVec3::new(0.0, 0.0, -0.06));
-    /// sim.present_object(spec, world_from_hand * hand_from_object)?;
+    /// let hand_in_camera = (world_from_camera.inverse() * world_from_hand).translation;
+    /// let camera_from_object = DAffine3::from_mat3_translation(
+    ///     DMat3::from_cols(DVec3::X, DVec3::Z, DVec3::NEG_Y),
+    ///     hand_in_camera + DVec3::new(-0.07, -0.02, 0.0),
+    /// );
+    /// let world_from_object = world_from_camera * camera_from_object;
+    /// sim.present_object(spec, world_from_object)?;
+    /// // (Play the reach motion here.) The hand closes on it where it is.
+    /// let hand_from_object = world_from_hand.inverse() * world_from_object;
     /// sim.grasp_presented(hand_from_object)?;
     /// assert_eq!(sim.hold_state(), HoldState::Grasped);
     ///
     /// let depth_frame = sim.grab()?; // the Kinect sees it
     /// let mut zoom = sim.zoom_camera()?;
-    /// zoom.set_zoom(2)?;
-    /// let photo = zoom.grab()?; // 2048x1536 at 2.9x
+    /// zoom.set_zoom(1)?;
+    /// let photo = zoom.grab()?; // 2048x1536 at 1.7x
     /// assert!(gt.zoom_camera_from_object().is_some());
     /// let truth = gt.object_spec().unwrap().ground_truth_text();
     /// assert!(truth.contains(&"Ibuprofen".to_string()));
