@@ -68,6 +68,7 @@ pub use rig::{
     CameraMount, DEFAULT_RIG, DEFAULT_URDF, Noise, Rig, RigJoint, Scene, SceneObject, ZoomMount,
 };
 pub use sim::{
-    Fault, FaultKind, GRASP_REACH_M, GroundTruth, HoldState, Injection, Sim, SimZoomCamera,
+    Fault, FaultKind, GRASP_CLEARANCE_M, GRASP_REACH_M, GroundTruth, HoldState, Injection, Sim,
+    SimZoomCamera,
 };
 pub use texture::{Texture, TexturedMesh};

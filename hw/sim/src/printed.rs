@@ -372,6 +372,16 @@ impl PrintedObject {
         out
     }
 
+    /// Radius of the smallest sphere about the object's origin that holds
+    /// it, metres.
+    pub fn bounding_radius(&self) -> f32 {
+        self.parts
+            .iter()
+            .flat_map(|p| &p.mesh().positions)
+            .map(|v| v.length())
+            .fold(0.0, f32::max)
+    }
+
     /// Bytes held by the textures.
     pub fn texture_bytes(&self) -> usize {
         self.parts.iter().map(|p| p.texture().memory_bytes()).sum()

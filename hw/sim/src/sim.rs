@@ -181,6 +181,10 @@ pub enum HoldState {
 /// metres ([`Sim::grasp_presented`]).
 pub const GRASP_REACH_M: f64 = 0.15;
 
+/// Largest distance from the hand link's origin to a grasped object's
+/// bounding sphere, metres ([`Sim::grasp_presented`]).
+pub const GRASP_CLEARANCE_M: f64 = 0.05;
+
 /// Which camera a frame is drawn for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum CameraKind {
@@ -804,11 +808,14 @@ impl Sim {
     /// robot reaches out, the person places the object in its hand, the hand
     /// closes: 7.3.1). Play the reach motion first: the object moves from
     /// where the person holds it to where the grasp puts it, and that
-    /// distance must be at most [`GRASP_REACH_M`].
+    /// distance must be at most [`GRASP_REACH_M`]; and the grasp must hold
+    /// it: the hand link's origin within [`GRASP_CLEARANCE_M`] of the
+    /// object's bounding sphere (about its origin).
     ///
     /// # Errors
     /// [`SimError::HeldObject`] if nothing is presented, the hand already
-    /// holds it, the grasp is not finite, or the hand is too far away.
+    /// holds it, the grasp is not finite or does not touch the object, or
+    /// the hand is too far from where the person holds it.
     pub fn grasp_presented(&mut self, hand_from_object: DAffine3) -> Result<(), SimError> {
         if !hand_from_object.is_finite() {
             return Err(SimError::HeldObject {
@@ -833,13 +840,26 @@ impl Sim {
                 reason: "the hand already holds the object".into(),
             });
         };
+        // The hand must be at the object: its origin within
+        // GRASP_CLEARANCE_M of the object's bounding sphere.
+        let radius = held.object.bounding_radius() as f64;
+        let reach = hand_from_object.translation.length();
+        if reach > radius + GRASP_CLEARANCE_M {
+            return Err(SimError::HeldObject {
+                reason: format!(
+                    "the grasp puts {:?}'s centre {reach:.3} m from the hand, more than its \
+                     radius {radius:.3} m + {GRASP_CLEARANCE_M} m",
+                    held.object.spec().name
+                ),
+            });
+        }
         let now = swayed(world_from_object, phase, sway, time);
         let target = world_from_hand * hand_from_object;
         let gap = (now.translation - target.translation).length();
         if gap > GRASP_REACH_M {
             return Err(SimError::HeldObject {
                 reason: format!(
-                    "the grasp would move {:?} by {:.3} m, more than {GRASP_REACH_M} m:                      bring the hand closer",
+                    "the grasp would move {:?} by {:.3} m, more than {GRASP_REACH_M} m: bring the hand closer",
                     held.object.spec().name,
                     gap
                 ),

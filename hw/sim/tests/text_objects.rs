@@ -221,6 +221,17 @@ fn grasped_object_moves_with_the_wrist_and_the_depth_camera_sees_it() {
         sim.grasp_presented(far),
         Err(SimError::HeldObject { .. })
     ));
+    // A grasp that would leave the object 30 cm off the hand is refused
+    // even though the object would not move (the person holds it there).
+    let off = DAffine3::from_translation(DVec3::new(0.0, 0.3, 0.0));
+    sim.present_object(&spec, world_from_hand * off).unwrap();
+    match sim.grasp_presented(off) {
+        Err(SimError::HeldObject { reason }) => {
+            assert!(reason.contains("from the hand"), "{reason}")
+        }
+        other => panic!("{other:?}"),
+    }
+    sim.present_object(&spec, world_from_object).unwrap();
     let hand_from_object = world_from_hand.inverse() * world_from_object;
     sim.grasp_presented(hand_from_object).unwrap();
     assert_eq!(sim.hold_state(), HoldState::Grasped);
