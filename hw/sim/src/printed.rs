@@ -76,6 +76,49 @@ use crate::texture::{Texture, TexturedMesh};
 /// exceed it at `texels_per_mm` is rasterised more coarsely.
 pub const MAX_FACE_TEXELS: usize = 6_000_000;
 
+/// The example objects of `assets/text_objects/` (file stem, JSON),
+/// embedded: household packages like the thesis's test set (7.4, Fig. 7.5)
+/// with invented texts. Load them with [`example_objects`].
+pub const EXAMPLE_OBJECTS: [(&str, &str); 7] = [
+    (
+        "coffee_cup",
+        include_str!("../assets/text_objects/coffee_cup.json"),
+    ),
+    (
+        "crackers",
+        include_str!("../assets/text_objects/crackers.json"),
+    ),
+    (
+        "energy_drink",
+        include_str!("../assets/text_objects/energy_drink.json"),
+    ),
+    ("gravy", include_str!("../assets/text_objects/gravy.json")),
+    (
+        "ibuprofen",
+        include_str!("../assets/text_objects/ibuprofen.json"),
+    ),
+    (
+        "magazine",
+        include_str!("../assets/text_objects/magazine.json"),
+    ),
+    ("peas", include_str!("../assets/text_objects/peas.json")),
+];
+
+/// The embedded example objects ([`EXAMPLE_OBJECTS`]), parsed and
+/// validated, in that order.
+///
+/// # Errors
+/// [`SimError::ObjectSpec`] naming the asset if one is invalid (a bug: a
+/// test checks them all).
+pub fn example_objects() -> Result<Vec<ObjectSpec>, SimError> {
+    EXAMPLE_OBJECTS
+        .iter()
+        .map(|(stem, json)| {
+            ObjectSpec::from_json_str(json, Path::new(&format!("assets/text_objects/{stem}.json")))
+        })
+        .collect()
+}
+
 const DEJAVU_SANS: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 const DEJAVU_SANS_BOLD: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-Bold.ttf");
 const DEJAVU_SERIF: &[u8] = include_bytes!("../assets/fonts/DejaVuSerif.ttf");
@@ -327,6 +370,16 @@ impl PrintedObject {
             out.append_transformed(p.mesh(), |v| v);
         }
         out
+    }
+
+    /// Radius of the smallest sphere about the object's origin that holds
+    /// it, metres.
+    pub fn bounding_radius(&self) -> f32 {
+        self.parts
+            .iter()
+            .flat_map(|p| &p.mesh().positions)
+            .map(|v| v.length())
+            .fold(0.0, f32::max)
     }
 
     /// Bytes held by the textures.
@@ -1390,6 +1443,63 @@ mod tests {
                         .flatten()
                         .all(|v| (-1e-6..=1.0 + 1e-6).contains(v))
                 );
+            }
+        }
+        // No face is mirrored: face x (texture u) and face y (texture v)
+        // seen from outside are right and down, so ∂p/∂u × ∂p/∂v points
+        // into the object, against the outward triangle normal.
+        for shape in [
+            Shape::Box {
+                size_m: [0.1, 0.2, 0.3],
+            },
+            Shape::Cylinder {
+                radius_m: 0.04,
+                height_m: 0.12,
+            },
+            Shape::Sheet {
+                width_m: 0.2,
+                height_m: 0.28,
+                thickness_m: 0.004,
+                bend_radius_m: 0.2,
+            },
+            Shape::Bag {
+                size_m: [0.2, 0.0, 0.3],
+                puff_m: 0.03,
+            },
+        ] {
+            let spec = ObjectSpec {
+                name: "t".into(),
+                shape: shape.clone(),
+                gloss: Gloss::MATTE,
+                colour: default_colour(),
+                texels_per_mm: 1.0,
+                faces: Vec::new(),
+            };
+            let obj = spec.build().unwrap();
+            for (part, name) in obj.parts().iter().zip(obj.part_names()) {
+                if name == "edge" {
+                    continue;
+                }
+                let (m, uv) = (part.mesh(), part.uv());
+                let mut checked = 0;
+                for t in &m.triangles {
+                    let [p0, p1, p2] = t.map(|i| m.positions[i as usize]);
+                    let [u0, u1, u2] = t.map(|i| Vec2::from(uv[i as usize]));
+                    let (e1, e2, d1, d2) = (p1 - p0, p2 - p0, u1 - u0, u2 - u0);
+                    let det = d1.x * d2.y - d2.x * d1.y;
+                    if det.abs() < 1e-9 {
+                        continue;
+                    }
+                    let pu = (e1 * d2.y - e2 * d1.y) / det;
+                    let pv = (e2 * d1.x - e1 * d2.x) / det;
+                    let outward = e1.cross(e2);
+                    assert!(
+                        pu.cross(pv).dot(outward) < 0.0,
+                        "{shape:?} {name}: mirrored"
+                    );
+                    checked += 1;
+                }
+                assert!(checked > 0, "{shape:?} {name}");
             }
         }
         // A bent sheet: the front's normals face −y at its middle and turn

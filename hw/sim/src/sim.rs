@@ -181,6 +181,10 @@ pub enum HoldState {
 /// metres ([`Sim::grasp_presented`]).
 pub const GRASP_REACH_M: f64 = 0.15;
 
+/// Largest distance from the hand link's origin to a grasped object's
+/// bounding sphere, metres ([`Sim::grasp_presented`]).
+pub const GRASP_CLEARANCE_M: f64 = 0.05;
+
 /// Which camera a frame is drawn for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum CameraKind {
@@ -711,6 +715,42 @@ impl Sim {
     /// sines with seeded phases: about 0.2–0.4 Hz). It is not a collision
     /// obstacle. An object already presented is replaced.
     ///
+    /// ```
+    /// use amb_hw::{DepthCamera, ZoomCamera};
+    /// use amb_sim::{HoldState, Sim, printed};
+    /// use glam::{DAffine3, DMat3, DVec3};
+    ///
+    /// let mut sim = Sim::default_rig()?;
+    /// let gt = sim.ground_truth(); // for placing and scoring only
+    /// let spec = &printed::example_objects()?[4]; // ibuprofen
+    /// // A person holds the box beside the hand, its front (−y) facing the
+    /// // depth camera and its top (+z) up in the image.
+    /// let world_from_camera = gt.world_from_camera();
+    /// let world_from_hand = gt.world_from_link("r_hand").unwrap();
+    /// let hand_in_camera = (world_from_camera.inverse() * world_from_hand).translation;
+    /// let camera_from_object = DAffine3::from_mat3_translation(
+    ///     DMat3::from_cols(DVec3::X, DVec3::Z, DVec3::NEG_Y),
+    ///     hand_in_camera + DVec3::new(-0.07, -0.02, 0.0),
+    /// );
+    /// let world_from_object = world_from_camera * camera_from_object;
+    /// sim.present_object(spec, world_from_object)?;
+    /// // (Play the reach motion here.) The hand closes on it where it is.
+    /// let hand_from_object = world_from_hand.inverse() * world_from_object;
+    /// sim.grasp_presented(hand_from_object)?;
+    /// assert_eq!(sim.hold_state(), HoldState::Grasped);
+    ///
+    /// let depth_frame = sim.grab()?; // the Kinect sees it
+    /// let mut zoom = sim.zoom_camera()?;
+    /// zoom.set_zoom(1)?;
+    /// let photo = zoom.grab()?; // 2048x1536 at 1.7x
+    /// assert!(gt.zoom_camera_from_object().is_some());
+    /// let truth = gt.object_spec().unwrap().ground_truth_text();
+    /// assert!(truth.contains(&"Ibuprofen".to_string()));
+    /// sim.release_object()?;
+    /// # let _ = (depth_frame, photo);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
     /// # Errors
     /// [`SimError::ObjectSpec`] if the spec is invalid,
     /// [`SimError::HeldObject`] if the hand holds an object or the pose is
@@ -768,11 +808,14 @@ impl Sim {
     /// robot reaches out, the person places the object in its hand, the hand
     /// closes: 7.3.1). Play the reach motion first: the object moves from
     /// where the person holds it to where the grasp puts it, and that
-    /// distance must be at most [`GRASP_REACH_M`].
+    /// distance must be at most [`GRASP_REACH_M`]; and the grasp must hold
+    /// it: the hand link's origin within [`GRASP_CLEARANCE_M`] of the
+    /// object's bounding sphere (about its origin).
     ///
     /// # Errors
     /// [`SimError::HeldObject`] if nothing is presented, the hand already
-    /// holds it, the grasp is not finite, or the hand is too far away.
+    /// holds it, the grasp is not finite or does not touch the object, or
+    /// the hand is too far from where the person holds it.
     pub fn grasp_presented(&mut self, hand_from_object: DAffine3) -> Result<(), SimError> {
         if !hand_from_object.is_finite() {
             return Err(SimError::HeldObject {
@@ -797,13 +840,26 @@ impl Sim {
                 reason: "the hand already holds the object".into(),
             });
         };
+        // The hand must be at the object: its origin within
+        // GRASP_CLEARANCE_M of the object's bounding sphere.
+        let radius = held.object.bounding_radius() as f64;
+        let reach = hand_from_object.translation.length();
+        if reach > radius + GRASP_CLEARANCE_M {
+            return Err(SimError::HeldObject {
+                reason: format!(
+                    "the grasp puts {:?}'s centre {reach:.3} m from the hand, more than its \
+                     radius {radius:.3} m + {GRASP_CLEARANCE_M} m",
+                    held.object.spec().name
+                ),
+            });
+        }
         let now = swayed(world_from_object, phase, sway, time);
         let target = world_from_hand * hand_from_object;
         let gap = (now.translation - target.translation).length();
         if gap > GRASP_REACH_M {
             return Err(SimError::HeldObject {
                 reason: format!(
-                    "the grasp would move {:?} by {:.3} m, more than {GRASP_REACH_M} m:                      bring the hand closer",
+                    "the grasp would move {:?} by {:.3} m, more than {GRASP_REACH_M} m: bring the hand closer",
                     held.object.spec().name,
                     gap
                 ),

@@ -140,6 +140,30 @@ fn presented_object_appears_where_projection_says_and_zoom_magnifies_it() {
         assert!(mean_at(&photo.image, centre.x, centre.y, 3) < 15.0);
         let blank = face_pixel(&k, &c_from_o, [90.0, 80.0]);
         assert!(mean_at(&photo.image, blank.x, blank.y, 3) > 150.0);
+        // The text line "Ibuprofen Tablets" (6 mm caps, baseline at y = 120
+        // mm from x = 10 mm) has dark ink pixels; the blank face between
+        // the rectangle and it has none.
+        let dark_in = |lo: [f64; 2], hi: [f64; 2]| {
+            let (a, b) = (face_pixel(&k, &c_from_o, lo), face_pixel(&k, &c_from_o, hi));
+            let mut dark = 0;
+            for v in a.y as u32..b.y as u32 {
+                for u in a.x as u32..b.x as u32 {
+                    let p = photo.image.get_pixel(u, v).0;
+                    dark += (p.iter().map(|&c| c as u32).sum::<u32>() < 3 * 80) as u32;
+                }
+            }
+            dark
+        };
+        let ink = dark_in([10.0, 114.5], [60.0, 119.5]);
+        let area = {
+            let (a, b) = (
+                face_pixel(&k, &c_from_o, [10.0, 114.5]),
+                face_pixel(&k, &c_from_o, [60.0, 119.5]),
+            );
+            (b.x - a.x) * (b.y - a.y)
+        };
+        assert!(ink as f32 > 0.15 * area, "{ink} dark of {area} pixels");
+        assert_eq!(dark_in([60.0, 60.0], [110.0, 105.0]), 0);
         // Its left and right edges: the 50% crossings along the
         // rectangle's middle row lie where the edges project (< 1 px at
         // either zoom).
@@ -197,6 +221,17 @@ fn grasped_object_moves_with_the_wrist_and_the_depth_camera_sees_it() {
         sim.grasp_presented(far),
         Err(SimError::HeldObject { .. })
     ));
+    // A grasp that would leave the object 30 cm off the hand is refused
+    // even though the object would not move (the person holds it there).
+    let off = DAffine3::from_translation(DVec3::new(0.0, 0.3, 0.0));
+    sim.present_object(&spec, world_from_hand * off).unwrap();
+    match sim.grasp_presented(off) {
+        Err(SimError::HeldObject { reason }) => {
+            assert!(reason.contains("from the hand"), "{reason}")
+        }
+        other => panic!("{other:?}"),
+    }
+    sim.present_object(&spec, world_from_object).unwrap();
     let hand_from_object = world_from_hand.inverse() * world_from_object;
     sim.grasp_presented(hand_from_object).unwrap();
     assert_eq!(sim.hold_state(), HoldState::Grasped);
@@ -298,4 +333,23 @@ fn example_objects_load_build_and_carry_their_words() {
     names.dedup();
     assert_eq!(names.len(), count, "object names are unique");
     assert!(count >= 6, "{names:?}");
+    // The embedded copies are these files.
+    let embedded = amb_sim::printed::example_objects().unwrap();
+    assert_eq!(embedded.len(), count);
+    for spec in &embedded {
+        assert!(names.contains(&spec.name), "{}", spec.name);
+    }
+}
+
+#[test]
+fn a_zoom_camera_on_the_rig_leaves_the_depth_camera_frames_unchanged() {
+    let mut with = Sim::default_rig().unwrap();
+    let mut rig = Rig::default_rig();
+    rig.zoom_camera = None;
+    let mut without = Sim::new(rig, Path::new(".")).unwrap();
+    for _ in 0..3 {
+        let (a, b) = (with.grab().unwrap(), without.grab().unwrap());
+        assert_eq!(a.depth, b.depth);
+        assert_eq!(a.colour, b.colour);
+    }
 }
