@@ -200,6 +200,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..ExploreConfig::default()
     };
 
+    if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
+        for c in amb_textsearch::filter::arm_capsules(&model, &model.zero_readings(), 0.05)? {
+            eprintln!("capsule {:?} -> {:?}", c.a, c.b);
+        }
+        eprintln!("hand at zero {:?}", model.camera_from_hand_zero.translation);
+        for j in &model.joints {
+            eprintln!(
+                "joint {} {:?} axis {:?} point {:?}",
+                j.name, j.side, j.axis, j.point
+            );
+        }
+    }
     let speller = Hunspell::debian_en_us()?;
     let mut ocr = TesseractOcr::new(None, "eng")?;
     let mut zoom = sim.zoom_camera()?;
@@ -252,7 +264,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let world_from_camera = gt.world_from_camera();
             let world_from_hand = gt.world_from_link(&rig.hand_link).ok_or("no hand link")?;
             let camera_from_hand = world_from_camera.inverse() * world_from_hand;
-            let hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+            // (A grasp the simulated hand cannot close on, e.g. a long box
+            // held by its end, is offered again another way.)
+            let mut hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+            for _ in 0..50 {
+                if built_reaches(&built, &hand_from_object) {
+                    break;
+                }
+                hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+            }
             sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
             // The depth filter sees something nearer than λ_depth that is
             // not the robot.
@@ -290,6 +310,59 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         sim.faults()
                     )
                 })?;
+                if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
+                    eprintln!(
+                        "{} {name}: target_in_hand {:?}",
+                        spec.name, cfg.target_in_hand
+                    );
+                    for shot in &result.shots {
+                        let k = shot.frame.intrinsics;
+                        // Where the model puts the target, and where the object truly was (end of run).
+                        let zfh = amb_textsearch::gaze::zoom_from_hand(
+                            &me.model,
+                            &me.depth_from_zoom,
+                            &shot.view.q,
+                        )?;
+                        let t = zfh.transform_point3(cfg.target_in_hand).as_vec3();
+                        eprintln!(
+                            "  zoom {} model target px {:?}",
+                            shot.view.zoom,
+                            k.project(t)
+                        );
+                    }
+                    let now = sim.ground_truth();
+                    let zoom_from_object = now.zoom_camera_from_object().ok_or("no object")?;
+                    let q_now = {
+                        let st = sim.read_positions()?;
+                        me.model
+                            .joints
+                            .iter()
+                            .map(|j| sim.joint_index(&j.name).map(|i| st.positions[i]))
+                            .collect::<Result<Vec<f64>, _>>()?
+                    };
+                    let zfh = amb_textsearch::gaze::zoom_from_hand(
+                        &me.model,
+                        &me.depth_from_zoom,
+                        &q_now,
+                    )?;
+                    let k = result
+                        .shots
+                        .last()
+                        .map(|s| s.frame.intrinsics)
+                        .ok_or("no shot")?;
+                    eprintln!(
+                        "  last: object centre true px {:?}, model hand origin px {:?}, true zoom_from_object t {:?}, model zoom_from_hand t {:?}",
+                        k.project(zoom_from_object.translation.as_vec3()),
+                        k.project(zfh.translation.as_vec3()),
+                        zoom_from_object.translation,
+                        zfh.translation
+                    );
+                    eprintln!(
+                        "  depth_from_zoom mine {:?} sim {:?}",
+                        me.depth_from_zoom,
+                        zoom.depth_camera_from_zoom_camera()
+                    );
+                }
                 for n in &result.notes {
                     eprintln!("{} trial {trial} {name}: {n}", spec.name);
                 }
@@ -515,11 +588,21 @@ fn grasp_pose(
         _ => 0.02,
     };
     let slide = DVec3::new(rng.random::<f64>() - 0.5, 0.0, rng.random::<f64>() - 0.5) * 0.02;
-    let centre = palm_centre + outward * (0.015 + 0.003 + half_depth) + slide;
+    // Its near face 4 cm out from the palm's centre plane: clear of the
+    // thumb and of the open-hand model the robot filters with (λ_model).
+    let centre = palm_centre + outward * (0.04 + half_depth) + slide;
     DAffine3::from_mat3_translation(DMat3::from_quat(rotation), centre)
 }
 
-/// Watches the depth camera for up to 3 s for an object: at least 500
+/// Whether the simulated hand can close on `object` held at
+/// `hand_from_object`: the hand link's origin within
+/// [`amb_sim::GRASP_CLEARANCE_M`] of the object's bounding sphere.
+fn built_reaches(object: &amb_sim::PrintedObject, hand_from_object: &DAffine3) -> bool {
+    hand_from_object.translation.length()
+        <= f64::from(object.bounding_radius()) + amb_sim::GRASP_CLEARANCE_M
+}
+
+/// Watches the depth camera for up to 3 s for an object: at least 200
 /// points nearer than λ_depth that are neither arm nor hand.
 fn wait_for_object(
     sim: &mut Sim,
@@ -537,7 +620,36 @@ fn wait_for_object(
         let frame = sim.grab()?;
         let cloud = amb_surfel::OrganisedCloud::from_frame(&frame, &cfg.cloud, None)?;
         let filter = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &cfg.filter)?;
-        if filter.object_points(&cloud).len() >= 500 {
+        if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
+            let loose = amb_textsearch::filter::FilterConfig {
+                touch_distance_m: 0.0,
+                ..cfg.filter.clone()
+            };
+            let f2 = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &loose)?;
+            eprintln!(
+                "object points: {} touching, {} in all",
+                filter.object_points(&cloud).len(),
+                f2.object_points(&cloud).len()
+            );
+            let cfh = me.model.forward(&q)?;
+            let hc = me
+                .hand_in_hand
+                .iter()
+                .fold(DVec3::ZERO, |a, p| a + cfh.transform_point3(p.as_dvec3()))
+                / me.hand_in_hand.len() as f64;
+            let pts = cloud.points();
+            let objs: Vec<Vec3> = f2.object_points(&cloud).iter().map(|&i| pts[i]).collect();
+            let oc =
+                objs.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / objs.len().max(1) as f64;
+            let gt = sim.ground_truth();
+            let w2c = gt.world_from_camera().inverse();
+            eprintln!(
+                "  hand model centroid {hc:?}; true hand link {:?}; object pts centroid {oc:?}; true object {:?}",
+                (w2c * gt.world_from_link("r_hand").unwrap()).translation,
+                gt.camera_from_object().map(|t| t.translation)
+            );
+        }
+        if filter.object_points(&cloud).len() >= 200 {
             return Ok(true);
         }
     }

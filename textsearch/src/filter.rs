@@ -15,8 +15,11 @@
 //!    of a hand surfel go, found through a hash grid of the posed surfels.
 //!
 //! 4. Beyond the thesis: points farther than
-//!    [`FilterConfig::max_hand_distance_m`] from the hand go. The held
-//!    object is in the hand; a table or a person within λ_depth is not.
+//!    [`FilterConfig::max_hand_distance_m`] from the hand go, and of the
+//!    rest only the clusters (voxels of [`CLUSTER_CELL_M`], 26-connected)
+//!    that come within [`FilterConfig::touch_distance_m`] of the hand
+//!    model stay. The held object is in the hand; a table or a person
+//!    within λ_depth is not.
 //!
 //! The thesis used λ_model = 0.1 cm with its hand model. Here the default
 //! is 1 cm: the Kinect's depth noise at arm's length (σ ≈ 0.7 mm) and the
@@ -45,6 +48,9 @@ pub struct FilterConfig {
     pub arm_radius_m: f32,
     /// Points farther than this from the hand frame's origin go, metres.
     pub max_hand_distance_m: f32,
+    /// Of what is left, only clusters that come within this distance of
+    /// the hand model are the held object, metres (0: keep every cluster).
+    pub touch_distance_m: f32,
 }
 
 impl Default for FilterConfig {
@@ -54,6 +60,7 @@ impl Default for FilterConfig {
             model_margin_m: 0.01,
             arm_radius_m: 0.05,
             max_hand_distance_m: 0.3,
+            touch_distance_m: 0.04,
         }
     }
 }
@@ -229,15 +236,81 @@ impl ObjectFilter {
     }
 
     /// The object's points: indices of the valid points of `cloud` that
-    /// are kept.
+    /// are kept and, with [`FilterConfig::touch_distance_m`] > 0, belong to
+    /// a cluster that touches the hand.
     pub fn object_points(&self, cloud: &OrganisedCloud) -> Vec<usize> {
         let points = cloud.points();
-        cloud
+        let kept: Vec<usize> = cloud
             .valid_indices()
             .filter(|&i| self.keeps(points[i]))
+            .collect();
+        if self.cfg.touch_distance_m <= 0.0 {
+            return kept;
+        }
+        self.touching_hand(points, kept)
+    }
+
+    /// Of `kept` (indices into `points`), those in clusters (points linked
+    /// within one [`CLUSTER_CELL_M`] voxel step) that come within
+    /// `touch_distance_m` of the hand model.
+    fn touching_hand(&self, points: &[Vec3], kept: Vec<usize>) -> Vec<usize> {
+        let cell = CLUSTER_CELL_M;
+        let key = |p: Vec3| HashGrid::key(p, cell);
+        // Voxels of the kept points, and their clusters by 26-connectivity.
+        let mut voxel_of: HashMap<(i32, i32, i32), usize> = HashMap::new();
+        let mut voxels: Vec<(i32, i32, i32)> = Vec::new();
+        for &i in &kept {
+            let k = key(points[i]);
+            voxel_of.entry(k).or_insert_with(|| {
+                voxels.push(k);
+                voxels.len() - 1
+            });
+        }
+        let mut cluster = vec![usize::MAX; voxels.len()];
+        let mut touches: Vec<bool> = Vec::new();
+        let reach = (self.cfg.touch_distance_m / cell).ceil() as i32;
+        for start in 0..voxels.len() {
+            if cluster[start] != usize::MAX {
+                continue;
+            }
+            let id = touches.len();
+            let mut touch = false;
+            let mut todo = vec![start];
+            cluster[start] = id;
+            while let Some(v) = todo.pop() {
+                let (x, y, z) = voxels[v];
+                if !touch {
+                    let c = Vec3::new(x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5) * cell;
+                    touch =
+                        self.hand
+                            .any_within_far(c, self.cfg.touch_distance_m + cell, reach + 1);
+                }
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            if let Some(&n) = voxel_of.get(&(x + dx, y + dy, z + dz))
+                                && cluster[n] == usize::MAX
+                            {
+                                cluster[n] = id;
+                                todo.push(n);
+                            }
+                        }
+                    }
+                }
+            }
+            touches.push(touch);
+        }
+        kept.into_iter()
+            .filter(|&i| touches[cluster[voxel_of[&key(points[i])]]])
             .collect()
     }
 }
+
+/// Voxel side of the clustering that keeps the object touching the hand,
+/// metres: points of one surface seen by a Kinect at arm's length are
+/// 1–2 mm apart, and a held object is separated from a table or a person
+/// by more than this.
+pub const CLUSTER_CELL_M: f32 = 0.012;
 
 /// Points in a uniform hash grid of cell `cell`, for "is any point within
 /// r ≤ cell of p" queries (27 cells).
@@ -260,6 +333,23 @@ impl HashGrid {
         (k.x as i32, k.y as i32, k.z as i32)
     }
 
+    /// Whether any point is within `r` of `p`, searching `cells` cells
+    /// each way (for `r` larger than the cell).
+    fn any_within_far(&self, p: Vec3, r: f32, cells: i32) -> bool {
+        let (x, y, z) = Self::key(p, self.cell);
+        let r2 = r * r;
+        let n = ((r / self.cell).ceil() as i32).min(cells.max(1) * 4);
+        (-n..=n).any(|dx| {
+            (-n..=n).any(|dy| {
+                (-n..=n).any(|dz| {
+                    self.cells
+                        .get(&(x + dx, y + dy, z + dz))
+                        .is_some_and(|v| v.iter().any(|q| (*q - p).length_squared() <= r2))
+                })
+            })
+        })
+    }
+
     fn any_within(&self, p: Vec3, r: f32) -> bool {
         let (x, y, z) = Self::key(p, self.cell);
         let r2 = r * r;
@@ -272,5 +362,43 @@ impl HashGrid {
                 })
             })
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_clusters_touching_the_hand_are_kept() {
+        // Hand: a 6 x 6 cm plate at z = 0.6. Object: a plate 3 cm in front of
+        // it. Table: a plate 15 cm below, not touching.
+        let plate = |c: Vec3, n: usize, step: f32| -> Vec<Vec3> {
+            (0..n * n)
+                .map(|k| {
+                    c + Vec3::new((k % n) as f32 * step, 0.0, (k / n) as f32 * step)
+                        * Vec3::new(1.0, 0.0, 0.0)
+                        + Vec3::new(0.0, (k / n) as f32 * step, 0.0)
+                })
+                .collect()
+        };
+        let hand = plate(Vec3::new(0.0, 0.0, 0.6), 30, 0.002);
+        let grid = HashGrid::new(hand.iter().copied(), 0.01);
+        let filter = ObjectFilter {
+            cfg: FilterConfig::default(),
+            capsules: Vec::new(),
+            hand: grid,
+            hand_origin: Vec3::new(0.03, 0.03, 0.6),
+        };
+        let object = plate(Vec3::new(0.0, 0.0, 0.57), 40, 0.0015);
+        let table = plate(Vec3::new(0.0, 0.15, 0.6), 40, 0.002);
+        let points: Vec<Vec3> = object.iter().chain(&table).copied().collect();
+        let kept: Vec<usize> = (0..points.len())
+            .filter(|&i| filter.keeps(points[i]))
+            .collect();
+        assert_eq!(kept.len(), points.len());
+        let touching = filter.touching_hand(&points, kept);
+        assert_eq!(touching.len(), object.len(), "{}", touching.len());
+        assert!(touching.iter().all(|&i| i < object.len()));
     }
 }
