@@ -35,8 +35,11 @@
 //! ```
 //!
 //! Writes `DIR/metrics.json`, `DIR/report.md` (Tables 7.1 and 7.2 beside
-//! the thesis's), `DIR/<object>_tcz.png` (a TCZ photograph with the
-//! detected lines) and `DIR/<object>_pp.png`.
+//! the thesis's) and, per object and strategy, `DIR/<object>_<strategy>.png`:
+//! its last photograph with readable words, the lines drawn (green read
+//! as is, blue read turned, red nothing readable). `AMB_TEXT_SHOTS=DIR2`
+//! saves every photograph of every exploration into DIR2 the same way, and
+//! `AMB_TEXT_RAW=1` the samples without drawing too.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -200,18 +203,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..ExploreConfig::default()
     };
 
-    if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
-        for c in amb_textsearch::filter::arm_capsules(&model, &model.zero_readings(), 0.05)? {
-            eprintln!("capsule {:?} -> {:?}", c.a, c.b);
-        }
-        eprintln!("hand at zero {:?}", model.camera_from_hand_zero.translation);
-        for j in &model.joints {
-            eprintln!(
-                "joint {} {:?} axis {:?} point {:?}",
-                j.name, j.side, j.axis, j.point
-            );
-        }
-    }
     let speller = Hunspell::debian_en_us()?;
     let mut ocr = TesseractOcr::new(None, "eng")?;
     let mut zoom = sim.zoom_camera()?;
@@ -285,7 +276,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // PP's gaze target: the object's centre, measured once per grasp
             // from the filtered cloud at the receiving pose.
             cfg.target_in_hand = {
-                // (see below)
                 let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
                 let pts = ex.object_points()?;
                 let q = ex.current()?;
@@ -300,7 +290,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let result = ex.move_to(&zero).and_then(|()| match *name {
                     "PP" => PreprogrammedPoses.explore(&mut ex),
                     "PA" => PlanarAlignment.explore(&mut ex),
-                    _ => TextCentringZooming.explore(&mut ex),
+                    _ => TextCentringZooming::default().explore(&mut ex),
                 });
                 drop(ex);
                 let result: Exploration = result.map_err(|e| {
@@ -310,59 +300,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         sim.faults()
                     )
                 })?;
-                if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
-                    eprintln!(
-                        "{} {name}: target_in_hand {:?}",
-                        spec.name, cfg.target_in_hand
-                    );
-                    for shot in &result.shots {
-                        let k = shot.frame.intrinsics;
-                        // Where the model puts the target, and where the object truly was (end of run).
-                        let zfh = amb_textsearch::gaze::zoom_from_hand(
-                            &me.model,
-                            &me.depth_from_zoom,
-                            &shot.view.q,
-                        )?;
-                        let t = zfh.transform_point3(cfg.target_in_hand).as_vec3();
-                        eprintln!(
-                            "  zoom {} model target px {:?}",
-                            shot.view.zoom,
-                            k.project(t)
-                        );
-                    }
-                    let now = sim.ground_truth();
-                    let zoom_from_object = now.zoom_camera_from_object().ok_or("no object")?;
-                    let q_now = {
-                        let st = sim.read_positions()?;
-                        me.model
-                            .joints
-                            .iter()
-                            .map(|j| sim.joint_index(&j.name).map(|i| st.positions[i]))
-                            .collect::<Result<Vec<f64>, _>>()?
-                    };
-                    let zfh = amb_textsearch::gaze::zoom_from_hand(
-                        &me.model,
-                        &me.depth_from_zoom,
-                        &q_now,
-                    )?;
-                    let k = result
-                        .shots
-                        .last()
-                        .map(|s| s.frame.intrinsics)
-                        .ok_or("no shot")?;
-                    eprintln!(
-                        "  last: object centre true px {:?}, model hand origin px {:?}, true zoom_from_object t {:?}, model zoom_from_hand t {:?}",
-                        k.project(zoom_from_object.translation.as_vec3()),
-                        k.project(zfh.translation.as_vec3()),
-                        zoom_from_object.translation,
-                        zfh.translation
-                    );
-                    eprintln!(
-                        "  depth_from_zoom mine {:?} sim {:?}",
-                        me.depth_from_zoom,
-                        zoom.depth_camera_from_zoom_camera()
-                    );
-                }
                 for n in &result.notes {
                     eprintln!("{} trial {trial} {name}: {n}", spec.name);
                 }
@@ -378,7 +315,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 t.images += result.images();
                 t.quads += result.quads_planned;
                 if !sample_saved[k]
-                    && let Some(shot) = result.shots.iter().rev().find(|s| !s.readings.is_empty())
+                    && let Some(shot) = result
+                        .shots
+                        .iter()
+                        .rev()
+                        .find(|s| s.readings.iter().any(|r| !r.readable.is_empty()))
                 {
                     save_shot(
                         shot,
@@ -620,35 +561,6 @@ fn wait_for_object(
         let frame = sim.grab()?;
         let cloud = amb_surfel::OrganisedCloud::from_frame(&frame, &cfg.cloud, None)?;
         let filter = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &cfg.filter)?;
-        if std::env::var_os("AMB_TEXT_DEBUG").is_some() {
-            let loose = amb_textsearch::filter::FilterConfig {
-                touch_distance_m: 0.0,
-                ..cfg.filter.clone()
-            };
-            let f2 = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &loose)?;
-            eprintln!(
-                "object points: {} touching, {} in all",
-                filter.object_points(&cloud).len(),
-                f2.object_points(&cloud).len()
-            );
-            let cfh = me.model.forward(&q)?;
-            let hc = me
-                .hand_in_hand
-                .iter()
-                .fold(DVec3::ZERO, |a, p| a + cfh.transform_point3(p.as_dvec3()))
-                / me.hand_in_hand.len() as f64;
-            let pts = cloud.points();
-            let objs: Vec<Vec3> = f2.object_points(&cloud).iter().map(|&i| pts[i]).collect();
-            let oc =
-                objs.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / objs.len().max(1) as f64;
-            let gt = sim.ground_truth();
-            let w2c = gt.world_from_camera().inverse();
-            eprintln!(
-                "  hand model centroid {hc:?}; true hand link {:?}; object pts centroid {oc:?}; true object {:?}",
-                (w2c * gt.world_from_link("r_hand").unwrap()).translation,
-                gt.camera_from_object().map(|t| t.translation)
-            );
-        }
         if filter.object_points(&cloud).len() >= 200 {
             return Ok(true);
         }

@@ -40,7 +40,7 @@ fn bench(c: &mut Criterion) {
         let disc = (x as f32 - 1500.0).powi(2) + (y as f32 - 800.0).powi(2) < 250.0f32.powi(2);
         if disc {
             [230, 190, 60]
-        } else if (y / 200) % 2 == 0 {
+        } else if (y / 200).is_multiple_of(2) {
             [240, 232, 215]
         } else {
             [215, 225, 240]

@@ -101,14 +101,14 @@ mod tests {
         for _ in 0..200 {
             let n = 1 + (next() % 9) as usize;
             let sets: Vec<Vec<usize>> = (0..1 + next() % 7)
-                .map(|_| (0..n).filter(|_| next() % 3 == 0).collect())
+                .map(|_| (0..n).filter(|_| next().is_multiple_of(3)).collect())
                 .collect();
             let c = greedy_cover(n, &sets).unwrap();
             let coverable: Vec<bool> = (0..n)
                 .map(|e| sets.iter().any(|s| s.contains(&e)))
                 .collect();
-            for e in 0..n {
-                assert_eq!(c.uncovered.contains(&e), !coverable[e]);
+            for (e, can) in coverable.iter().enumerate() {
+                assert_eq!(c.uncovered.contains(&e), !can);
             }
             // Brute force optimum.
             let mut best = usize::MAX;

@@ -265,7 +265,7 @@ impl TextDetector {
         // contains are thinner versions or fragments of the same letter
         // (anti-aliasing and blur make a letter stable at several
         // thresholds), and only the outermost stays.
-        letters.sort_by(|a, b| b.region.area.cmp(&a.region.area));
+        letters.sort_by_key(|l| std::cmp::Reverse(l.region.area));
         let grid = Grid::new(&letters, 64.0);
         let mut keep = vec![true; letters.len()];
         for i in 0..letters.len() {

@@ -644,7 +644,15 @@ fn gaze_or_stay<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
 
 /// TCZ (7.3.2.3); see the module docs.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct TextCentringZooming;
+pub struct TextCentringZooming {
+    /// Also read the widest-zoom survey photographs (the thesis only
+    /// detects in them). They are taken anyway, so this costs OCR time,
+    /// not photographs. Off by default: on the example objects it added no
+    /// correct word that the zoomed views missed, and some wrong ones
+    /// (crackers, one presentation: recall 0.76 either way, precision 0.92
+    /// without, 0.85 with).
+    pub read_survey: bool,
+}
 
 /// A quadrilateral placed on the object, hand frame.
 #[derive(Clone, Debug)]
@@ -670,7 +678,7 @@ impl Strategy for TextCentringZooming {
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
             let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
-            let shot = ex.photograph(0, false)?;
+            let shot = ex.photograph(0, self.read_survey)?;
             let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
             shots.push(shot);
             if quads.is_empty() {

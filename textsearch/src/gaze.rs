@@ -164,12 +164,15 @@ pub fn align(
     Ok(Solution { cost, ..sol })
 }
 
+/// A residual function of all the model's encoder readings.
+type Residual<'a> = dyn Fn(&[f64]) -> Result<Vec<f64>, TextError> + 'a;
+
 /// Bounded Levenberg–Marquardt over the joints `free` of `q`.
 fn solve(
     model: &KinematicModel,
     q: &[f64],
     free: &[usize],
-    residual: &dyn Fn(&[f64]) -> Result<Vec<f64>, TextError>,
+    residual: &Residual<'_>,
     cfg: &GazeConfig,
 ) -> Result<Solution, TextError> {
     if q.len() != model.len() || q.iter().any(|v| !v.is_finite()) {

@@ -761,6 +761,7 @@ mod tests {
 
     /// Brute force: label the components of every threshold and test
     /// stability directly.
+    #[allow(clippy::needless_range_loop)] // indexing by level and pixel reads plainest here
     fn brute_force(img: &GrayImage, delta: u16, min_area: u32) -> Vec<(u8, u32, [u32; 4])> {
         let (w, h) = img.dimensions();
         let (w, h) = (w as usize, h as usize);

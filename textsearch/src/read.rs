@@ -119,6 +119,11 @@ pub fn read_lines(
                 cfg.binarise.then_some(line.ink_level),
                 &cfg.rectify,
             )?;
+            // Nothing left to read (binarisation found no ink inside the
+            // line): an explicit empty reading, without calling the engine.
+            if img.pixels().all(|p| p.0[0] == 255) {
+                return Ok(());
+            }
             let upright = ocr.read_line(&img)?;
             let flipped = ocr.read_line(&turned(&img))?;
             let (ru, rf) = (

@@ -154,7 +154,7 @@ fn a_paragraph_holds_its_lines_and_light_print_is_found() {
 #[test]
 fn artwork_and_noise_alone_hold_no_text() {
     let bg = |x: u32, y: u32| {
-        let stripe = (x / 40) % 2 == 0;
+        let stripe = (x / 40).is_multiple_of(2);
         let disc = (x as f32 - 300.0).powi(2) + (y as f32 - 200.0).powi(2) < 80.0f32.powi(2);
         if disc {
             [250, 210, 0]
