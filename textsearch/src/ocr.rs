@@ -4,7 +4,7 @@
 //! An [`Ocr`] engine reads one horizontal line image of dark text on light
 //! paper ([`crate::rectify`]) and returns its words with confidences. Any
 //! engine can be plugged in; amb's own tests use scripted engines, the
-//! `text` example uses [`TesseractOcr`].
+//! `text` example uses `TesseractOcr` (feature `tesseract`).
 
 use image::GrayImage;
 
