@@ -17,14 +17,12 @@ use std::time::Instant;
 use amb_examples::timed::{DeviceClock, Timed};
 use amb_examples::{Args, progress, rig_from_args, write_metrics};
 use amb_homing::home::{ArmHomingConfig, home_arm, robot_indices};
-use amb_homing::measure::HandReference;
 use amb_homing::neck::{NeckConfig, home_neck, record_reference};
 use amb_homing::poseset::{PoseSetConfig, optimise_pose_set};
 use amb_homing::support::{Clearance, PlaneConfig, fit_support_plane};
 use amb_homing::{ExploratorySpace, Guarded};
 use amb_hw::{Actuators, DepthCamera, JointInfo};
 use amb_kinid::robot::{command_all, settle};
-use amb_kinid::{BootstrapConfig, KinematicModel, bootstrap};
 use amb_sim::Sim;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -79,22 +77,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The model and hand reference: loaded from an earlier run (`--model
     // DIR` holding `model.json` and the hand reference), or built now by
     // Chapter 4 on the homed robot and saved under --out for the next run.
-    let (model, hand) = match args.path("model") {
-        Some(from) => {
-            let model =
-                KinematicModel::from_json(&std::fs::read_to_string(from.join("model.json"))?)?;
-            (model, HandReference::load(&from)?)
-        }
-        None => {
-            let t = Instant::now();
-            let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
-            eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
-            let hand = HandReference::from_bootstrap(&boot);
-            std::fs::write(out.join("model.json"), boot.model.to_json()?)?;
-            hand.save(&out)?;
-            (boot.model, hand)
-        }
-    };
+    let (model, hand) = amb_examples::model_from_args_or_bootstrap(&args, &mut sim, &out)?;
     // 5.1.2: where the board appears with the neck at pan 0°, tilt −20°
     // (recorded once, on the homed robot).
     let reference = record_reference(&mut sim, [0.0, -20f64.to_radians()], &neck_config)?;

@@ -47,9 +47,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use amb_examples::{Args, rig_from_args, write_metrics};
-use amb_homing::measure::HandReference;
 use amb_hw::{Actuators, DepthCamera};
-use amb_kinid::{BootstrapConfig, KinematicModel, bootstrap};
 use amb_sim::{ObjectSpec, Sim};
 use amb_textsearch::classify::NaiveBayes;
 use amb_textsearch::explore::{Exploration, ExploreConfig, Explorer, SelfModel, Shot};
@@ -140,21 +138,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let depth_from_zoom = head_from_depth.inverse() * head_from_zoom;
     let mut sim = Sim::new(rig.clone(), &dir)?;
-    let (model, hand) = match args.path("model") {
-        Some(from) => (
-            KinematicModel::from_json(&std::fs::read_to_string(from.join("model.json"))?)?,
-            HandReference::load(&from)?,
-        ),
-        None => {
-            let t = Instant::now();
-            let boot = bootstrap(&mut sim, &BootstrapConfig::default(), &mut |_| {})?;
-            eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
-            let hand = HandReference::from_bootstrap(&boot);
-            std::fs::write(out.join("model.json"), boot.model.to_json()?)?;
-            hand.save(&out)?;
-            (boot.model, hand)
-        }
-    };
+    let (model, hand) = amb_examples::model_from_args_or_bootstrap(&args, &mut sim, &out)?;
     let hand_from_surfels = hand.model_from_hand.inverse();
     let hand_in_hand: Vec<Vec3> = hand
         .model

@@ -28,6 +28,44 @@ pub fn rig_from_args(args: &Args, seed: u64) -> Result<(amb_sim::Rig, PathBuf), 
     Ok((rig, dir))
 }
 
+/// The Chapter 4 self-model: loaded from `--model DIR` (its `model.json`
+/// and hand reference, saved by an earlier run), or built now by
+/// `amb_kinid::bootstrap` on `robot` and saved under `out` for the next run.
+///
+/// # Errors
+/// File, parse and bootstrap errors.
+pub fn model_from_args_or_bootstrap<R: amb_hw::Actuators + amb_hw::DepthCamera + ?Sized>(
+    args: &Args,
+    robot: &mut R,
+    out: &Path,
+) -> Result<
+    (
+        amb_kinid::KinematicModel,
+        amb_homing::measure::HandReference,
+    ),
+    Box<dyn std::error::Error>,
+> {
+    use amb_homing::measure::HandReference;
+    match args.path("model") {
+        Some(from) => {
+            let model = amb_kinid::KinematicModel::from_json(&std::fs::read_to_string(
+                from.join("model.json"),
+            )?)?;
+            Ok((model, HandReference::load(&from)?))
+        }
+        None => {
+            let t = std::time::Instant::now();
+            let boot =
+                amb_kinid::bootstrap(robot, &amb_kinid::BootstrapConfig::default(), &mut |_| {})?;
+            eprintln!("bootstrap {:.1} s", t.elapsed().as_secs_f64());
+            let hand = HandReference::from_bootstrap(&boot);
+            std::fs::write(out.join("model.json"), boot.model.to_json()?)?;
+            hand.save(out)?;
+            Ok((boot.model, hand))
+        }
+    }
+}
+
 /// Parsed `--key value` options and `--flag` switches.
 #[derive(Debug, Clone)]
 pub struct Args {

@@ -317,13 +317,6 @@ impl TextDetector {
         let max_size = letters.iter().map(|l| l.size).fold(0.0f32, f32::max);
         let grid = Grid::new(letters, (c.link_distance * max_size).max(16.0));
         let mut parent: Vec<usize> = (0..letters.len()).collect();
-        fn root(p: &mut [usize], mut i: usize) -> usize {
-            while p[i] != i {
-                p[i] = p[p[i]];
-                i = p[i];
-            }
-            i
-        }
         for (i, a) in letters.iter().enumerate() {
             let [x, y] = a.region.centroid;
             let r = c.link_distance * a.size * c.max_size_ratio;
@@ -470,13 +463,6 @@ impl TextDetector {
         let pad = self.config.padding;
         let n = drafts.len();
         let mut parent: Vec<usize> = (0..n).collect();
-        fn root(p: &mut [usize], mut i: usize) -> usize {
-            while p[i] != i {
-                p[i] = p[p[i]];
-                i = p[i];
-            }
-            i
-        }
         for i in 0..n {
             for j in i + 1..n {
                 if same_paragraph(&drafts[i], &drafts[j]) {
@@ -640,6 +626,15 @@ fn same_paragraph(x: &Draft, y: &Draft) -> bool {
     let overlap_along = a[1].min(x.a[1]) - a[0].max(x.a[0]);
     let gap_across = (p[0] - x.p[1]).max(x.p[0] - p[1]);
     overlap_along > 0.0 && gap_across < 2.2 * hx.max(hy) - hx.max(hy)
+}
+
+/// The root of `i` in the union-find forest `p` (path halving).
+fn root(p: &mut [usize], mut i: usize) -> usize {
+    while p[i] != i {
+        p[i] = p[p[i]];
+        i = p[i];
+    }
+    i
 }
 
 /// Whether two letters may be neighbours in a line.
