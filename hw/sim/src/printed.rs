@@ -79,7 +79,7 @@ pub const MAX_FACE_TEXELS: usize = 6_000_000;
 /// The example objects of `assets/text_objects/` (file stem, JSON),
 /// embedded: household packages like the thesis's test set (7.4, Fig. 7.5)
 /// with invented texts. Load them with [`example_objects`].
-pub const EXAMPLE_OBJECTS: [(&str, &str); 7] = [
+pub const EXAMPLE_OBJECTS: [(&str, &str); 10] = [
     (
         "coffee_cup",
         include_str!("../assets/text_objects/coffee_cup.json"),
@@ -102,6 +102,15 @@ pub const EXAMPLE_OBJECTS: [(&str, &str); 7] = [
         include_str!("../assets/text_objects/magazine.json"),
     ),
     ("peas", include_str!("../assets/text_objects/peas.json")),
+    ("tea", include_str!("../assets/text_objects/tea.json")),
+    (
+        "tomato_soup",
+        include_str!("../assets/text_objects/tomato_soup.json"),
+    ),
+    (
+        "toothpaste",
+        include_str!("../assets/text_objects/toothpaste.json"),
+    ),
 ];
 
 /// The embedded example objects ([`EXAMPLE_OBJECTS`]), parsed and
