@@ -34,10 +34,15 @@
 //! cargo run --release --features tesseract --example text -- --objects my_objects/ --trials 3 --out out/mine
 //! ```
 //!
+//! `--tcz-wide-survey`, `--tcz-no-faces` and `--tcz-no-occlusion` switch
+//! off TCZ's refinements of the thesis one by one (see
+//! [`TextCentringZooming`]'s fields), to measure what each is worth.
+//!
 //! Writes `DIR/metrics.json`, `DIR/report.md` (Tables 7.1 and 7.2 beside
 //! the thesis's) and, per object and strategy, `DIR/<object>_<strategy>.png`:
 //! its last photograph with readable words, the lines drawn (green read
-//! as is, blue read turned, red nothing readable). `AMB_TEXT_SHOTS=DIR2`
+//! as is, blue read turned, red nothing readable; yellow the paragraphs
+//! found in a survey photograph, not read). `AMB_TEXT_SHOTS=DIR2`
 //! saves every photograph of every exploration into DIR2 the same way, and
 //! `AMB_TEXT_RAW=1` the samples without drawing too.
 
@@ -81,20 +86,42 @@ struct Tally {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args = Args::parse(&[
-        ("out", "output folder"),
-        ("seed", "noise and grasp seed (default 0)"),
-        (
-            "objects",
-            "folder of object JSON files (default hw/sim/assets/text_objects)",
-        ),
-        ("trials", "presentations per object (default 10)"),
-        (
-            "model",
-            "folder with model.json and hand_reference.{ply,json} (default: bootstrap now)",
-        ),
-        ("rig", "rig TOML (default: the built-in BERT rig)"),
-    ]);
+    let args = Args::parse_with_flags(
+        &[
+            ("out", "output folder"),
+            ("seed", "noise and grasp seed (default 0)"),
+            (
+                "objects",
+                "folder of object JSON files (default hw/sim/assets/text_objects)",
+            ),
+            ("trials", "presentations per object (default 10)"),
+            (
+                "model",
+                "folder with model.json and hand_reference.{ply,json} (default: bootstrap now)",
+            ),
+            ("rig", "rig TOML (default: the built-in BERT rig)"),
+        ],
+        &[
+            (
+                "tcz-wide-survey",
+                "TCZ surveys at the widest zoom, as the thesis does",
+            ),
+            (
+                "tcz-no-faces",
+                "TCZ places text by the thesis's ray and PCA only",
+            ),
+            (
+                "tcz-no-occlusion",
+                "TCZ ignores the arm on the line of sight",
+            ),
+        ],
+    );
+    let mut tcz = TextCentringZooming {
+        zoom_survey: !args.flag("tcz-wide-survey"),
+        faces_first: !args.flag("tcz-no-faces"),
+        arm_occludes: !args.flag("tcz-no-occlusion"),
+        ..TextCentringZooming::default()
+    };
     let out = args
         .path("out")
         .unwrap_or_else(|| PathBuf::from("out/text"));
@@ -274,7 +301,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let result = ex.move_to(&zero).and_then(|()| match *name {
                     "PP" => PreprogrammedPoses.explore(&mut ex),
                     "PA" => PlanarAlignment.explore(&mut ex),
-                    _ => TextCentringZooming::default().explore(&mut ex),
+                    _ => tcz.explore(&mut ex),
                 });
                 drop(ex);
                 let result: Exploration = result.map_err(|e| {
@@ -553,13 +580,20 @@ fn wait_for_object(
 }
 
 /// Saves a photograph with its detected lines drawn (green: read as is,
-/// blue: read turned, red: nothing readable).
+/// blue: read turned, red: nothing readable; yellow: the paragraphs of a
+/// survey photograph, detected and not read).
 fn save_shot(shot: &Shot, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("AMB_TEXT_RAW").is_some() {
         shot.frame.image.save(path.with_extension("raw.png"))?;
     }
     let mut img: RgbImage = shot.frame.image.clone();
-    for r in &shot.readings {
+    // A survey photograph (detected, not read): its paragraphs in yellow.
+    let surveyed = shot
+        .paragraphs
+        .iter()
+        .filter(|_| shot.readings.is_empty())
+        .map(|p| (p.quad, Rgb([250, 210, 0])));
+    let read = shot.readings.iter().map(|r| {
         let colour = if r.readable.is_empty() {
             Rgb([230, 30, 30])
         } else if r.turned {
@@ -567,8 +601,11 @@ fn save_shot(shot: &Shot, path: &Path) -> Result<(), Box<dyn std::error::Error>>
         } else {
             Rgb([30, 200, 60])
         };
+        (r.quad, colour)
+    });
+    for (quad, colour) in surveyed.chain(read) {
         for i in 0..4 {
-            let (a, b) = (r.quad.corners[i], r.quad.corners[(i + 1) % 4]);
+            let (a, b) = (quad.corners[i], quad.corners[(i + 1) % 4]);
             for t in 0..3 {
                 let o = t as f32 - 1.0;
                 imageproc::drawing::draw_line_segment_mut(

@@ -17,8 +17,11 @@
 //!   the object (≥ λ_r points), the most oblique turned to face the camera
 //!   by the wrist (eq. 7.2) and gazed at; widest zoom.
 //! - [`TextCentringZooming`] (TCZ, 7.3.2.3): at each PP pose, quadrilaterals
-//!   found at the widest zoom; for each a plane under it (a ray into the
-//!   cloud, λ_ray, and PCA; or the thesis's fallback), a pose that faces
+//!   found in a survey photograph (by default at the most zoomed level
+//!   that still holds the whole object; the thesis used the widest); for
+//!   each a plane under it (by default the object's RANSAC face that the
+//!   ray from its centre meets; else, as the thesis does, a ray into the
+//!   cloud, λ_ray, and PCA; else the thesis's fallback), a pose that faces
 //!   and centres it and the largest zoom that holds it; the fewest of these
 //!   (pose, zoom) pairs that see every quadrilateral, by greedy set cover
 //!   ([`crate::cover`]); each visited and read.
@@ -33,10 +36,10 @@ use glam::{DAffine3, DVec3, Vec2, Vec3};
 use crate::TextError;
 use crate::cover::greedy_cover;
 use crate::detect::{DetectConfig, Paragraph, TextDetector};
-use crate::filter::{FilterConfig, ObjectFilter};
+use crate::filter::{FilterConfig, ObjectFilter, arm_capsules, sight_blocked};
 use crate::gaze::{GazeConfig, align, gaze, zoom_from_hand};
 use crate::ocr::Ocr;
-use crate::plane::{Plane, RansacConfig, plane_under_ray, ransac_planes};
+use crate::plane::{Plane, RansacConfig, face_under_ray, plane_under_ray, ransac_planes};
 use crate::quad::Quad;
 use crate::read::{LineReading, ReadConfig, read_lines};
 use crate::spell::Speller;
@@ -438,13 +441,17 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
 
 /// Where the held object is in a photograph: the cells of a coarse grid
 /// over the image that its points (depth camera frame) project into,
-/// grown by one cell. The cell is 8 depth-camera pixels' footprint, so the
-/// sparse projection of the depth image covers the object without holes.
+/// grown by one cell, and the convex hull of those projections. The cell
+/// is 8 depth-camera pixels' footprint, so the sparse projection of the
+/// depth image covers the object without holes. The hull adds the faces
+/// the zoom camera sees but the depth camera, 6 cm away, sees edge-on or
+/// not at all: without it their text is dropped.
 struct ObjectMask {
     cell: f32,
     cols: usize,
     rows: usize,
     on: Vec<bool>,
+    hull: Vec<[f64; 2]>,
 }
 
 impl ObjectMask {
@@ -454,15 +461,34 @@ impl ObjectMask {
         let rows = (k.height as f32 / cell).ceil() as usize + 1;
         let mut hit = vec![false; cols * rows];
         let zoom_from_depth = depth_from_zoom.inverse();
+        let mut projected: Vec<imageproc::point::Point<i32>> = Vec::new();
         for p in points {
             let z = zoom_from_depth.transform_point3(p.as_dvec3()).as_vec3();
-            if let Some(px) = k.project(z)
-                && k.contains(px)
-            {
-                let (c, r) = ((px.x / cell) as usize, (px.y / cell) as usize);
-                hit[r.min(rows - 1) * cols + c.min(cols - 1)] = true;
+            if let Some(px) = k.project(z) {
+                if px.x.abs() < 1e6 && px.y.abs() < 1e6 {
+                    projected.push(imageproc::point::Point::new(
+                        px.x.round() as i32,
+                        px.y.round() as i32,
+                    ));
+                }
+                if k.contains(px) {
+                    let (c, r) = ((px.x / cell) as usize, (px.y / cell) as usize);
+                    hit[r.min(rows - 1) * cols + c.min(cols - 1)] = true;
+                }
             }
         }
+        // Distinct points only: imageproc's Graham scan orders equal
+        // points inconsistently.
+        projected.sort_by_key(|p| (p.x, p.y));
+        projected.dedup();
+        let hull = if projected.len() >= 3 {
+            imageproc::geometry::convex_hull(projected)
+                .into_iter()
+                .map(|p| [f64::from(p.x), f64::from(p.y)])
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mut on = hit.clone();
         for r in 0..rows {
             for c in 0..cols {
@@ -490,16 +516,44 @@ impl ObjectMask {
             cols,
             rows,
             on,
+            hull,
         }
     }
 
     fn contains(&self, p: [f32; 2]) -> bool {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return false;
+        }
+        self.in_cells(p) || in_convex(&self.hull, [f64::from(p[0]), f64::from(p[1])])
+    }
+
+    fn in_cells(&self, p: [f32; 2]) -> bool {
         if !(p[0] >= 0.0 && p[1] >= 0.0) {
             return false;
         }
         let (c, r) = ((p[0] / self.cell) as usize, (p[1] / self.cell) as usize);
         c < self.cols && r < self.rows && self.on[r * self.cols + c]
     }
+}
+
+/// Whether `p` is inside or on the convex polygon `hull` (vertices in
+/// order, either way round); never for fewer than 3 vertices.
+fn in_convex(hull: &[[f64; 2]], p: [f64; 2]) -> bool {
+    if hull.len() < 3 {
+        return false;
+    }
+    let mut sign = 0.0f64;
+    for (i, a) in hull.iter().enumerate() {
+        let b = hull[(i + 1) % hull.len()];
+        let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+        if cross != 0.0 {
+            if sign != 0.0 && cross.signum() != sign {
+                return false;
+            }
+            sign = cross.signum();
+        }
+    }
+    true
 }
 
 /// Checks `q` against the model's joint limits.
@@ -643,15 +697,108 @@ fn gaze_or_stay<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
 }
 
 /// TCZ (7.3.2.3); see the module docs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct TextCentringZooming {
-    /// Also read the widest-zoom survey photographs (the thesis only
-    /// detects in them). They are taken anyway, so this costs OCR time,
-    /// not photographs. Off by default: on the example objects it added no
-    /// correct word that the zoomed views missed, and some wrong ones
-    /// (crackers, one presentation: recall 0.76 either way, precision 0.92
-    /// without, 0.85 with).
+    /// Also read the survey photographs (the thesis only detects in them).
+    /// They are taken anyway, so this costs OCR time, not photographs. Off
+    /// by default: on the example objects it added no correct word that
+    /// the zoomed views missed, and some wrong ones (crackers, one
+    /// presentation: recall 0.76 either way, precision 0.92 without, 0.85
+    /// with).
     pub read_survey: bool,
+    /// Survey each pose at the most zoomed level whose image still holds
+    /// the whole object, judged from its depth points (at least
+    /// `survey_fraction` of them inside `fit_fraction` of the image),
+    /// instead of at the widest zoom as the thesis does. The object fills
+    /// more of the survey photograph, so text too small to detect at the
+    /// widest zoom is found and planned. Default on.
+    pub zoom_survey: bool,
+    /// Share of the object's points the survey photograph must hold when
+    /// `zoom_survey` is on, in (0, 1]. Default 0.98 (stray points at the
+    /// filter's edges do not force the widest zoom).
+    pub survey_fraction: f32,
+    /// Place each quadrilateral on the object's RANSAC face that its
+    /// centre ray meets ([`crate::plane::face_under_ray`]) before trying
+    /// the thesis's PCA of a `lambda_ray` ball round the ray's hit, which
+    /// near an edge mixes two faces' normals and turns the wrong face to
+    /// the camera. Default on.
+    pub faces_first: bool,
+    /// Reject views in which the arm model lies on the line of sight to a
+    /// quadrilateral ([`crate::filter::sight_blocked`]). Default on.
+    pub arm_occludes: bool,
+}
+
+impl Default for TextCentringZooming {
+    fn default() -> Self {
+        Self {
+            read_survey: false,
+            zoom_survey: true,
+            survey_fraction: 0.98,
+            faces_first: true,
+            arm_occludes: true,
+        }
+    }
+}
+
+/// The survey level for `points` (depth camera frame) seen from where the
+/// robot stands: see [`tightest_level_holding`].
+fn survey_level<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+    ex: &mut Explorer<'_, R, Z>,
+    points: &[Vec3],
+    fraction: f32,
+) -> Result<usize, TextError> {
+    let zoom_from_depth = ex.me.depth_from_zoom.inverse();
+    let in_zoom: Vec<DVec3> = points
+        .iter()
+        .map(|p| zoom_from_depth.transform_point3(p.as_dvec3()))
+        .collect();
+    let levels = (0..ex.zoom.zoom_levels().len())
+        .map(|z| ex.intrinsics(z))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(tightest_level_holding(
+        &in_zoom,
+        &levels,
+        ex.cfg.fit_fraction,
+        fraction,
+    ))
+}
+
+/// The most zoomed of `levels` (intrinsics, widest first) at which at
+/// least `fraction` of `points` (zoom camera frame, metres) project inside
+/// the central `fit_fraction` of the image; 0 (the widest) when none does
+/// or there are no points.
+fn tightest_level_holding(
+    points: &[DVec3],
+    levels: &[Intrinsics],
+    fit_fraction: f32,
+    fraction: f32,
+) -> usize {
+    if points.is_empty() {
+        return 0;
+    }
+    let need = (f64::from(fraction) * points.len() as f64).ceil() as usize;
+    let f = f64::from(fit_fraction);
+    for (level, k) in levels.iter().enumerate().skip(1).rev() {
+        let (cx, cy) = (
+            0.5 * f64::from(k.width) - 0.5,
+            0.5 * f64::from(k.height) - 0.5,
+        );
+        let (hw, hh) = (0.5 * f64::from(k.width) * f, 0.5 * f64::from(k.height) * f);
+        let inside = points
+            .iter()
+            .filter(|x| {
+                x.z > 0.0 && {
+                    let u = f64::from(k.fx) * x.x / x.z + f64::from(k.cx);
+                    let v = f64::from(k.fy) * x.y / x.z + f64::from(k.cy);
+                    (u - cx).abs() <= hw && (v - cy).abs() <= hh
+                }
+            })
+            .count();
+        if inside >= need {
+            return level;
+        }
+    }
+    0
 }
 
 /// A quadrilateral placed on the object, hand frame.
@@ -673,20 +820,36 @@ impl Strategy for TextCentringZooming {
     ) -> Result<Exploration, TextError> {
         let mut shots = Vec::new();
         let mut notes = Vec::new();
+        if !(self.survey_fraction > 0.0 && self.survey_fraction <= 1.0) {
+            return Err(TextError::InvalidConfig {
+                field: "TextCentringZooming::survey_fraction".into(),
+                reason: format!("{} is not in (0, 1]", self.survey_fraction),
+            });
+        }
         let mut planned = 0;
         let levels = ex.zoom.zoom_levels().len();
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
             let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
-            let shot = ex.photograph(0, self.read_survey)?;
+            let points = ex.object_points()?;
+            let survey = if self.zoom_survey {
+                survey_level(ex, &points, self.survey_fraction)?
+            } else {
+                0
+            };
+            let shot = ex.photograph(survey, self.read_survey)?;
             let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
             shots.push(shot);
             if quads.is_empty() {
                 continue;
             }
-            let points = ex.object_points()?;
-            let k0 = ex.intrinsics(0)?;
+            let k0 = ex.intrinsics(survey)?;
             let hand_from_depth = ex.hand_from_depth(&q0)?;
+            let faces = if self.faces_first {
+                ransac_planes(&points, &ex.cfg.ransac)?
+            } else {
+                Vec::new()
+            };
             let placed: Vec<PlacedQuad> = quads
                 .iter()
                 .map(|q| {
@@ -696,6 +859,7 @@ impl Strategy for TextCentringZooming {
                         &ex.me.depth_from_zoom,
                         &hand_from_depth,
                         &points,
+                        &faces,
                         ex.cfg,
                     )
                 })
@@ -719,7 +883,15 @@ impl Strategy for TextCentringZooming {
                 let mut best = None;
                 for z in 0..levels {
                     let k = ex.intrinsics(z)?;
-                    if sees(&ex.me.model, &ex.me.depth_from_zoom, &k, &q, p, ex.cfg)? {
+                    if sees(
+                        &ex.me.model,
+                        &ex.me.depth_from_zoom,
+                        &k,
+                        &q,
+                        p,
+                        ex.cfg,
+                        self.arm_occludes,
+                    )? {
                         best = Some(z);
                     }
                 }
@@ -734,7 +906,15 @@ impl Strategy for TextCentringZooming {
                 let k = ex.intrinsics(v.zoom)?;
                 let mut set = Vec::new();
                 for (i, p) in placed.iter().enumerate() {
-                    if sees(&ex.me.model, &ex.me.depth_from_zoom, &k, &v.q, p, ex.cfg)? {
+                    if sees(
+                        &ex.me.model,
+                        &ex.me.depth_from_zoom,
+                        &k,
+                        &v.q,
+                        p,
+                        ex.cfg,
+                        self.arm_occludes,
+                    )? {
                         set.push(i);
                     }
                 }
@@ -755,16 +935,19 @@ impl Strategy for TextCentringZooming {
     }
 }
 
-/// The plane under `quad` (a ray from the zoom camera through its centre
-/// into the object's points, PCA within λ_ray), or the thesis's fallback
-/// (a plane facing the camera at the hand's depth); its corners are the
-/// image corners' rays cut by that plane. Returned in the hand frame.
+/// The plane under `quad`: the face of `faces` that a ray from the zoom
+/// camera through its centre meets, else (the thesis) PCA within λ_ray of
+/// that ray's hit on the object's points, else the thesis's fallback (a
+/// plane facing the camera at the hand's depth); its corners are the image
+/// corners' rays cut by that plane. Returned in the hand frame.
+#[allow(clippy::too_many_arguments)]
 fn place_quad(
     quad: &Quad,
     k: &Intrinsics,
     depth_from_zoom: &DAffine3,
     hand_from_depth: &DAffine3,
     points: &[Vec3],
+    faces: &[Plane],
     cfg: &ExploreConfig,
 ) -> PlacedQuad {
     let origin = depth_from_zoom.translation.as_vec3();
@@ -773,13 +956,24 @@ fn place_quad(
         depth_from_zoom.transform_vector3(d.as_dvec3()).as_vec3()
     };
     let centre_ray = ray(quad.centre());
-    let plane = plane_under_ray(
+    let plane = face_under_ray(
+        faces,
         points,
         origin,
         centre_ray,
         cfg.lambda_ray_m,
+        cfg.ransac.inlier_m,
         cfg.min_ray_points,
     )
+    .or_else(|| {
+        plane_under_ray(
+            points,
+            origin,
+            centre_ray,
+            cfg.lambda_ray_m,
+            cfg.min_ray_points,
+        )
+    })
     .unwrap_or_else(|| {
         // Fallback: at the hand's depth, facing the zoom camera.
         let hand_depth = hand_from_depth.inverse().translation.z as f32;
@@ -813,7 +1007,11 @@ fn place_quad(
 
 /// Whether the zoom camera at `q` with intrinsics `k` sees all of `p`
 /// (corners inside `fit_fraction` of the image) facing it within
-/// `max_view_angle`.
+/// `max_view_angle`, and, if `arm_occludes`, with no capsule of the arm
+/// (all but the last, which ends at the hand;
+/// [`crate::filter::arm_capsules`] at the filter's arm radius) on the line
+/// of sight to its centre or a corner.
+#[allow(clippy::too_many_arguments)]
 fn sees(
     model: &KinematicModel,
     depth_from_zoom: &DAffine3,
@@ -821,12 +1019,16 @@ fn sees(
     q: &[f64],
     p: &PlacedQuad,
     cfg: &ExploreConfig,
+    arm_occludes: bool,
 ) -> Result<bool, TextError> {
     let zoom_from_hand = zoom_from_hand(model, depth_from_zoom, q)?;
     let n = zoom_from_hand.transform_vector3(p.normal);
     let c = zoom_from_hand.transform_point3(p.centre);
     // Facing: the normal points back along the viewing ray.
     if c.z <= 0.0 || -n.dot(c.normalize()) < f64::from(cfg.max_view_angle.cos()) {
+        return Ok(false);
+    }
+    if arm_occludes && arm_blocks(model, depth_from_zoom, q, p, cfg.filter.arm_radius_m)? {
         return Ok(false);
     }
     let f = f64::from(cfg.fit_fraction);
@@ -846,4 +1048,112 @@ fn sees(
         );
         (u - cx).abs() <= hw && (v - cy).abs() <= hh
     }))
+}
+
+/// Whether the arm at `q` (its capsules but the last, which ends at the
+/// hand, of `radius`; [`arm_capsules`]) cuts a line of sight from the zoom
+/// camera to `p`'s centre or corners ([`sight_blocked`]).
+fn arm_blocks(
+    model: &KinematicModel,
+    depth_from_zoom: &DAffine3,
+    q: &[f64],
+    p: &PlacedQuad,
+    radius: f32,
+) -> Result<bool, TextError> {
+    let capsules = arm_capsules(model, q, radius)?;
+    let Some((_, arm)) = capsules.split_last() else {
+        return Ok(false);
+    };
+    let depth_from_hand = model
+        .forward(q)
+        .map_err(|e| TextError::InvalidInput(format!("arm pose: {e}")))?;
+    let targets: Vec<Vec3> = std::iter::once(p.centre)
+        .chain(p.corners)
+        .map(|x| depth_from_hand.transform_point3(x).as_vec3())
+        .collect();
+    Ok(sight_blocked(
+        arm,
+        depth_from_zoom.translation.as_vec3(),
+        &targets,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn levels() -> Vec<Intrinsics> {
+        let base = Intrinsics {
+            width: 2048,
+            height: 1536,
+            fx: 2196.0,
+            fy: 2196.0,
+            cx: 1023.5,
+            cy: 767.5,
+        };
+        [1.0, 1.7, 2.9, 5.0].map(|m| base.zoomed(m)).to_vec()
+    }
+
+    /// A square object `half` metres across each way, `depth` ahead, off
+    /// the optical axis by `offset` along x.
+    fn object(half: f64, depth: f64, offset: f64) -> Vec<DVec3> {
+        let mut pts = Vec::new();
+        for i in -10..=10 {
+            for j in -10..=10 {
+                let (x, y) = (f64::from(i) / 10.0 * half, f64::from(j) / 10.0 * half);
+                pts.push(DVec3::new(offset + x, y, depth));
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn points_inside_a_convex_hull_either_way_round() {
+        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let mut reversed = square;
+        reversed.reverse();
+        for hull in [&square[..], &reversed[..]] {
+            assert!(in_convex(hull, [5.0, 5.0]));
+            assert!(in_convex(hull, [10.0, 3.0]), "on an edge");
+            assert!(!in_convex(hull, [11.0, 5.0]));
+            assert!(!in_convex(hull, [-0.1, -0.1]));
+        }
+        assert!(!in_convex(&square[..2], [5.0, 0.0]));
+    }
+
+    #[test]
+    fn the_survey_zooms_as_far_as_the_object_still_fits() {
+        let ks = levels();
+        // 10 cm across at 0.5 m: 439 px at level 0, 2196 px at level 3
+        // (too wide for 0.9 of 1536), 1274 px at level 2 (fits).
+        assert_eq!(
+            tightest_level_holding(&object(0.05, 0.5, 0.0), &ks, 0.9, 1.0),
+            2
+        );
+        // A small object fits even the tightest zoom.
+        assert_eq!(
+            tightest_level_holding(&object(0.01, 0.5, 0.0), &ks, 0.9, 1.0),
+            3
+        );
+        // A large one only the widest.
+        assert_eq!(
+            tightest_level_holding(&object(0.2, 0.5, 0.0), &ks, 0.9, 1.0),
+            0
+        );
+        // 10 cm off the axis, the small object leaves the two tightest
+        // zooms' views (their fitting half-widths at 0.5 m are 4.2 and
+        // 7.2 cm) but not level 1's (12.3 cm).
+        assert_eq!(
+            tightest_level_holding(&object(0.01, 0.5, 0.1), &ks, 0.9, 1.0),
+            1
+        );
+        // Nothing seen: the widest zoom.
+        assert_eq!(tightest_level_holding(&[], &ks, 0.9, 1.0), 0);
+        // A few stray points behind the camera do not force the widest
+        // zoom when the fraction allows for them.
+        let mut pts = object(0.01, 0.5, 0.0);
+        pts.extend([DVec3::new(0.0, 0.0, -1.0); 5]);
+        assert_eq!(tightest_level_holding(&pts, &ks, 0.9, 1.0), 0);
+        assert_eq!(tightest_level_holding(&pts, &ks, 0.9, 0.98), 3);
+    }
 }

@@ -32,7 +32,7 @@ use std::collections::HashMap;
 use amb_kinid::{ChainSide, KinematicModel};
 use amb_surfel::OrganisedCloud;
 use glam::{DAffine3, DVec3, Vec3};
-use parry3d::query::PointQuery;
+use parry3d::query::{PointQuery, Ray, RayCast};
 use parry3d::shape::Capsule;
 
 use crate::TextError;
@@ -132,6 +132,28 @@ pub fn arm_capsules(
             radius,
         })
         .collect())
+}
+
+/// Whether any of `capsules` cuts a line of sight from `eye` to one of
+/// `targets` (all in one frame, metres), short of the last centimetre
+/// before the target (so a target on a surface the arm touches is not
+/// hidden by it). Used to reject views in which the arm hides the text.
+pub fn sight_blocked(capsules: &[ArmCapsule], eye: Vec3, targets: &[Vec3]) -> bool {
+    let shapes: Vec<Capsule> = capsules
+        .iter()
+        .map(|c| Capsule::new(c.a, c.b, c.radius))
+        .collect();
+    targets.iter().any(|x| {
+        let d = *x - eye;
+        let len = d.length();
+        if !(len > 0.01) {
+            return false;
+        }
+        let ray = Ray::new(eye, d / len);
+        shapes
+            .iter()
+            .any(|s| s.intersects_local_ray(&ray, len - 0.01))
+    })
 }
 
 /// The midpoint of the shortest segment between two lines (or, for
@@ -400,5 +422,29 @@ mod tests {
         let touching = filter.touching_hand(&points, kept);
         assert_eq!(touching.len(), object.len(), "{}", touching.len());
         assert!(touching.iter().all(|&i| i < object.len()));
+    }
+
+    #[test]
+    fn a_forearm_between_the_eye_and_the_text_blocks_the_view() {
+        // A forearm along x, 5 cm radius, 40 cm ahead; text 60 cm ahead.
+        let forearm = [ArmCapsule {
+            a: Vec3::new(-0.2, 0.0, 0.4),
+            b: Vec3::new(0.05, 0.0, 0.4),
+            radius: 0.05,
+        }];
+        let behind = [Vec3::new(0.0, 0.0, 0.6)];
+        assert!(sight_blocked(&forearm, Vec3::ZERO, &behind));
+        // Text off to the side of the forearm's end is seen.
+        let beside = [Vec3::new(0.2, 0.0, 0.6)];
+        assert!(!sight_blocked(&forearm, Vec3::ZERO, &beside));
+        // One hidden corner of several is enough.
+        assert!(sight_blocked(&forearm, Vec3::ZERO, &[beside[0], behind[0]]));
+        // A point 5 mm into the forearm (text on what it touches, within
+        // the last centimetre) is not hidden by it; nothing to see is
+        // never blocked.
+        let on_surface = [Vec3::new(0.0, 0.0, 0.355)];
+        assert!(!sight_blocked(&forearm, Vec3::ZERO, &on_surface));
+        assert!(!sight_blocked(&forearm, Vec3::ZERO, &[]));
+        assert!(!sight_blocked(&[], Vec3::ZERO, &behind));
     }
 }

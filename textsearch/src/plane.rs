@@ -199,6 +199,78 @@ pub fn plane_under_ray(
     pca_plane(&near).map(|p| Plane { point: *hit, ..p })
 }
 
+/// Where a text quadrilateral lies, among the object's `planes` (its
+/// RANSAC faces, [`ransac_planes`]): the first plane along the ray from
+/// `origin` along `direction` (camera frame) whose surface is there, i.e.
+/// at least `min_points` of `points` belong to it (it is the nearest face
+/// to them, within `inlier_m`) and lie within `lambda_ray` of where the
+/// ray cuts it, centred on the cut
+/// (their mean within `lambda_ray / 2` of it: the cut is inside the face,
+/// not beside its edge). The plane's point is moved to that cut. `None`
+/// when the ray meets no supported face.
+///
+/// Near an edge this gives the face the ray meets, where PCA of a
+/// `lambda_ray` ball ([`plane_under_ray`]) mixes the two faces' normals.
+pub fn face_under_ray(
+    planes: &[Plane],
+    points: &[Vec3],
+    origin: Vec3,
+    direction: Vec3,
+    lambda_ray: f32,
+    inlier_m: f32,
+    min_points: usize,
+) -> Option<Plane> {
+    let d = direction.try_normalize()?;
+    // Each point belongs to its nearest face, if any is within inlier_m.
+    let owner: Vec<Option<usize>> = points
+        .iter()
+        .map(|p| {
+            planes
+                .iter()
+                .enumerate()
+                .map(|(i, f)| (i, (*p - f.point).dot(f.normal).abs()))
+                .filter(|(_, e)| *e <= inlier_m)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        })
+        .collect();
+    planes
+        .iter()
+        .enumerate()
+        .filter_map(|(i, plane)| {
+            let den = d.dot(plane.normal);
+            if den.abs() < 1e-6 {
+                return None;
+            }
+            let t = (plane.point - origin).dot(plane.normal) / den;
+            if !(t > 0.0) {
+                return None;
+            }
+            let cut = origin + t * d;
+            let (support, sum) = points
+                .iter()
+                .zip(&owner)
+                .filter(|(p, o)| {
+                    **o == Some(i) && (**p - cut).length_squared() <= lambda_ray * lambda_ray
+                })
+                .map(|(p, _)| p)
+                .fold((0usize, Vec3::ZERO), |(n, s), p| (n + 1, s + *p));
+            // Inside the face, not just beside it: its points round the
+            // cut are centred on it.
+            let inside = support >= min_points.max(1)
+                && (sum / support as f32 - cut).length() <= 0.5 * lambda_ray;
+            inside.then_some((
+                t,
+                Plane {
+                    point: cut,
+                    ..*plane
+                },
+            ))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, p)| p)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,5 +344,45 @@ mod tests {
             .map(|k| Vec3::new(0.01 * k as f32, 0.0, 0.5))
             .collect();
         assert!(pca_plane(&line).is_none());
+    }
+
+    #[test]
+    fn near_an_edge_the_face_the_ray_meets_is_chosen_whole() {
+        // A box edge along y at x = 0: a face seen head on (x < 0) and a
+        // side turned 70° away (x > 0), 2 mm grids.
+        let a = 70f32.to_radians();
+        let side_u = Vec3::new(a.cos(), 0.0, a.sin());
+        let corner = Vec3::new(0.0, 0.0, 0.5);
+        let mut pts = Vec::new();
+        for i in 1..40 {
+            for j in -20..20 {
+                let (s, y) = (0.002 * i as f32, 0.002 * j as f32);
+                pts.push(corner + Vec3::new(-s, y, 0.0));
+                pts.push(corner + s * side_u + Vec3::new(0.0, y, 0.0));
+            }
+        }
+        let planes = ransac_planes(&pts, &RansacConfig::default()).unwrap();
+        assert_eq!(planes.len(), 2, "{planes:?}");
+        // A ray onto the side 8 mm from the edge, which passes 5 mm from
+        // the front face's last points.
+        let target = corner + 0.008 * side_u;
+        let side_normal = Vec3::new(-a.sin(), 0.0, a.cos()).normalize();
+        let side_normal = if side_normal.dot(target) > 0.0 {
+            -side_normal
+        } else {
+            side_normal
+        };
+        let face = face_under_ray(&planes, &pts, Vec3::ZERO, target, 0.01, 0.004, 5).unwrap();
+        let err = face.normal.angle_between(side_normal).to_degrees();
+        assert!(err < 1.0, "face normal off by {err}°");
+        assert!((face.point - target).length() < 1e-3, "{:?}", face.point);
+        // PCA of the 1 cm ball round the hit mixes in the front face.
+        let ball = plane_under_ray(&pts, Vec3::ZERO, target, 0.01, 5).unwrap();
+        let mixed = ball.normal.angle_between(side_normal).to_degrees();
+        assert!(mixed > 10.0, "PCA normal off by only {mixed}°");
+        // A ray past the object meets no face.
+        let past = corner + Vec3::new(0.0, 0.2, 0.0);
+        assert!(face_under_ray(&planes, &pts, Vec3::ZERO, past, 0.01, 0.004, 5).is_none());
+        assert!(face_under_ray(&[], &pts, Vec3::ZERO, target, 0.01, 0.004, 5).is_none());
     }
 }

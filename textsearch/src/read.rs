@@ -7,7 +7,9 @@
 //! length) is kept and the other dropped, because an upside-down line read
 //! the wrong way round gives garbage in which short dictionary words turn
 //! up by chance, costing precision (set [`ReadConfig::keep_both`] for the
-//! thesis's behaviour). An OCR failure on a line is recorded in that
+//! thesis's behaviour). A line whose upright reading is already wholly
+//! readable and confident ([`ReadConfig::accept_upright_confidence`]) is
+//! not read turned. An OCR failure on a line is recorded in that
 //! line's [`LineReading::error`] and the other lines are still read.
 
 use image::GrayImage;
@@ -35,6 +37,13 @@ pub struct ReadConfig {
     /// Binarise each line at its letters' ink level ([`crate::rectify`]);
     /// otherwise only its contrast is stretched.
     pub binarise: bool,
+    /// Skip reading a line turned when its upright reading is already
+    /// convincing: at least one word, every word readable, every
+    /// confidence at least this (0–100). The turned reading of a line the
+    /// right way up is garbage that cannot win, so this saves an OCR call
+    /// on about half the lines without changing what is kept. Above 100
+    /// never skips (the thesis: always both). Ignored with `keep_both`.
+    pub accept_upright_confidence: f32,
 }
 
 impl Default for ReadConfig {
@@ -45,6 +54,7 @@ impl Default for ReadConfig {
             min_confidence: 50.0,
             keep_both: false,
             binarise: true,
+            accept_upright_confidence: 85.0,
         }
     }
 }
@@ -125,11 +135,19 @@ pub fn read_lines(
                 return Ok(());
             }
             let upright = ocr.read_line(&img)?;
+            let ru = readable(&upright, speller, cfg);
+            let convincing = !cfg.keep_both
+                && !upright.is_empty()
+                && ru.len() == upright.len()
+                && upright
+                    .iter()
+                    .all(|w| w.confidence >= cfg.accept_upright_confidence);
+            if convincing {
+                (reading.words, reading.readable) = (upright, ru);
+                return Ok(());
+            }
             let flipped = ocr.read_line(&turned(&img))?;
-            let (ru, rf) = (
-                readable(&upright, speller, cfg),
-                readable(&flipped, speller, cfg),
-            );
+            let rf = readable(&flipped, speller, cfg);
             let letters = |r: &[String]| r.iter().map(|w| w.chars().count()).sum::<usize>();
             if cfg.keep_both {
                 reading.words = upright.into_iter().chain(flipped).collect();

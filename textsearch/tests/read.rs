@@ -89,19 +89,36 @@ fn lines_of(angle_deg: f32) -> (GrayImage, Vec<amb_textsearch::TextLine>) {
 #[test]
 fn the_better_reading_is_kept_whichever_way_up_the_line_is() {
     let speller = WordList::new(["porridge", "oats", "is"]);
+    let always_both = ReadConfig {
+        accept_upright_confidence: 101.0,
+        ..ReadConfig::default()
+    };
+    let mut skipped = 0;
     for angle in [0.0, 180.0, 90.0, -90.0] {
-        let (grey, lines) = lines_of(angle);
-        let mut ocr = UprightOnly { calls: 0 };
-        let r = read_lines(&grey, &lines, &mut ocr, &speller, &ReadConfig::default()).unwrap();
-        assert_eq!(ocr.calls, 2, "read as is and turned");
-        assert_eq!(r.len(), 1);
-        assert_eq!(
-            r[0].readable,
-            vec!["porridge", "oats"],
-            "at {angle}°: {r:?}"
-        );
-        assert!(r[0].error.is_none());
+        for cfg in [ReadConfig::default(), always_both.clone()] {
+            let (grey, lines) = lines_of(angle);
+            let mut ocr = UprightOnly { calls: 0 };
+            let r = read_lines(&grey, &lines, &mut ocr, &speller, &cfg).unwrap();
+            assert_eq!(r.len(), 1);
+            assert_eq!(
+                r[0].readable,
+                vec!["porridge", "oats"],
+                "at {angle}°: {r:?}"
+            );
+            assert!(r[0].error.is_none());
+            // A convincing upright reading (every word spelt, confidence
+            // ≥ 85) is not read turned; anything else is read both ways.
+            let expected = if r[0].turned || cfg.accept_upright_confidence > 100.0 {
+                2
+            } else {
+                1
+            };
+            assert_eq!(ocr.calls, expected, "at {angle}°, {cfg:?}");
+            skipped += 2 - ocr.calls;
+        }
     }
+    // Some of the four angles come out of rectification upright, some not.
+    assert!((1..4).contains(&skipped), "{skipped}");
 }
 
 #[test]
