@@ -234,6 +234,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut tallies: BTreeMap<(String, &str), Tally> = BTreeMap::new();
     let mut confusion: BTreeMap<(String, String), usize> = BTreeMap::new();
     let mut faults = 0usize;
+    let mut unseen = 0usize;
     let bar = amb_examples::progress((specs.len() * trials) as u64, "presentations");
     for spec in &specs {
         let built = std::sync::Arc::new(spec.build()?);
@@ -267,20 +268,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let world_from_hand = gt.world_from_link(&rig.hand_link).ok_or("no hand link")?;
             let camera_from_hand = world_from_camera.inverse() * world_from_hand;
             // (A grasp the simulated hand cannot close on, e.g. a long box
-            // held by its end, is offered again another way.)
-            let mut hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
-            for _ in 0..50 {
-                if built_reaches(&built, &hand_from_object) {
+            // held by its end, is offered again another way; so is one the
+            // depth filter does not see, e.g. a small box held edge-on
+            // behind the fingers.)
+            let mut hand_from_object = DAffine3::IDENTITY;
+            let mut seen = false;
+            for _ in 0..5 {
+                hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+                for _ in 0..50 {
+                    if built_reaches(&built, &hand_from_object) {
+                        break;
+                    }
+                    hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+                }
+                sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
+                // The depth filter sees something nearer than λ_depth that
+                // is not the robot.
+                seen = wait_for_object(&mut sim, &me, &cfg)?;
+                if seen {
                     break;
                 }
-                hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+                unseen += 1;
+                eprintln!("{} trial {trial}: not seen; presented again", spec.name);
             }
-            sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
-            // The depth filter sees something nearer than λ_depth that is
-            // not the robot.
-            let seen = wait_for_object(&mut sim, &me, &cfg)?;
             if !seen {
-                return Err(format!("{}: the presented object was not seen", spec.name).into());
+                return Err(format!(
+                    "{}: the presented object was not seen in 5 presentations",
+                    spec.name
+                )
+                .into());
             }
             // The recorded reach (the hand is already there) and the grasp.
             sim.grasp_presented(hand_from_object)?;
@@ -469,7 +485,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "\nAccuracy {:.1}% (thesis: 97/100). TCZ needed {images_per_quad_tcz:.2} zoomed images per detected quadrilateral.\n",
         100.0 * accuracy
     )?;
-    writeln!(report, "Compute {compute_s:.0} s; faults {faults}.")?;
+    writeln!(
+        report,
+        "Compute {compute_s:.0} s; faults {faults}; presentations not seen by the depth filter and offered again: {unseen}."
+    )?;
     std::fs::write(out.join("report.md"), &report)?;
     eprintln!("{report}");
     write_metrics(
@@ -485,6 +504,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "classification_accuracy": accuracy,
             "per_object": per_object,
             "faults": faults,
+            "presentations_unseen": unseen,
             "compute_s": compute_s,
         }),
     )?;
