@@ -40,7 +40,7 @@ use crate::filter::{FilterConfig, ObjectFilter, arm_capsules, sight_blocked};
 use crate::gaze::{GazeConfig, align, gaze, zoom_from_hand};
 use crate::ocr::Ocr;
 use crate::plane::{Plane, RansacConfig, face_under_ray, plane_under_ray, ransac_planes};
-use crate::quad::Quad;
+use crate::quad::{Quad, in_convex_polygon};
 use crate::read::{LineReading, ReadConfig, read_lines};
 use crate::spell::Speller;
 
@@ -524,7 +524,7 @@ impl ObjectMask {
         if !(p[0].is_finite() && p[1].is_finite()) {
             return false;
         }
-        self.in_cells(p) || in_convex(&self.hull, [f64::from(p[0]), f64::from(p[1])])
+        self.in_cells(p) || in_convex_polygon(&self.hull, [f64::from(p[0]), f64::from(p[1])])
     }
 
     fn in_cells(&self, p: [f32; 2]) -> bool {
@@ -534,26 +534,6 @@ impl ObjectMask {
         let (c, r) = ((p[0] / self.cell) as usize, (p[1] / self.cell) as usize);
         c < self.cols && r < self.rows && self.on[r * self.cols + c]
     }
-}
-
-/// Whether `p` is inside or on the convex polygon `hull` (vertices in
-/// order, either way round); never for fewer than 3 vertices.
-fn in_convex(hull: &[[f64; 2]], p: [f64; 2]) -> bool {
-    if hull.len() < 3 {
-        return false;
-    }
-    let mut sign = 0.0f64;
-    for (i, a) in hull.iter().enumerate() {
-        let b = hull[(i + 1) % hull.len()];
-        let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-        if cross != 0.0 {
-            if sign != 0.0 && cross.signum() != sign {
-                return false;
-            }
-            sign = cross.signum();
-        }
-    }
-    true
 }
 
 /// Checks `q` against the model's joint limits.
@@ -1105,20 +1085,6 @@ mod tests {
             }
         }
         pts
-    }
-
-    #[test]
-    fn points_inside_a_convex_hull_either_way_round() {
-        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
-        let mut reversed = square;
-        reversed.reverse();
-        for hull in [&square[..], &reversed[..]] {
-            assert!(in_convex(hull, [5.0, 5.0]));
-            assert!(in_convex(hull, [10.0, 3.0]), "on an edge");
-            assert!(!in_convex(hull, [11.0, 5.0]));
-            assert!(!in_convex(hull, [-0.1, -0.1]));
-        }
-        assert!(!in_convex(&square[..2], [5.0, 0.0]));
     }
 
     #[test]

@@ -204,10 +204,9 @@ pub fn plane_under_ray(
 /// `origin` along `direction` (camera frame) whose surface is there, i.e.
 /// at least `min_points` of `points` belong to it (it is the nearest face
 /// to them, within `inlier_m`) and lie within `lambda_ray` of where the
-/// ray cuts it, centred on the cut
-/// (their mean within `lambda_ray / 2` of it: the cut is inside the face,
-/// not beside its edge). The plane's point is moved to that cut. `None`
-/// when the ray meets no supported face.
+/// ray cuts it, centred on the cut (their mean within `lambda_ray / 2` of
+/// it: the cut is inside the face, not beside its edge). The plane's point
+/// is moved to that cut. `None` when the ray meets no supported face.
 ///
 /// Near an edge this gives the face the ray meets, where PCA of a
 /// `lambda_ray` ball ([`plane_under_ray`]) mixes the two faces' normals.

@@ -67,18 +67,8 @@ impl Quad {
     /// Whether `p` lies inside (or on) the quadrilateral, which must be
     /// convex.
     pub fn contains(&self, p: [f32; 2]) -> bool {
-        let mut sign = 0.0f32;
-        for i in 0..4 {
-            let (a, b) = (self.corners[i], self.corners[(i + 1) % 4]);
-            let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-            if cross != 0.0 {
-                if sign != 0.0 && cross.signum() != sign {
-                    return false;
-                }
-                sign = cross.signum();
-            }
-        }
-        true
+        let corners = self.corners.map(|c| c.map(f64::from));
+        in_convex_polygon(&corners, p.map(f64::from))
     }
 
     /// Axis-aligned bounds `[x_min, y_min, x_max, y_max]`, pixels.
@@ -117,6 +107,26 @@ fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
+/// Whether `p` is inside or on the convex polygon `vertices` (in order,
+/// either way round); never for fewer than 3 vertices.
+pub(crate) fn in_convex_polygon(vertices: &[[f64; 2]], p: [f64; 2]) -> bool {
+    if vertices.len() < 3 {
+        return false;
+    }
+    let mut sign = 0.0f64;
+    for (i, a) in vertices.iter().enumerate() {
+        let b = vertices[(i + 1) % vertices.len()];
+        let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+        if cross != 0.0 {
+            if sign != 0.0 && cross.signum() != sign {
+                return false;
+            }
+            sign = cross.signum();
+        }
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +152,19 @@ mod tests {
             h.corners,
             [[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]]
         );
+    }
+
+    #[test]
+    fn points_inside_a_convex_hull_either_way_round() {
+        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let mut reversed = square;
+        reversed.reverse();
+        for hull in [&square[..], &reversed[..]] {
+            assert!(in_convex_polygon(hull, [5.0, 5.0]));
+            assert!(in_convex_polygon(hull, [10.0, 3.0]), "on an edge");
+            assert!(!in_convex_polygon(hull, [11.0, 5.0]));
+            assert!(!in_convex_polygon(hull, [-0.1, -0.1]));
+        }
+        assert!(!in_convex_polygon(&square[..2], [5.0, 0.0]));
     }
 }
