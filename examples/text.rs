@@ -114,6 +114,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "tcz-no-occlusion",
                 "TCZ ignores the arm on the line of sight",
             ),
+            (
+                "no-object-mask",
+                "read and plan text anywhere in a photograph, not only on the held object",
+            ),
         ],
     );
     let mut tcz = TextCentringZooming {
@@ -211,6 +215,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     let mut cfg = ExploreConfig {
         poses,
+        mask_with_object: !args.flag("no-object-mask"),
         ..ExploreConfig::default()
     };
 
@@ -235,6 +240,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut confusion: BTreeMap<(String, String), usize> = BTreeMap::new();
     let mut faults = 0usize;
     let mut unseen = 0usize;
+    let mut presentations: Vec<serde_json::Value> = Vec::new();
     let bar = amb_examples::progress((specs.len() * trials) as u64, "presentations");
     for spec in &specs {
         let built = std::sync::Arc::new(spec.build()?);
@@ -247,6 +253,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .iter()
             .filter(|w| w.chars().count() >= 3 && speller.check(w))
             .cloned()
+            .collect();
+        // The readable words printed on each face, for the per-presentation
+        // record (which faces a strategy read).
+        let face_words: Vec<(String, BTreeSet<String>)> = spec
+            .faces
+            .iter()
+            .map(|f| {
+                let words = f
+                    .text
+                    .iter()
+                    .flat_map(|l| l.text.split_whitespace())
+                    .filter_map(normalise)
+                    .filter(|w| readable.contains(w))
+                    .collect();
+                (f.face.clone(), words)
+            })
             .collect();
         let mut sample_saved = [false; 3];
         for trial in 0..trials {
@@ -272,14 +294,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // depth filter does not see, e.g. a small box held edge-on
             // behind the fingers.)
             let mut hand_from_object = DAffine3::IDENTITY;
+            let mut palm_normal = DVec3::Z;
             let mut seen = false;
             for _ in 0..5 {
-                hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+                (hand_from_object, palm_normal) = grasp_pose(spec, &camera_from_hand, &mut rng);
                 for _ in 0..50 {
                     if built_reaches(&built, &hand_from_object) {
                         break;
                     }
-                    hand_from_object = grasp_pose(spec, &camera_from_hand, &mut rng);
+                    (hand_from_object, palm_normal) = grasp_pose(spec, &camera_from_hand, &mut rng);
                 }
                 sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
                 // The depth filter sees something nearer than λ_depth that
@@ -311,6 +334,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     pts.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / pts.len().max(1) as f64;
                 hand_from_depth.transform_point3(c)
             };
+            let palm_face = face_name(&spec.shape, palm_normal);
+            // Readable words printed anywhere but the face against the palm.
+            let off_palm: BTreeSet<&String> = face_words
+                .iter()
+                .filter(|(f, _)| f != palm_face || palm_face == "side")
+                .flat_map(|(_, w)| w)
+                .collect();
+            let mut record = serde_json::Map::new();
+            record.insert("object".into(), json!(spec.name));
+            record.insert("trial".into(), json!(trial));
+            record.insert("palm_face".into(), json!(palm_face));
+            record.insert(
+                "readable_off_palm".into(),
+                json!(off_palm.len() as f64 / readable.len().max(1) as f64),
+            );
             let mut tcz_words = Vec::new();
             for (k, name) in STRATEGIES.iter().enumerate() {
                 let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
@@ -371,10 +409,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         save_shot(shot, &dir.join(f))?;
                     }
                 }
+                let by_face: serde_json::Map<String, serde_json::Value> = face_words
+                    .iter()
+                    .filter(|(_, w)| !w.is_empty())
+                    .map(|(f, w)| {
+                        let read = w.iter().filter(|x| found.contains(*x)).count();
+                        (f.clone(), json!([read, w.len()]))
+                    })
+                    .collect();
+                record.insert(
+                    (*name).into(),
+                    json!({
+                        "recall": found.intersection(&readable).count() as f64
+                            / readable.len().max(1) as f64,
+                        "incorrect": found.len() - correct,
+                        "images": result.images(),
+                        "read_of_readable_by_face": by_face,
+                    }),
+                );
                 if *name == "TCZ" {
                     tcz_words = words;
                 }
             }
+            eprintln!(
+                "{} trial {trial}: palm face {palm_face}; recall {}",
+                spec.name,
+                STRATEGIES
+                    .iter()
+                    .map(|s| format!("{s} {:.2}", record[*s]["recall"].as_f64().unwrap_or(0.0)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            presentations.push(serde_json::Value::Object(record));
             let predicted = classifier
                 .classify(tcz_words.iter().map(String::as_str))
                 .map(|p| p.class)
@@ -505,6 +571,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "per_object": per_object,
             "faults": faults,
             "presentations_unseen": unseen,
+            "presentations": presentations,
             "compute_s": compute_s,
         }),
     )?;
@@ -521,7 +588,7 @@ fn grasp_pose(
     spec: &ObjectSpec,
     camera_from_hand: &DAffine3,
     rng: &mut Xoshiro256PlusPlus,
-) -> DAffine3 {
+) -> (DAffine3, DVec3) {
     let palm_centre = DVec3::new(0.004, 0.0, -0.085);
     let outward = if camera_from_hand.transform_vector3(DVec3::Y).z < 0.0 {
         DVec3::Y
@@ -563,7 +630,32 @@ fn grasp_pose(
     // Its near face 4 cm out from the palm's centre plane: clear of the
     // thumb and of the open-hand model the robot filters with (λ_model).
     let centre = palm_centre + outward * (0.04 + half_depth) + slide;
-    DAffine3::from_mat3_translation(DMat3::from_quat(rotation), centre)
+    (
+        DAffine3::from_mat3_translation(DMat3::from_quat(rotation), centre),
+        -face,
+    )
+}
+
+/// The name of the face of `shape` whose outward normal (object frame) is
+/// `normal`, one of the six axis directions: the face held against the
+/// palm, for the per-presentation record.
+fn face_name(shape: &amb_sim::printed::Shape, normal: DVec3) -> &'static str {
+    use amb_sim::printed::Shape;
+    let axis = |n: DVec3| match (n.x.round() as i32, n.y.round() as i32, n.z.round() as i32) {
+        (1, _, _) => 0,
+        (-1, _, _) => 1,
+        (_, 1, _) => 2,
+        (_, -1, _) => 3,
+        (_, _, 1) => 4,
+        _ => 5,
+    };
+    match shape {
+        Shape::Box { .. } => ["+x", "-x", "+y", "-y", "+z", "-z"][axis(normal)],
+        Shape::Cylinder { .. } => ["side", "side", "side", "side", "top", "bottom"][axis(normal)],
+        Shape::Sheet { .. } | Shape::Bag { .. } => {
+            ["edge", "edge", "back", "front", "edge", "edge"][axis(normal)]
+        }
+    }
 }
 
 /// Whether the simulated hand can close on `object` held at
@@ -623,7 +715,9 @@ fn save_shot(shot: &Shot, path: &Path) -> Result<(), Box<dyn std::error::Error>>
         };
         (r.quad, colour)
     });
-    for (quad, colour) in surveyed.chain(read) {
+    // Where TCZ's planner expected the text it chose this view for.
+    let expected = shot.expected.iter().map(|q| (*q, Rgb([230, 0, 230])));
+    for (quad, colour) in expected.chain(surveyed).chain(read) {
         for i in 0..4 {
             let (a, b) = (quad.corners[i], quad.corners[(i + 1) % 4]);
             for t in 0..3 {

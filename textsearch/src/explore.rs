@@ -28,6 +28,8 @@
 //!
 //! Users add their own by implementing [`Strategy`].
 
+use std::collections::HashSet;
+
 use amb_hw::{Actuators, ColourFrame, DepthCamera, Intrinsics, JointTarget, ZoomCamera};
 use amb_kinid::{ChainSide, KinematicModel};
 use amb_surfel::{CloudConfig, OrganisedCloud};
@@ -109,10 +111,12 @@ pub struct ExploreConfig {
     /// camera within this angle, radians.
     pub max_view_angle: f32,
     /// Keep only text that lies on the held object: the object's points
-    /// (7.3.1.1) are projected into the photograph and text whose centre
-    /// is not on them is dropped before it is read or planned for. Beyond
-    /// the thesis, whose detector also fired on the robot and the room:
-    /// the robot's fingers side by side look like a word.
+    /// (7.3.1.1), every one sensed so far in the exploration
+    /// ([`Explorer::object_in_hand`]), are projected into the photograph
+    /// and text whose centre is not on them or their convex hull is
+    /// dropped before it is read or planned for. Beyond the thesis, whose
+    /// detector also fired on the robot and the room: the robot's fingers
+    /// side by side look like a word.
     pub mask_with_object: bool,
 }
 
@@ -160,6 +164,12 @@ pub struct Shot {
     pub paragraphs: Vec<Paragraph>,
     /// What was read (empty for detection-only shots).
     pub readings: Vec<LineReading>,
+    /// Where the planner expected text in this image: the quadrilaterals a
+    /// TCZ view was chosen to read, placed on the object and projected
+    /// back through the kinematic model at this view (pixels). Empty for
+    /// other shots. Far from the `paragraphs` found, they show an error
+    /// of the placement or of the self-model.
+    pub expected: Vec<Quad>,
 }
 
 impl Shot {
@@ -219,7 +229,17 @@ pub struct Explorer<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Si
     base: Option<Intrinsics>,
     /// Robot joint index of each model joint.
     robot_index: Vec<usize>,
+    /// Every object point sensed so far by [`Explorer::object_points`],
+    /// hand frame, metres, one per [`OBJECT_VOXEL_M`] voxel.
+    seen_in_hand: Vec<Vec3>,
+    /// The voxels of `seen_in_hand`.
+    seen_voxels: HashSet<(i32, i32, i32)>,
 }
+
+/// Voxel side of the object points an [`Explorer`] keeps in the hand
+/// frame, metres: finer than the photograph mask's cells at any zoom the
+/// object fills, coarse enough that a whole object is a few thousand.
+pub const OBJECT_VOXEL_M: f32 = 0.004;
 
 impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'a, R, Z> {
     /// An explorer.
@@ -263,6 +283,8 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             cfg,
             base: None,
             robot_index,
+            seen_in_hand: Vec::new(),
+            seen_voxels: HashSet::new(),
         })
     }
 
@@ -324,7 +346,8 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     }
 
     /// The object's points now (depth camera frame): a depth frame,
-    /// filtered of background, arm and hand (7.3.1.1).
+    /// filtered of background, arm and hand (7.3.1.1). They are also kept,
+    /// in the hand frame, in [`Explorer::object_in_hand`].
     ///
     /// # Errors
     /// Device and cloud errors.
@@ -336,11 +359,33 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
         let filter =
             ObjectFilter::new(&self.me.model, &q, &self.me.hand_in_hand, &self.cfg.filter)?;
         let pts = cloud.points();
-        Ok(filter
+        let points: Vec<Vec3> = filter
             .object_points(&cloud)
             .into_iter()
             .map(|i| pts[i])
-            .collect())
+            .collect();
+        let hand_from_depth = self.hand_from_depth(&q)?;
+        for p in &points {
+            let h = hand_from_depth.transform_point3(p.as_dvec3()).as_vec3();
+            let v = (h / OBJECT_VOXEL_M).floor();
+            if self
+                .seen_voxels
+                .insert((v.x as i32, v.y as i32, v.z as i32))
+            {
+                self.seen_in_hand.push(h);
+            }
+        }
+        Ok(points)
+    }
+
+    /// Every object point sensed so far in this exploration by
+    /// [`Explorer::object_points`], in the hand frame (metres), one per
+    /// [`OBJECT_VOXEL_M`] voxel. The held object is rigid in the hand, so
+    /// these say where it is at any pose, through the kinematic model,
+    /// even where the depth camera cannot see it (nearer than its least
+    /// range, as the zoomed views often are).
+    pub fn object_in_hand(&self) -> &[Vec3] {
+        &self.seen_in_hand
     }
 
     /// `q` with the neck turned to centre `target_in_hand` in the zoom image
@@ -402,7 +447,14 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
         let grey = image::imageops::grayscale(&frame.image);
         let mut paragraphs = self.detector.detect_grey(&grey)?;
         if self.cfg.mask_with_object && !paragraphs.is_empty() {
-            let points = self.object_points()?;
+            // The object as sensed now and before, where it is now.
+            self.object_points()?;
+            let depth_from_hand = self.hand_from_depth(&q)?.inverse();
+            let points: Vec<Vec3> = self
+                .seen_in_hand
+                .iter()
+                .map(|h| depth_from_hand.transform_point3(h.as_dvec3()).as_vec3())
+                .collect();
             let mask = ObjectMask::new(
                 &points,
                 &self.me.depth_from_zoom,
@@ -425,6 +477,7 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             frame,
             paragraphs,
             readings,
+            expected: Vec::new(),
         })
     }
 
@@ -903,7 +956,15 @@ impl Strategy for TextCentringZooming {
             let cover = greedy_cover(placed.len(), &sets)?;
             for &i in &cover.chosen {
                 ex.move_to(&views[i].q)?;
-                shots.push(ex.photograph(views[i].zoom, true)?);
+                let mut shot = ex.photograph(views[i].zoom, true)?;
+                let k = ex.intrinsics(views[i].zoom)?;
+                let zoom_from_hand =
+                    zoom_from_hand(&ex.me.model, &ex.me.depth_from_zoom, &views[i].q)?;
+                shot.expected = sets[i]
+                    .iter()
+                    .filter_map(|&j| project_quad(&zoom_from_hand, &k, &placed[j]))
+                    .collect();
+                shots.push(shot);
             }
         }
         Ok(Exploration {
@@ -983,6 +1044,23 @@ fn place_quad(
             .normalize_or(DVec3::Z),
         centre: hand_from_depth.transform_point3(plane.point.as_dvec3()),
     }
+}
+
+/// `p`'s corners projected into the zoom image (`k`), or `None` if one
+/// is behind the camera.
+fn project_quad(zoom_from_hand: &DAffine3, k: &Intrinsics, p: &PlacedQuad) -> Option<Quad> {
+    let mut corners = [[0f32; 2]; 4];
+    for (c, x) in corners.iter_mut().zip(&p.corners) {
+        let x = zoom_from_hand.transform_point3(*x);
+        if x.z <= 0.0 {
+            return None;
+        }
+        *c = [
+            (f64::from(k.fx) * x.x / x.z + f64::from(k.cx)) as f32,
+            (f64::from(k.fy) * x.y / x.z + f64::from(k.cy)) as f32,
+        ];
+    }
+    Some(Quad { corners })
 }
 
 /// Whether the zoom camera at `q` with intrinsics `k` sees all of `p`
