@@ -34,9 +34,11 @@
 //! cargo run --release --features tesseract --example text -- --objects my_objects/ --trials 3 --out out/mine
 //! ```
 //!
-//! `--tcz-wide-survey`, `--tcz-no-faces` and `--tcz-no-occlusion` switch
-//! off TCZ's refinements of the thesis one by one (see
-//! [`TextCentringZooming`]'s fields), to measure what each is worth.
+//! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion` and
+//! `--tcz-no-unseen` switch off TCZ's refinements of the thesis one by one
+//! (see [`TextCentringZooming`]'s fields), to measure what each is worth;
+//! `--no-object-mask` reads text anywhere in the photographs (every
+//! strategy).
 //!
 //! Writes `DIR/metrics.json`, `DIR/report.md` (Tables 7.1 and 7.2 beside
 //! the thesis's) and, per object and strategy, `DIR/<object>_<strategy>.png`:
@@ -83,6 +85,7 @@ struct Tally {
     recall: f64,
     images: usize,
     quads: usize,
+    surveys: usize,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -115,6 +118,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "TCZ ignores the arm on the line of sight",
             ),
             (
+                "tcz-no-unseen",
+                "TCZ surveys from the PP poses only, as the thesis does",
+            ),
+            (
                 "no-object-mask",
                 "read and plan text anywhere in a photograph, not only on the held object",
             ),
@@ -124,6 +131,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         zoom_survey: !args.flag("tcz-wide-survey"),
         faces_first: !args.flag("tcz-no-faces"),
         arm_occludes: !args.flag("tcz-no-occlusion"),
+        unseen_faces: !args.flag("tcz-no-unseen"),
         ..TextCentringZooming::default()
     };
     let out = args
@@ -379,6 +387,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     found.intersection(&readable).count() as f64 / readable.len().max(1) as f64;
                 t.images += result.images();
                 t.quads += result.quads_planned;
+                t.surveys += result.surveys;
                 if !sample_saved[k]
                     && let Some(shot) = result
                         .shots
@@ -468,7 +477,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         report,
         "## Table 7.1\n\n| object | strategy | avg correct | avg incorrect | precision | recall | images |\n|---|---|---|---|---|---|---|"
     )?;
-    let mut by_strategy: BTreeMap<&str, (usize, usize, f64, usize, usize, usize)> = BTreeMap::new();
+    let mut by_strategy: BTreeMap<&str, (usize, usize, f64, usize, usize, usize, usize)> =
+        BTreeMap::new();
     let mut recall_min_tcz = f64::INFINITY;
     let mut per_object = serde_json::Map::new();
     for name in &names {
@@ -492,6 +502,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             e.3 += t.images;
             e.4 += t.trials;
             e.5 += t.quads;
+            e.6 += t.surveys;
             if s == "TCZ" {
                 recall_min_tcz = recall_min_tcz.min(recall);
             }
@@ -506,15 +517,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut precision_by = serde_json::Map::new();
     let mut recall_by = serde_json::Map::new();
     let mut images_by = serde_json::Map::new();
-    for (s, (c, i, r, img, n, _)) in &by_strategy {
+    for (s, (c, i, r, img, n, _, _)) in &by_strategy {
         precision_by.insert((*s).into(), json!(*c as f64 / (*c + *i).max(1) as f64));
         recall_by.insert((*s).into(), json!(r / names.len() as f64));
         images_by.insert((*s).into(), json!(*img as f64 / (*n).max(1) as f64));
     }
     let tcz = by_strategy.get("TCZ").cloned().unwrap_or_default();
-    // TCZ's photographs per detected quad: the zoomed ones (all but one
-    // per PP pose) over the quadrilaterals planned for.
-    let tcz_zoomed = tcz.3.saturating_sub(tcz.4 * cfg.poses.len());
+    // TCZ's photographs per detected quad: the zoomed ones (all but the
+    // surveys) over the quadrilaterals planned for.
+    let tcz_zoomed = tcz.3.saturating_sub(tcz.6);
     let images_per_quad_tcz = tcz_zoomed as f64 / tcz.5.max(1) as f64;
     writeln!(
         report,

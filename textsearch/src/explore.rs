@@ -190,6 +190,8 @@ pub struct Exploration {
     pub shots: Vec<Shot>,
     /// Quadrilaterals that a strategy planned views for (TCZ), 0 otherwise.
     pub quads_planned: usize,
+    /// Photographs taken only to plan from (TCZ's surveys), 0 otherwise.
+    pub surveys: usize,
     /// What did not go to plan and how the strategy carried on (a gaze
     /// out of the neck's reach, a view not planned), for the report.
     pub notes: Vec<String>,
@@ -649,6 +651,7 @@ impl Strategy for PreprogrammedPoses {
             strategy: self.name().into(),
             shots,
             quads_planned: 0,
+            surveys: 0,
             notes,
         })
     }
@@ -706,6 +709,7 @@ impl Strategy for PlanarAlignment {
             strategy: self.name().into(),
             shots,
             quads_planned: 0,
+            surveys: 0,
             notes,
         })
     }
@@ -759,6 +763,14 @@ pub struct TextCentringZooming {
     /// Reject views in which the arm model lies on the line of sight to a
     /// quadrilateral ([`crate::filter::sight_blocked`]). Default on.
     pub arm_occludes: bool,
+    /// After the PP surveys, survey the object's faces that none of them
+    /// showed within `max_view_angle`: the six directions of the object's
+    /// frame ([`face_directions`], from the faces of every point sensed so
+    /// far) that are neither seen nor held against the hand, each turned
+    /// to the camera by the wrist (eq. 7.2) if it can be, surveyed, and
+    /// planned for like a PP survey. The six PP poses can leave a face
+    /// unseen for a grasp; the thesis then never reads it. Default on.
+    pub unseen_faces: bool,
 }
 
 impl Default for TextCentringZooming {
@@ -769,6 +781,7 @@ impl Default for TextCentringZooming {
             survey_fraction: 0.98,
             faces_first: true,
             arm_occludes: true,
+            unseen_faces: true,
         }
     }
 }
@@ -860,121 +873,283 @@ impl Strategy for TextCentringZooming {
             });
         }
         let mut planned = 0;
-        let levels = ex.zoom.zoom_levels().len();
+        // Where each survey was taken from, for the unseen faces.
+        let mut surveyed: Vec<Vec<f64>> = Vec::new();
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
             let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
-            let points = ex.object_points()?;
-            let survey = if self.zoom_survey {
-                survey_level(ex, &points, self.survey_fraction)?
-            } else {
-                0
-            };
-            let shot = ex.photograph(survey, self.read_survey)?;
-            let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
-            shots.push(shot);
-            if quads.is_empty() {
-                continue;
-            }
-            let k0 = ex.intrinsics(survey)?;
-            let hand_from_depth = ex.hand_from_depth(&q0)?;
-            let faces = if self.faces_first {
-                ransac_planes(&points, &ex.cfg.ransac)?
-            } else {
-                Vec::new()
-            };
-            let placed: Vec<PlacedQuad> = quads
-                .iter()
-                .map(|q| {
-                    place_quad(
-                        q,
-                        &k0,
-                        &ex.me.depth_from_zoom,
-                        &hand_from_depth,
-                        &points,
-                        &faces,
-                        ex.cfg,
-                    )
-                })
-                .collect();
-            // One view per quadrilateral: faced, centred, most zoomed that holds it.
-            let mut views: Vec<View> = Vec::new();
-            for p in &placed {
-                let Ok(aligned) = align(
-                    &ex.me.model,
-                    &ex.me.depth_from_zoom,
-                    &q0,
-                    &ex.me.wrist,
-                    p.normal,
-                    &ex.cfg.gaze,
-                ) else {
-                    continue;
-                };
-                let Ok(q) = ex.gaze(&aligned.q, p.centre) else {
-                    continue;
-                };
-                let mut best = None;
-                for z in 0..levels {
-                    let k = ex.intrinsics(z)?;
-                    if sees(
-                        &ex.me.model,
-                        &ex.me.depth_from_zoom,
-                        &k,
-                        &q,
-                        p,
-                        ex.cfg,
-                        self.arm_occludes,
-                    )? {
-                        best = Some(z);
-                    }
-                }
-                if let Some(zoom) = best {
-                    views.push(View { q, zoom });
-                }
-            }
-            planned += placed.len();
-            // Which quadrilaterals each view sees, then the fewest views.
-            let mut sets = Vec::with_capacity(views.len());
-            for v in &views {
-                let k = ex.intrinsics(v.zoom)?;
-                let mut set = Vec::new();
-                for (i, p) in placed.iter().enumerate() {
-                    if sees(
-                        &ex.me.model,
-                        &ex.me.depth_from_zoom,
-                        &k,
-                        &v.q,
-                        p,
-                        ex.cfg,
-                        self.arm_occludes,
-                    )? {
-                        set.push(i);
-                    }
-                }
-                sets.push(set);
-            }
-            let cover = greedy_cover(placed.len(), &sets)?;
-            for &i in &cover.chosen {
-                ex.move_to(&views[i].q)?;
-                let mut shot = ex.photograph(views[i].zoom, true)?;
-                let k = ex.intrinsics(views[i].zoom)?;
-                let zoom_from_hand =
-                    zoom_from_hand(&ex.me.model, &ex.me.depth_from_zoom, &views[i].q)?;
-                shot.expected = sets[i]
-                    .iter()
-                    .filter_map(|&j| project_quad(&zoom_from_hand, &k, &placed[j]))
-                    .collect();
-                shots.push(shot);
-            }
+            planned += self.survey_and_zoom(ex, &q0, &mut shots)?;
+            surveyed.push(q0);
+        }
+        let mut surveys = surveyed.len();
+        if self.unseen_faces {
+            let (p, n) = self.survey_unseen(ex, &surveyed, &mut shots, &mut notes)?;
+            planned += p;
+            surveys += n;
         }
         Ok(Exploration {
             strategy: self.name().into(),
             shots,
             quads_planned: planned,
+            surveys,
             notes,
         })
     }
 }
+
+impl TextCentringZooming {
+    /// At `q0`, where the robot stands: a survey photograph, the views that
+    /// face, centre and zoom on each quadrilateral found in it, and the
+    /// fewest of them that see all (greedy set cover), each photographed
+    /// and read. Appends to `shots`; returns the quadrilaterals planned.
+    fn survey_and_zoom<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &self,
+        ex: &mut Explorer<'_, R, Z>,
+        q0: &[f64],
+        shots: &mut Vec<Shot>,
+    ) -> Result<usize, TextError> {
+        let levels = ex.zoom.zoom_levels().len();
+        let points = ex.object_points()?;
+        let survey = if self.zoom_survey {
+            survey_level(ex, &points, self.survey_fraction)?
+        } else {
+            0
+        };
+        let shot = ex.photograph(survey, self.read_survey)?;
+        let quads: Vec<Quad> = shot.paragraphs.iter().map(|p| p.quad).collect();
+        shots.push(shot);
+        if quads.is_empty() {
+            return Ok(0);
+        }
+        let k0 = ex.intrinsics(survey)?;
+        let hand_from_depth = ex.hand_from_depth(q0)?;
+        let faces = if self.faces_first {
+            ransac_planes(&points, &ex.cfg.ransac)?
+        } else {
+            Vec::new()
+        };
+        let placed: Vec<PlacedQuad> = quads
+            .iter()
+            .map(|q| {
+                place_quad(
+                    q,
+                    &k0,
+                    &ex.me.depth_from_zoom,
+                    &hand_from_depth,
+                    &points,
+                    &faces,
+                    ex.cfg,
+                )
+            })
+            .collect();
+        // One view per quadrilateral: faced, centred, most zoomed that holds it.
+        let mut views: Vec<View> = Vec::new();
+        for p in &placed {
+            let Ok(aligned) = align(
+                &ex.me.model,
+                &ex.me.depth_from_zoom,
+                q0,
+                &ex.me.wrist,
+                p.normal,
+                &ex.cfg.gaze,
+            ) else {
+                continue;
+            };
+            let Ok(q) = ex.gaze(&aligned.q, p.centre) else {
+                continue;
+            };
+            let mut best = None;
+            for z in 0..levels {
+                let k = ex.intrinsics(z)?;
+                if sees(
+                    &ex.me.model,
+                    &ex.me.depth_from_zoom,
+                    &k,
+                    &q,
+                    p,
+                    ex.cfg,
+                    self.arm_occludes,
+                )? {
+                    best = Some(z);
+                }
+            }
+            if let Some(zoom) = best {
+                views.push(View { q, zoom });
+            }
+        }
+        // Which quadrilaterals each view sees, then the fewest views.
+        let mut sets = Vec::with_capacity(views.len());
+        for v in &views {
+            let k = ex.intrinsics(v.zoom)?;
+            let mut set = Vec::new();
+            for (i, p) in placed.iter().enumerate() {
+                if sees(
+                    &ex.me.model,
+                    &ex.me.depth_from_zoom,
+                    &k,
+                    &v.q,
+                    p,
+                    ex.cfg,
+                    self.arm_occludes,
+                )? {
+                    set.push(i);
+                }
+            }
+            sets.push(set);
+        }
+        let cover = greedy_cover(placed.len(), &sets)?;
+        for &i in &cover.chosen {
+            ex.move_to(&views[i].q)?;
+            let mut shot = ex.photograph(views[i].zoom, true)?;
+            let k = ex.intrinsics(views[i].zoom)?;
+            let zoom_from_hand = zoom_from_hand(&ex.me.model, &ex.me.depth_from_zoom, &views[i].q)?;
+            shot.expected = sets[i]
+                .iter()
+                .filter_map(|&j| project_quad(&zoom_from_hand, &k, &placed[j]))
+                .collect();
+            shots.push(shot);
+        }
+        Ok(placed.len())
+    }
+
+    /// The unseen-faces surveys (see [`TextCentringZooming::unseen_faces`]):
+    /// each direction of [`face_directions`] that no survey of `surveyed`
+    /// (and no survey made here) showed within `max_view_angle` and that
+    /// does not point into the hand model is turned to the camera from the
+    /// survey pose that showed it best, gazed at and surveyed. Returns the
+    /// quadrilaterals planned and the surveys taken.
+    fn survey_unseen<R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized>(
+        &self,
+        ex: &mut Explorer<'_, R, Z>,
+        surveyed: &[Vec<f64>],
+        shots: &mut Vec<Shot>,
+        notes: &mut Vec<String>,
+    ) -> Result<(usize, usize), TextError> {
+        let object: Vec<Vec3> = ex.object_in_hand().to_vec();
+        let directions = face_directions(&object, &ex.cfg.ransac)?;
+        if directions.is_empty() {
+            return Ok((0, 0));
+        }
+        let n = object.len() as f64;
+        let centre = object.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / n;
+        let cos_max = f64::from(ex.cfg.max_view_angle.cos());
+        // How squarely the zoom camera at q faces direction d: the cosine
+        // between d and the way back along the optical axis.
+        let facing = |ex: &Explorer<'_, R, Z>, q: &[f64], d: DVec3| -> Result<f64, TextError> {
+            let m = zoom_from_hand(&ex.me.model, &ex.me.depth_from_zoom, q)?.matrix3;
+            Ok(-(m * d).z)
+        };
+        let mut from: Vec<Vec<f64>> = surveyed.to_vec();
+        let mut planned = 0;
+        for d in directions {
+            let mut best: Option<(f64, &Vec<f64>)> = None;
+            for q in &from {
+                let f = facing(ex, q, d)?;
+                if best.is_none_or(|(b, _)| f > b) {
+                    best = Some((f, q));
+                }
+            }
+            let Some((f, start)) = best else { continue };
+            if f >= cos_max || points_into_hand(&ex.me.hand_in_hand, centre, d) {
+                continue;
+            }
+            let start = start.clone();
+            let Ok(aligned) = align(
+                &ex.me.model,
+                &ex.me.depth_from_zoom,
+                &start,
+                &ex.me.wrist,
+                d,
+                &ex.cfg.gaze,
+            ) else {
+                continue;
+            };
+            if -aligned.cost < cos_max {
+                notes.push(format!(
+                    "face towards {:.2?} (hand frame): the wrist turns it at best {:.0}° from the camera",
+                    d.to_array(),
+                    (-aligned.cost).clamp(-1.0, 1.0).acos().to_degrees()
+                ));
+                continue;
+            }
+            // Gaze at where the face is: the object's extent along d.
+            let reach = object
+                .iter()
+                .map(|p| (p.as_dvec3() - centre).dot(d))
+                .fold(0.0, f64::max);
+            let k = from.len();
+            let q = gaze_or_stay(ex, aligned.q, centre + d * reach, k, notes);
+            ex.move_to(&q)?;
+            planned += self.survey_and_zoom(ex, &q, shots)?;
+            from.push(q);
+        }
+        Ok((planned, from.len() - surveyed.len()))
+    }
+}
+
+/// The six directions (hand frame, unit) of the held object's frame: the
+/// normal of the largest face of the points `object` (hand frame, e.g.
+/// [`Explorer::object_in_hand`]; RANSAC, `ransac`), the component of the
+/// next face's normal across it, and their cross product, each both ways.
+/// On a box these are its six face normals whichever faces were seen;
+/// with one face only the other two axes come from PCA of the points.
+/// Empty when no face has `ransac.min_support` points.
+///
+/// # Errors
+/// As [`ransac_planes`].
+pub fn face_directions(object: &[Vec3], ransac: &RansacConfig) -> Result<Vec<DVec3>, TextError> {
+    let planes = ransac_planes(object, ransac)?;
+    let Some(first) = planes.first() else {
+        return Ok(Vec::new());
+    };
+    let a = first.normal.as_dvec3().normalize_or(DVec3::Z);
+    let across = |n: DVec3| {
+        let t = n - a * n.dot(a);
+        (t.length() > 0.5).then(|| t.normalize())
+    };
+    let b = planes
+        .iter()
+        .skip(1)
+        .find_map(|p| across(p.normal.as_dvec3()))
+        .or_else(|| {
+            // PCA's largest axis, across the face.
+            let pts: Vec<DVec3> = object.iter().map(|p| p.as_dvec3()).collect();
+            let c = pts.iter().fold(DVec3::ZERO, |s, p| s + *p) / pts.len() as f64;
+            let mut cov = nalgebra::Matrix3::<f64>::zeros();
+            for p in &pts {
+                let d = *p - c;
+                let d = nalgebra::Vector3::new(d.x, d.y, d.z);
+                cov += d * d.transpose();
+            }
+            let eig = nalgebra::SymmetricEigen::new(cov);
+            let i = eig.eigenvalues.imax();
+            let v = eig.eigenvectors.column(i);
+            across(DVec3::new(v[0], v[1], v[2]))
+        })
+        .unwrap_or_else(|| a.any_orthonormal_vector());
+    let c = a.cross(b);
+    Ok(vec![a, -a, b, -b, c, -c])
+}
+
+/// Whether the line from the object's centre `centre` along `d` (hand
+/// frame) passes through the hand model `hand` (hand frame): at least
+/// [`HAND_HITS`] of its points on that side within [`HAND_LINE_M`] of the
+/// line. That face is held against the palm or fingers and cannot be seen.
+fn points_into_hand(hand: &[Vec3], centre: DVec3, d: DVec3) -> bool {
+    hand.iter()
+        .filter(|h| {
+            let r = h.as_dvec3() - centre;
+            let along = r.dot(d);
+            along > 0.0 && (r - d * along).length() < HAND_LINE_M
+        })
+        .count()
+        >= HAND_HITS
+}
+
+/// See [`points_into_hand`]: metres.
+const HAND_LINE_M: f64 = 0.02;
+/// See [`points_into_hand`].
+const HAND_HITS: usize = 10;
 
 /// The plane under `quad`: the face of `faces` that a ray from the zoom
 /// camera through its centre meets, else (the thesis) PCA within λ_ray of
