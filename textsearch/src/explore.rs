@@ -1375,4 +1375,85 @@ mod tests {
         assert_eq!(tightest_level_holding(&pts, &ks, 0.9, 1.0), 0);
         assert_eq!(tightest_level_holding(&pts, &ks, 0.9, 0.98), 3);
     }
+
+    /// Points on the faces of a box of half-sides `h`, rotated by `r`
+    /// about its centre `c`, only on the faces whose outward normals (box
+    /// frame) are in `faces`, every 4 mm.
+    fn box_faces(h: DVec3, r: glam::DQuat, c: DVec3, faces: &[DVec3]) -> Vec<Vec3> {
+        let mut pts = Vec::new();
+        for &n in faces {
+            let (u, v) = (
+                n.any_orthonormal_vector(),
+                n.cross(n.any_orthonormal_vector()),
+            );
+            let (hu, hv) = ((u * h).abs().element_sum(), (v * h).abs().element_sum());
+            let d = (n * h).abs().element_sum();
+            let steps = |half: f64| (half / 0.004) as i32;
+            for i in -steps(hu)..=steps(hu) {
+                for j in -steps(hv)..=steps(hv) {
+                    let p = n * d + u * (f64::from(i) * 0.004) + v * (f64::from(j) * 0.004);
+                    pts.push((c + r * p).as_vec3());
+                }
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn face_directions_include_the_faces_never_seen() {
+        let r = glam::DQuat::from_euler(glam::EulerRot::ZYX, 0.4, -0.3, 0.2);
+        let c = DVec3::new(0.01, -0.02, -0.12);
+        let h = DVec3::new(0.065, 0.035, 0.0375);
+        // Three faces seen (+x, +y, -z): the unseen -x, -y, +z must be
+        // among the six directions, each within 3°.
+        let seen = box_faces(h, r, c, &[DVec3::X, DVec3::Y, DVec3::NEG_Z]);
+        let dirs = face_directions(&seen, &RansacConfig::default()).unwrap();
+        assert_eq!(dirs.len(), 6);
+        for n in [
+            DVec3::X,
+            DVec3::Y,
+            DVec3::Z,
+            DVec3::NEG_X,
+            DVec3::NEG_Y,
+            DVec3::NEG_Z,
+        ] {
+            let want = r * n;
+            let best = dirs.iter().map(|d| d.dot(want)).fold(-1.0, f64::max);
+            assert!(best > 3f64.to_radians().cos(), "{n}: best cos {best}");
+        }
+        // One face only: still six orthonormal directions, two of them
+        // its normal both ways.
+        let one = box_faces(h, r, c, &[DVec3::Y]);
+        let dirs = face_directions(&one, &RansacConfig::default()).unwrap();
+        assert_eq!(dirs.len(), 6);
+        assert!(dirs[0].dot(r * DVec3::Y).abs() > 0.999);
+        assert!(dirs[2].dot(dirs[0]).abs() < 1e-9 && dirs[4].dot(dirs[0]).abs() < 1e-9);
+        // Too few points for a face: none.
+        let few = &one[..50];
+        assert!(
+            face_directions(few, &RansacConfig::default())
+                .unwrap()
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn a_face_held_against_the_hand_is_not_looked_for() {
+        // A palm: an 8 x 8 cm plate of points at z = -0.085 (hand frame),
+        // the object's centre 6 cm beyond it along -z.
+        let palm: Vec<Vec3> = (0..40)
+            .flat_map(|i| (0..40).map(move |j| (i, j)))
+            .map(|(i, j)| Vec3::new(-0.04 + 0.002 * i as f32, -0.04 + 0.002 * j as f32, -0.085))
+            .collect();
+        let centre = DVec3::new(0.0, 0.0, -0.145);
+        assert!(points_into_hand(&palm, centre, DVec3::Z));
+        assert!(!points_into_hand(&palm, centre, DVec3::NEG_Z));
+        assert!(!points_into_hand(&palm, centre, DVec3::X));
+        // Off to the side of the palm, the line misses it.
+        assert!(!points_into_hand(
+            &palm,
+            centre + DVec3::new(0.08, 0.0, 0.0),
+            DVec3::Z
+        ));
+    }
 }
