@@ -14,7 +14,9 @@
 //!    λ_depth, not arm or hand), reaches out (a recorded motion), and the
 //!    person puts it in its hand at a random grasp (which face is towards
 //!    the robot, turned by a random quarter and ±15°, offset by up to
-//!    1 cm). Each strategy then explores it from the same grasp.
+//!    1 cm; each presentation's grasp comes from its own seeded stream, so
+//!    a run of some of the objects repeats their grasps). Each strategy
+//!    then explores it from the same grasp.
 //! 3. Scoring: the readable words of a strategy's exploration (unique)
 //!    against the object's ground-truth text: correct if the word is on
 //!    the object; precision = correct / all; recall = correct / the
@@ -231,7 +233,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut ocr = TesseractOcr::new(None, "eng")?;
     let mut zoom = sim.zoom_camera()?;
     let gt = sim.ground_truth();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x7e47_0007);
 
     // The classifier, trained on the ground-truth texts.
     let texts: Vec<(String, String)> = specs
@@ -301,6 +302,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // held by its end, is offered again another way; so is one the
             // depth filter does not see, e.g. a small box held edge-on
             // behind the fingers.)
+            // The grasps of each presentation come from their own stream, so
+            // a run of some of the objects repeats their grasps.
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(
+                seed ^ 0x7e47_0007
+                    ^ name_hash(&spec.name)
+                    ^ (trial as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
             let mut hand_from_object = DAffine3::IDENTITY;
             let mut palm_normal = DVec3::Z;
             let mut seen = false;
@@ -353,8 +361,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             record.insert("object".into(), json!(spec.name));
             record.insert("trial".into(), json!(trial));
             record.insert("palm_face".into(), json!(palm_face));
+            // (A large face towards the palm is hidden only in part.)
             record.insert(
-                "readable_off_palm".into(),
+                "readable_not_on_palm_face".into(),
                 json!(off_palm.len() as f64 / readable.len().max(1) as f64),
             );
             let mut tcz_words = Vec::new();
@@ -432,6 +441,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         "recall": found.intersection(&readable).count() as f64
                             / readable.len().max(1) as f64,
                         "incorrect": found.len() - correct,
+                        "wrong_words": found.iter().filter(|w| !truth.contains(*w)).collect::<Vec<_>>(),
                         "images": result.images(),
                         "read_of_readable_by_face": by_face,
                     }),
@@ -667,6 +677,13 @@ fn face_name(shape: &amb_sim::printed::Shape, normal: DVec3) -> &'static str {
             ["edge", "edge", "back", "front", "edge", "edge"][axis(normal)]
         }
     }
+}
+
+/// FNV-1a of `name`: a seed that depends on the object only.
+fn name_hash(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// Whether the simulated hand can close on `object` held at

@@ -24,7 +24,13 @@
 //!   cloud, λ_ray, and PCA; else the thesis's fallback), a pose that faces
 //!   and centres it and the largest zoom that holds it; the fewest of these
 //!   (pose, zoom) pairs that see every quadrilateral, by greedy set cover
-//!   ([`crate::cover`]); each visited and read.
+//!   ([`crate::cover`]); each visited and read. Beyond the thesis, the
+//!   same again from a survey facing each of the object's faces that no
+//!   PP survey showed ([`TextCentringZooming::unseen_faces`]).
+//!
+//! Photographs keep only the text on the held object, as every object
+//! point sensed so far ([`Explorer::object_in_hand`]) places it
+//! ([`ExploreConfig::mask_with_object`]).
 //!
 //! Users add their own by implementing [`Strategy`].
 
