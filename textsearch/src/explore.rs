@@ -770,13 +770,21 @@ pub struct TextCentringZooming {
     /// quadrilateral ([`crate::filter::sight_blocked`]). Default on.
     pub arm_occludes: bool,
     /// After the PP surveys, survey the object's faces that none of them
-    /// showed within `max_view_angle`: the six directions of the object's
-    /// frame ([`face_directions`], from the faces of every point sensed so
-    /// far) that are neither seen nor held against the hand, each turned
-    /// to the camera by the wrist (eq. 7.2) if it can be, surveyed, and
-    /// planned for like a PP survey. The six PP poses can leave a face
-    /// unseen for a grasp; the thesis then never reads it. Default on.
+    /// showed squarely: the six directions of the object's frame
+    /// ([`face_directions`], from the faces of every point sensed so far)
+    /// that no survey showed within `survey_angle` and that are not held
+    /// against the hand, each turned to the camera by the wrist (eq. 7.2)
+    /// if it can be (within `max_view_angle`, and 10° more squarely than
+    /// any survey did), surveyed, and planned for like a PP survey. The
+    /// six PP poses can leave a face unseen, or seen too obliquely to
+    /// detect its print, for a grasp; the thesis then never reads it.
+    /// Default on.
     pub unseen_faces: bool,
+    /// With `unseen_faces`: a face counts as seen when a survey looked at
+    /// it within this angle, radians, in (0, π/2]. Default 30°: small
+    /// print on a face seen more obliquely is often not detected, so it
+    /// is never planned for.
+    pub survey_angle: f32,
 }
 
 impl Default for TextCentringZooming {
@@ -788,6 +796,7 @@ impl Default for TextCentringZooming {
             faces_first: true,
             arm_occludes: true,
             unseen_faces: true,
+            survey_angle: 30f32.to_radians(),
         }
     }
 }
@@ -876,6 +885,12 @@ impl Strategy for TextCentringZooming {
             return Err(TextError::InvalidConfig {
                 field: "TextCentringZooming::survey_fraction".into(),
                 reason: format!("{} is not in (0, 1]", self.survey_fraction),
+            });
+        }
+        if !(self.survey_angle > 0.0 && self.survey_angle <= std::f32::consts::FRAC_PI_2) {
+            return Err(TextError::InvalidConfig {
+                field: "TextCentringZooming::survey_angle".into(),
+                reason: format!("{} rad is not in (0, π/2]", self.survey_angle),
             });
         }
         let mut planned = 0;
@@ -1020,7 +1035,7 @@ impl TextCentringZooming {
 
     /// The unseen-faces surveys (see [`TextCentringZooming::unseen_faces`]):
     /// each direction of [`face_directions`] that no survey of `surveyed`
-    /// (and no survey made here) showed within `max_view_angle` and that
+    /// (and no survey made here) showed within `survey_angle` and that
     /// does not point into the hand model is turned to the camera from the
     /// survey pose that showed it best, gazed at and surveyed. Returns the
     /// quadrilaterals planned and the surveys taken.
@@ -1039,6 +1054,7 @@ impl TextCentringZooming {
         let n = object.len() as f64;
         let centre = object.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / n;
         let cos_max = f64::from(ex.cfg.max_view_angle.cos());
+        let cos_seen = f64::from(self.survey_angle.cos());
         // How squarely the zoom camera at q faces direction d: the cosine
         // between d and the way back along the optical axis.
         let facing = |ex: &Explorer<'_, R, Z>, q: &[f64], d: DVec3| -> Result<f64, TextError> {
@@ -1056,7 +1072,7 @@ impl TextCentringZooming {
                 }
             }
             let Some((f, start)) = best else { continue };
-            if f >= cos_max || points_into_hand(&ex.me.hand_in_hand, centre, d) {
+            if f >= cos_seen || points_into_hand(&ex.me.hand_in_hand, centre, d) {
                 continue;
             }
             let start = start.clone();
@@ -1070,11 +1086,15 @@ impl TextCentringZooming {
             ) else {
                 continue;
             };
-            if -aligned.cost < cos_max {
+            // Worth a photograph if the wrist turns it within
+            // max_view_angle and at least 10° more squarely than before.
+            let angle = |c: f64| c.clamp(-1.0, 1.0).acos().to_degrees();
+            if -aligned.cost < cos_max || angle(-aligned.cost) > angle(f) - 10.0 {
                 notes.push(format!(
-                    "face towards {:.2?} (hand frame): the wrist turns it at best {:.0}° from the camera",
+                    "face towards {:.2?} (hand frame): seen at best {:.0}° from the camera; the wrist turns it to {:.0}°",
                     d.to_array(),
-                    (-aligned.cost).clamp(-1.0, 1.0).acos().to_degrees()
+                    angle(f),
+                    angle(-aligned.cost)
                 ));
                 continue;
             }
