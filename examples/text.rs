@@ -487,8 +487,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         report,
         "## Table 7.1\n\n| object | strategy | avg correct | avg incorrect | precision | recall | images |\n|---|---|---|---|---|---|---|"
     )?;
-    let mut by_strategy: BTreeMap<&str, (usize, usize, f64, usize, usize, usize, usize)> =
-        BTreeMap::new();
+    // Per strategy, sums over objects (`recall`: of the objects' mean recalls).
+    let mut by_strategy: BTreeMap<&str, Tally> = BTreeMap::new();
     let mut recall_min_tcz = f64::INFINITY;
     let mut per_object = serde_json::Map::new();
     for name in &names {
@@ -506,13 +506,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 t.images as f64 / n
             )?;
             let e = by_strategy.entry(s).or_default();
-            e.0 += t.correct;
-            e.1 += t.incorrect;
-            e.2 += recall;
-            e.3 += t.images;
-            e.4 += t.trials;
-            e.5 += t.quads;
-            e.6 += t.surveys;
+            e.correct += t.correct;
+            e.incorrect += t.incorrect;
+            e.recall += recall;
+            e.images += t.images;
+            e.trials += t.trials;
+            e.quads += t.quads;
+            e.surveys += t.surveys;
             if s == "TCZ" {
                 recall_min_tcz = recall_min_tcz.min(recall);
             }
@@ -527,16 +527,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut precision_by = serde_json::Map::new();
     let mut recall_by = serde_json::Map::new();
     let mut images_by = serde_json::Map::new();
-    for (s, (c, i, r, img, n, _, _)) in &by_strategy {
-        precision_by.insert((*s).into(), json!(*c as f64 / (*c + *i).max(1) as f64));
-        recall_by.insert((*s).into(), json!(r / names.len() as f64));
-        images_by.insert((*s).into(), json!(*img as f64 / (*n).max(1) as f64));
+    for (s, t) in &by_strategy {
+        precision_by.insert(
+            (*s).into(),
+            json!(t.correct as f64 / (t.correct + t.incorrect).max(1) as f64),
+        );
+        recall_by.insert((*s).into(), json!(t.recall / names.len() as f64));
+        images_by.insert((*s).into(), json!(t.images as f64 / t.trials.max(1) as f64));
     }
     let tcz = by_strategy.get("TCZ").cloned().unwrap_or_default();
     // TCZ's photographs per detected quad: the zoomed ones (all but the
     // surveys) over the quadrilaterals planned for.
-    let tcz_zoomed = tcz.3.saturating_sub(tcz.6);
-    let images_per_quad_tcz = tcz_zoomed as f64 / tcz.5.max(1) as f64;
+    let tcz_zoomed = tcz.images.saturating_sub(tcz.surveys);
+    let images_per_quad_tcz = tcz_zoomed as f64 / tcz.quads.max(1) as f64;
     writeln!(
         report,
         "\nThesis (Table 7.1): TCZ recall 0.15–0.46, precision 0.30–0.52; PP and PA 6 images, TCZ about 18.\n"
