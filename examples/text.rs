@@ -56,11 +56,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use amb_examples::{Args, rig_from_args, write_metrics};
-use amb_hw::{Actuators, DepthCamera};
+use amb_hw::Actuators;
 use amb_sim::{ObjectSpec, Sim};
 use amb_textsearch::classify::NaiveBayes;
 use amb_textsearch::explore::{Exploration, ExploreConfig, Explorer, SelfModel, Shot};
-use amb_textsearch::filter::ObjectFilter;
 use amb_textsearch::ocr::TesseractOcr;
 use amb_textsearch::read::normalise;
 use amb_textsearch::spell::{Hunspell, Speller};
@@ -323,7 +322,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 sim.present_built(built.clone(), world_from_hand * hand_from_object)?;
                 // The depth filter sees something nearer than λ_depth that
                 // is not the robot.
-                seen = wait_for_object(&mut sim, &me, &cfg)?;
+                seen = wait_for_object(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
                 if seen {
                     break;
                 }
@@ -698,24 +697,19 @@ fn built_reaches(object: &amb_sim::PrintedObject, hand_from_object: &DAffine3) -
 }
 
 /// Watches the depth camera for up to 3 s for an object: at least 200
-/// points nearer than λ_depth that are neither arm nor hand.
+/// points nearer than λ_depth that are neither arm nor hand
+/// ([`Explorer::object_points`]).
 fn wait_for_object(
     sim: &mut Sim,
+    zoom: &mut amb_sim::SimZoomCamera,
     me: &SelfModel,
+    ocr: &mut TesseractOcr,
+    speller: &Hunspell,
     cfg: &ExploreConfig,
 ) -> Result<bool, Box<dyn std::error::Error>> {
+    let mut ex = Explorer::new(sim, zoom, me, ocr, speller, cfg)?;
     for _ in 0..90 {
-        let state = sim.read_positions()?;
-        let q: Vec<f64> = me
-            .model
-            .joints
-            .iter()
-            .map(|j| sim.joint_index(&j.name).map(|i| state.positions[i]))
-            .collect::<Result<_, _>>()?;
-        let frame = sim.grab()?;
-        let cloud = amb_surfel::OrganisedCloud::from_frame(&frame, &cfg.cloud, None)?;
-        let filter = ObjectFilter::new(&me.model, &q, &me.hand_in_hand, &cfg.filter)?;
-        if filter.object_points(&cloud).len() >= 200 {
+        if ex.object_points()?.len() >= 200 {
             return Ok(true);
         }
     }

@@ -362,6 +362,11 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     pub fn object_points(&mut self) -> Result<Vec<Vec3>, TextError> {
         let q = self.current()?;
         let frame = self.robot.grab()?;
+        if frame.depth.valid_count() == 0 {
+            // Nothing in range at all (e.g. all nearer than the least
+            // range): no object point now, which is not an error.
+            return Ok(Vec::new());
+        }
         let cloud = OrganisedCloud::from_frame(&frame, &self.cfg.cloud, None)
             .map_err(|e| TextError::InvalidInput(format!("depth frame: {e}")))?;
         let filter =
@@ -394,6 +399,14 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     /// range, as the zoomed views often are).
     pub fn object_in_hand(&self) -> &[Vec3] {
         &self.seen_in_hand
+    }
+
+    /// Forgets [`Explorer::object_in_hand`]: call it when the hand takes
+    /// another object or the grasp changes. The built-in strategies call it
+    /// as they start, so each rests on its own sensing only.
+    pub fn forget_object(&mut self) {
+        self.seen_in_hand.clear();
+        self.seen_voxels.clear();
     }
 
     /// `q` with the neck turned to centre `target_in_hand` in the zoom image
@@ -646,6 +659,8 @@ impl Strategy for PreprogrammedPoses {
         &mut self,
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
+        // What this strategy makes of the object rests on its own sensing.
+        ex.forget_object();
         let mut shots = Vec::new();
         let mut notes = Vec::new();
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
@@ -679,6 +694,8 @@ impl Strategy for PlanarAlignment {
         &mut self,
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
+        // What this strategy makes of the object rests on its own sensing.
+        ex.forget_object();
         let mut shots = Vec::new();
         let mut notes = Vec::new();
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
@@ -879,6 +896,8 @@ impl Strategy for TextCentringZooming {
         &mut self,
         ex: &mut Explorer<'_, R, Z>,
     ) -> Result<Exploration, TextError> {
+        // What this strategy makes of the object rests on its own sensing.
+        ex.forget_object();
         let mut shots = Vec::new();
         let mut notes = Vec::new();
         if !(self.survey_fraction > 0.0 && self.survey_fraction <= 1.0) {
