@@ -2,7 +2,8 @@
 //! polarity, and the whole detector (both polarities, letters, lines,
 //! paragraphs). The page is rendered with the test support's font
 //! rasteriser: 24 lines of 12–60 px text at several orientations over
-//! coloured artwork, with noise.
+//! coloured artwork, with noise. With `AMB_TEXT_BENCH_PAGE=page.png` the
+//! page is also written there, for `bench/compare_mser.py`.
 
 #[path = "../tests/support/mod.rs"]
 mod support;
@@ -48,6 +49,10 @@ fn bench(c: &mut Criterion) {
     };
     let (img, _) = page(2048, 1536, bg, &lines, 2.0, 1);
     let grey = image::imageops::grayscale(&img);
+    // The same page for bench/compare_mser.py (OpenCV's MSER beside ours).
+    if let Some(path) = std::env::var_os("AMB_TEXT_BENCH_PAGE") {
+        grey.save(&path).expect("write the page");
+    }
     let mut mser = Mser::new(MserConfig::default());
     let mut detector = TextDetector::new(DetectConfig::default()).expect("default config");
     let found = detector.detect_grey(&grey).expect("detect");
@@ -60,6 +65,14 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("mser_dark", |b| {
         b.iter(|| mser.detect(&grey, Polarity::DarkOnLight).expect("mser"))
+    });
+    g.bench_function("mser_both", |b| {
+        b.iter(|| {
+            (
+                mser.detect(&grey, Polarity::DarkOnLight).expect("mser"),
+                mser.detect(&grey, Polarity::LightOnDark).expect("mser"),
+            )
+        })
     });
     g.bench_function("detect_both_polarities", |b| {
         b.iter(|| detector.detect_grey(&grey).expect("detect"))
