@@ -441,6 +441,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             / readable.len().max(1) as f64,
                         "incorrect": found.len() - correct,
                         "wrong_words": found.iter().filter(|w| !truth.contains(*w)).collect::<Vec<_>>(),
+                        "missed_words": readable.iter().filter(|w| !found.contains(*w)).collect::<Vec<_>>(),
                         "images": result.images(),
                         "read_of_readable_by_face": by_face,
                     }),
