@@ -61,6 +61,15 @@ fn bench(c: &mut Criterion) {
         found.len(),
         found.iter().map(|p| p.lines.len()).sum::<usize>()
     );
+    eprintln!(
+        "MSER regions: {} dark, {} light",
+        mser.detect(&grey, Polarity::DarkOnLight)
+            .expect("mser")
+            .len(),
+        mser.detect(&grey, Polarity::LightOnDark)
+            .expect("mser")
+            .len()
+    );
     let mut g = c.benchmark_group("text_2048x1536");
     g.sample_size(20);
     g.bench_function("mser_dark", |b| {
