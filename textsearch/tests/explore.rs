@@ -3,18 +3,20 @@
 //! sees the object (nearer than its least range), because the object's
 //! points sensed before are remembered in the hand frame.
 
+mod arm;
 mod support;
 
 use amb_hw::{
-    Actuators, ColourFrame, DepthCamera, DepthImage, HwError, Intrinsics, JointInfo, JointKind,
-    JointLimits, JointState, JointTarget, RgbdFrame, ZoomCamera,
+    Actuators, ColourFrame, DepthCamera, DepthImage, HwError, Intrinsics, JointInfo, JointState,
+    JointTarget, RgbdFrame, ZoomCamera,
 };
-use amb_kinid::{ChainSide, KinematicModel, ModelJoint};
+use amb_kinid::KinematicModel;
 use amb_textsearch::TextError;
 use amb_textsearch::explore::{ExploreConfig, Explorer, SelfModel};
 use amb_textsearch::filter::FilterConfig;
 use amb_textsearch::ocr::{Ocr, OcrWord};
 use amb_textsearch::spell::WordList;
+use arm::zoom_intrinsics;
 use glam::{DAffine3, DVec3};
 use image::{GrayImage, RgbImage};
 use support::{Line, page};
@@ -28,50 +30,6 @@ const NAMES: [&str; 7] = [
     "wrist_pitch",
     "wrist_yaw",
 ];
-
-/// A neck, a shoulder, an elbow and a wrist (camera frame: x right, y
-/// down, z forward); the hand 5 cm beyond the wrist, at (0.15, 0.05, 0.6).
-fn model() -> KinematicModel {
-    let wrist = DVec3::new(0.15, 0.1, 0.6);
-    let joint = |name: &str, side, axis, point| ModelJoint {
-        name: name.into(),
-        kind: JointKind::Revolute,
-        axis,
-        point,
-        side,
-        zero: 0.0,
-        limits: JointLimits {
-            lower: -1.5,
-            upper: 1.5,
-            max_speed: 1.0,
-        },
-        axis_std_rad: 0.0,
-        point_std_m: 0.0,
-    };
-    KinematicModel::new(
-        vec![
-            joint(NAMES[0], ChainSide::Camera, DVec3::NEG_Y, DVec3::ZERO),
-            joint(NAMES[1], ChainSide::Camera, DVec3::X, DVec3::ZERO),
-            joint(
-                NAMES[2],
-                ChainSide::Hand,
-                DVec3::X,
-                DVec3::new(0.15, 0.35, 0.25),
-            ),
-            joint(
-                NAMES[3],
-                ChainSide::Hand,
-                DVec3::X,
-                DVec3::new(0.15, 0.35, 0.5),
-            ),
-            joint(NAMES[4], ChainSide::Hand, DVec3::Y, wrist),
-            joint(NAMES[5], ChainSide::Hand, DVec3::X, wrist),
-            joint(NAMES[6], ChainSide::Hand, DVec3::Z, wrist),
-        ],
-        DAffine3::from_translation(wrist + DVec3::new(0.0, -0.05, 0.0)),
-    )
-    .unwrap()
-}
 
 /// The held object: a 12 cm square plate facing the camera, 8 cm in
 /// front of the hand (hand frame: centre (0, 0, −0.08)).
@@ -91,7 +49,8 @@ struct Bench {
 
 impl Bench {
     fn new() -> Self {
-        let model = model();
+        // The hand at (0.15, 0.05, 0.6), camera frame.
+        let model = arm::model(1.5);
         Self {
             joints: model
                 .joints
@@ -140,17 +99,6 @@ fn depth_intrinsics() -> Intrinsics {
         fy: 300.0,
         cx: 159.5,
         cy: 119.5,
-    }
-}
-
-fn zoom_intrinsics() -> Intrinsics {
-    Intrinsics {
-        width: 2048,
-        height: 1536,
-        fx: 2200.0,
-        fy: 2200.0,
-        cx: 1023.5,
-        cy: 767.5,
     }
 }
 

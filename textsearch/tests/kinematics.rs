@@ -1,79 +1,13 @@
 //! Gaze (eq. 7.1), planar alignment (eq. 7.2) and object filtering
 //! (7.3.1.1) through a kinematic model of a neck and a 5-joint arm.
 
-use amb_hw::{Intrinsics, JointKind, JointLimits};
-use amb_kinid::{ChainSide, KinematicModel, ModelJoint};
+mod arm;
+
 use amb_textsearch::TextError;
 use amb_textsearch::filter::{FilterConfig, ObjectFilter, arm_capsules};
 use amb_textsearch::gaze::{GazeConfig, align, gaze, zoom_from_hand};
+use arm::{model, zoom_intrinsics};
 use glam::{DAffine3, DVec3, Vec3};
-
-fn joint(name: &str, side: ChainSide, axis: DVec3, point: DVec3, range: f64) -> ModelJoint {
-    ModelJoint {
-        name: name.into(),
-        kind: JointKind::Revolute,
-        axis,
-        point,
-        side,
-        zero: 0.0,
-        limits: JointLimits {
-            lower: -range,
-            upper: range,
-            max_speed: 1.0,
-        },
-        axis_std_rad: 0.0,
-        point_std_m: 0.0,
-    }
-}
-
-/// Camera frame: x right, y down, z forward. A neck (pan about −y, tilt
-/// about x, both through the camera), a shoulder and an elbow, and a
-/// three-axis wrist at (0.15, 0.1, 0.6) holding the hand 5 cm beyond.
-fn model(wrist_range: f64) -> KinematicModel {
-    let wrist = DVec3::new(0.15, 0.1, 0.6);
-    KinematicModel::new(
-        vec![
-            joint(
-                "neck_pan",
-                ChainSide::Camera,
-                DVec3::NEG_Y,
-                DVec3::ZERO,
-                1.2,
-            ),
-            joint("neck_tilt", ChainSide::Camera, DVec3::X, DVec3::ZERO, 0.8),
-            joint(
-                "shoulder",
-                ChainSide::Hand,
-                DVec3::X,
-                DVec3::new(0.15, 0.35, 0.25),
-                1.5,
-            ),
-            joint(
-                "elbow",
-                ChainSide::Hand,
-                DVec3::X,
-                DVec3::new(0.15, 0.35, 0.5),
-                1.5,
-            ),
-            joint("wrist_roll", ChainSide::Hand, DVec3::Y, wrist, wrist_range),
-            joint("wrist_pitch", ChainSide::Hand, DVec3::X, wrist, wrist_range),
-            joint("wrist_yaw", ChainSide::Hand, DVec3::Z, wrist, wrist_range),
-        ],
-        DAffine3::from_translation(wrist + DVec3::new(0.0, -0.05, 0.0)),
-    )
-    .unwrap()
-}
-
-fn zoom_intrinsics() -> Intrinsics {
-    Intrinsics {
-        width: 2048,
-        height: 1536,
-        fx: 2200.0,
-        fy: 2200.0,
-        cx: 1023.5,
-        cy: 767.5,
-    }
-}
 
 #[test]
 fn gaze_centres_the_target_and_refuses_what_it_cannot_reach() {
