@@ -36,8 +36,8 @@
 //! cargo run --release --features tesseract --example text -- --objects my_objects/ --trials 3 --out out/mine
 //! ```
 //!
-//! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion` and
-//! `--tcz-no-unseen` switch off TCZ's refinements of the thesis one by one
+//! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion`,
+//! `--tcz-no-unseen`, `--tcz-not-round` and `--tcz-no-skip-seen` switch off TCZ's refinements of the thesis one by one
 //! (see [`TextCentringZooming`]'s fields), to measure what each is worth;
 //! `--no-object-mask` reads text anywhere in the photographs (every
 //! strategy).
@@ -123,6 +123,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "TCZ surveys from the PP poses only, as the thesis does",
             ),
             (
+                "tcz-not-round",
+                "TCZ treats round objects (cans, cups) as boxes",
+            ),
+            (
+                "tcz-no-skip-seen",
+                "TCZ plans again for text an earlier zoomed view already held",
+            ),
+            (
                 "no-object-mask",
                 "read and plan text anywhere in a photograph, not only on the held object",
             ),
@@ -133,6 +141,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         faces_first: !args.flag("tcz-no-faces"),
         arm_occludes: !args.flag("tcz-no-occlusion"),
         unseen_faces: !args.flag("tcz-no-unseen"),
+        round_objects: !args.flag("tcz-not-round"),
+        skip_seen: !args.flag("tcz-no-skip-seen"),
         ..TextCentringZooming::default()
     };
     let out = args

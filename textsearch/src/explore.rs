@@ -50,6 +50,7 @@ use crate::ocr::Ocr;
 use crate::plane::{Plane, RansacConfig, face_under_ray, plane_under_ray, ransac_planes};
 use crate::quad::{Quad, in_convex_polygon};
 use crate::read::{LineReading, ReadConfig, read_lines};
+use crate::round::{RoundSurface, round_surface};
 use crate::spell::Speller;
 
 /// What the robot knows of itself (Chapter 4 and its rig).
@@ -802,6 +803,32 @@ pub struct TextCentringZooming {
     /// print on a face seen more obliquely is often not detected, so it
     /// is never planned for.
     pub survey_angle: f32,
+    /// With `unseen_faces`: when the points sensed of the object lie on a
+    /// cylinder ([`crate::round::round_surface`]: a can, a cup), look for
+    /// its label from this many directions evenly round the axis (and its
+    /// two ends) instead of from the six of [`face_directions`], which a
+    /// curved label does not have. 0 treats every object as a box.
+    /// Default 8 (45° apart: with `survey_angle` 30° no strip of label
+    /// goes unsurveyed). Needs `round_objects`.
+    pub round_steps: usize,
+    /// Treat a held object whose points lie on a cylinder
+    /// ([`crate::round::round_surface`]) as round: its unseen-face surveys
+    /// step round the axis (`round_steps`), and each quadrilateral is
+    /// placed on the cylinder instead of a plane and cut into pieces
+    /// spanning at most `round_piece_angle` of it, each its own target of
+    /// the set cover, faced squarely. A line of print wrapped a third of
+    /// the way round a can is then read piece by piece instead of
+    /// foreshortened at both ends from one view. Default on.
+    pub round_objects: bool,
+    /// With `round_objects`: the largest arc round the axis of one piece
+    /// of a quadrilateral, radians, in (0, π]. Default 30°.
+    pub round_piece_angle: f32,
+    /// Do not plan for text that a zoomed view taken after an earlier
+    /// survey already holds (by the same test as the set cover's: facing
+    /// within `max_view_angle`, inside the image, not behind the arm): the
+    /// set cover of the thesis is per survey, so a line that several
+    /// surveys find is otherwise photographed again from each. Default on.
+    pub skip_seen: bool,
 }
 
 impl Default for TextCentringZooming {
@@ -814,6 +841,10 @@ impl Default for TextCentringZooming {
             arm_occludes: true,
             unseen_faces: true,
             survey_angle: 30f32.to_radians(),
+            round_steps: 8,
+            round_objects: true,
+            round_piece_angle: 30f32.to_radians(),
+            skip_seen: true,
         }
     }
 }
@@ -906,6 +937,12 @@ impl Strategy for TextCentringZooming {
                 reason: format!("{} is not in (0, 1]", self.survey_fraction),
             });
         }
+        if !(self.round_piece_angle > 0.0 && self.round_piece_angle <= std::f32::consts::PI) {
+            return Err(TextError::InvalidConfig {
+                field: "TextCentringZooming::round_piece_angle".into(),
+                reason: format!("{} rad is not in (0, π]", self.round_piece_angle),
+            });
+        }
         if !(self.survey_angle > 0.0 && self.survey_angle <= std::f32::consts::FRAC_PI_2) {
             return Err(TextError::InvalidConfig {
                 field: "TextCentringZooming::survey_angle".into(),
@@ -915,15 +952,17 @@ impl Strategy for TextCentringZooming {
         let mut planned = 0;
         // Where each survey was taken from, for the unseen faces.
         let mut surveyed: Vec<Vec<f64>> = Vec::new();
+        // The zoomed views taken so far.
+        let mut zoomed: Vec<View> = Vec::new();
         for (k, pose) in ex.cfg.poses.clone().into_iter().enumerate() {
             let q0 = gaze_or_stay(ex, pose, ex.cfg.target_in_hand, k, &mut notes);
             ex.move_to(&q0)?;
-            planned += self.survey_and_zoom(ex, &q0, &mut shots)?;
+            planned += self.survey_and_zoom(ex, &q0, &mut shots, &mut zoomed)?;
             surveyed.push(q0);
         }
         let mut surveys = surveyed.len();
         if self.unseen_faces {
-            let (p, n) = self.survey_unseen(ex, &surveyed, &mut shots, &mut notes)?;
+            let (p, n) = self.survey_unseen(ex, &surveyed, &mut shots, &mut zoomed, &mut notes)?;
             planned += p;
             surveys += n;
         }
@@ -947,6 +986,7 @@ impl TextCentringZooming {
         ex: &mut Explorer<'_, R, Z>,
         q0: &[f64],
         shots: &mut Vec<Shot>,
+        zoomed: &mut Vec<View>,
     ) -> Result<usize, TextError> {
         let levels = ex.zoom.zoom_levels().len();
         let points = ex.object_points()?;
@@ -968,20 +1008,62 @@ impl TextCentringZooming {
         } else {
             Vec::new()
         };
-        let placed: Vec<PlacedQuad> = quads
+        let round = if self.round_objects {
+            round_surface(ex.object_in_hand())
+        } else {
+            None
+        };
+        let mut placed: Vec<PlacedQuad> = quads
             .iter()
-            .map(|q| {
-                place_quad(
-                    q,
-                    &k0,
-                    &ex.me.depth_from_zoom,
-                    &hand_from_depth,
-                    &points,
-                    &faces,
-                    ex.cfg,
-                )
+            .flat_map(|q| {
+                round
+                    .and_then(|r| {
+                        place_on_round(
+                            q,
+                            &k0,
+                            &ex.me.depth_from_zoom,
+                            &hand_from_depth,
+                            &r,
+                            f64::from(self.round_piece_angle),
+                        )
+                    })
+                    .unwrap_or_else(|| {
+                        vec![place_quad(
+                            q,
+                            &k0,
+                            &ex.me.depth_from_zoom,
+                            &hand_from_depth,
+                            &points,
+                            &faces,
+                            ex.cfg,
+                        )]
+                    })
             })
             .collect();
+        // Text that a zoomed view of an earlier survey already held
+        // squarely is not photographed again (another survey often finds
+        // the same line).
+        if self.skip_seen {
+            let mut keep = Vec::with_capacity(placed.len());
+            'next: for p in placed {
+                for v in zoomed.iter() {
+                    let k = ex.intrinsics(v.zoom)?;
+                    if sees(
+                        &ex.me.model,
+                        &ex.me.depth_from_zoom,
+                        &k,
+                        &v.q,
+                        &p,
+                        ex.cfg,
+                        self.arm_occludes,
+                    )? {
+                        continue 'next;
+                    }
+                }
+                keep.push(p);
+            }
+            placed = keep;
+        }
         // One view per quadrilateral: faced, centred, most zoomed that holds it.
         let mut views: Vec<View> = Vec::new();
         for p in &placed {
@@ -1039,6 +1121,7 @@ impl TextCentringZooming {
         }
         let cover = greedy_cover(placed.len(), &sets)?;
         for &i in &cover.chosen {
+            zoomed.push(views[i].clone());
             ex.move_to(&views[i].q)?;
             let mut shot = ex.photograph(views[i].zoom, true)?;
             let k = ex.intrinsics(views[i].zoom)?;
@@ -1049,7 +1132,7 @@ impl TextCentringZooming {
                 .collect();
             shots.push(shot);
         }
-        Ok(placed.len())
+        Ok(quads.len())
     }
 
     /// The unseen-faces surveys (see [`TextCentringZooming::unseen_faces`]):
@@ -1063,15 +1146,36 @@ impl TextCentringZooming {
         ex: &mut Explorer<'_, R, Z>,
         surveyed: &[Vec<f64>],
         shots: &mut Vec<Shot>,
+        zoomed: &mut Vec<View>,
         notes: &mut Vec<String>,
     ) -> Result<(usize, usize), TextError> {
         let object: Vec<Vec3> = ex.object_in_hand().to_vec();
-        let directions = face_directions(&object, &ex.cfg.ransac)?;
+        let round = (self.round_objects && self.round_steps > 0)
+            .then(|| round_surface(&object))
+            .flatten();
+        let directions = match round {
+            Some(r) => {
+                notes.push(format!(
+                    "round: radius {:.1} mm, axis {:.2?} (hand frame), {:.0}° of arc seen, RMS {:.1} mm",
+                    r.radius_m * 1e3,
+                    r.axis.to_array(),
+                    r.arc_deg,
+                    r.rms_m * 1e3
+                ));
+                r.directions(self.round_steps)
+            }
+            None => face_directions(&object, &ex.cfg.ransac)?,
+        };
         if directions.is_empty() {
             return Ok((0, 0));
         }
         let n = object.len() as f64;
-        let centre = object.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / n;
+        // A round object's centre is on its axis (the points sensed are of
+        // the side facing the cameras, so their mean is not).
+        let centre = round.map_or_else(
+            || object.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / n,
+            |r| r.centre,
+        );
         let cos_max = f64::from(ex.cfg.max_view_angle.cos());
         let cos_seen = f64::from(self.survey_angle.cos());
         // How squarely the zoom camera at q faces direction d: the cosine
@@ -1125,7 +1229,7 @@ impl TextCentringZooming {
             let k = from.len();
             let q = gaze_or_stay(ex, aligned.q, centre + d * reach, k, notes);
             ex.move_to(&q)?;
-            planned += self.survey_and_zoom(ex, &q, shots)?;
+            planned += self.survey_and_zoom(ex, &q, shots, zoomed)?;
             from.push(q);
         }
         Ok((planned, from.len() - surveyed.len()))
@@ -1264,6 +1368,83 @@ fn place_quad(
             .normalize_or(DVec3::Z),
         centre: hand_from_depth.transform_point3(plane.point.as_dvec3()),
     }
+}
+
+/// Most pieces of a quadrilateral on a round object, each way.
+const MAX_PIECES: usize = 6;
+
+/// `quad` (in the image of `k`) placed on the round object `round` (hand
+/// frame) and cut into pieces along and across it, each spanning at most
+/// `piece` radians round the axis: every image point's ray meets the
+/// cylinder ([`RoundSurface::hit_or_outline`]), and each piece faces along
+/// the cylinder's normal at its centre. `None` when the quadrilateral's
+/// centre ray does not meet the side (print on an end, or not on the
+/// object); the caller then places it on a plane.
+fn place_on_round(
+    quad: &Quad,
+    k: &Intrinsics,
+    depth_from_zoom: &DAffine3,
+    hand_from_depth: &DAffine3,
+    round: &RoundSurface,
+    piece: f64,
+) -> Option<Vec<PlacedQuad>> {
+    let hand_from_zoom = *hand_from_depth * *depth_from_zoom;
+    let origin = hand_from_zoom.translation;
+    let ray = |px: [f64; 2]| -> DVec3 {
+        let d = k.unproject(Vec2::new(px[0] as f32, px[1] as f32), 1.0);
+        hand_from_zoom.transform_vector3(d.as_dvec3())
+    };
+    let c = quad.corners.map(|c| [f64::from(c[0]), f64::from(c[1])]);
+    // Bilinear: s along the line (corner 0 → 1), t across (0 → 3).
+    let at = |s: f64, t: f64| -> [f64; 2] {
+        let w = [(1.0 - s) * (1.0 - t), s * (1.0 - t), s * t, (1.0 - s) * t];
+        [
+            w.iter().zip(&c).map(|(w, c)| w * c[0]).sum(),
+            w.iter().zip(&c).map(|(w, c)| w * c[1]).sum(),
+        ]
+    };
+    let centre = round.hit(origin, ray(at(0.5, 0.5)))?;
+    let on = |s: f64, t: f64| round.hit_or_outline(origin, ray(at(s, t)));
+    // The arc round the axis a path through the quad spans.
+    let span = |path: &dyn Fn(f64) -> (f64, f64)| -> Option<f64> {
+        const STEPS: usize = 8;
+        let mut total = 0.0;
+        let mut last = None;
+        for i in 0..=STEPS {
+            let (s, t) = path(i as f64 / STEPS as f64);
+            let a = round.azimuth(on(s, t)?);
+            if let Some(l) = last {
+                let mut d: f64 = a - l;
+                d = (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                total += d;
+            }
+            last = Some(a);
+        }
+        Some(total.abs())
+    };
+    let pieces = |arc: f64| ((arc / piece).ceil() as usize).clamp(1, MAX_PIECES);
+    let ns = pieces(span(&|x| (x, 0.5))?);
+    let nt = pieces(span(&|x| (0.5, x))?);
+    let mut out = Vec::with_capacity(ns * nt);
+    for i in 0..ns {
+        for j in 0..nt {
+            let (s0, s1) = (i as f64 / ns as f64, (i + 1) as f64 / ns as f64);
+            let (t0, t1) = (j as f64 / nt as f64, (j + 1) as f64 / nt as f64);
+            let corners = [on(s0, t0)?, on(s1, t0)?, on(s1, t1)?, on(s0, t1)?];
+            let mid = if ns * nt == 1 {
+                centre
+            } else {
+                on(0.5 * (s0 + s1), 0.5 * (t0 + t1))?
+            };
+            out.push(PlacedQuad {
+                corners,
+                normal: round.normal_at(mid),
+                centre: mid,
+            });
+        }
+    }
+    Some(out)
 }
 
 /// `p`'s corners projected into the zoom image (`k`), or `None` if one

@@ -16,6 +16,8 @@
 //! - [`gaze`]: neck angles that centre a target (eq. 7.1) and wrist angles
 //!   that turn a plane to the camera (eq. 7.2);
 //! - [`plane`]: RANSAC planes, and the plane under a text quadrilateral;
+//! - [`round`]: whether the held object is round (a can, a cup), and its
+//!   axis;
 //! - [`cover`]: greedy set cover of quadrilaterals by (pose, zoom) pairs
 //!   (7.3.2.3);
 //! - [`classify`]: multinomial Naive Bayes over the words read (Table 7.2);
@@ -53,6 +55,7 @@ pub mod plane;
 mod quad;
 pub mod read;
 pub mod rectify;
+pub mod round;
 pub mod spell;
 
 pub use detect::{DetectConfig, Paragraph, TextDetector, TextLine};
