@@ -37,9 +37,11 @@
 //! ```
 //!
 //! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion`,
-//! `--tcz-no-unseen`, `--tcz-not-round` and `--tcz-no-skip-seen` switch off TCZ's refinements of the thesis one by one
+//! `--tcz-no-unseen` and `--tcz-not-round` switch off TCZ's refinements of the thesis one by one
 //! (see [`TextCentringZooming`]'s fields), to measure what each is worth;
-//! `--no-object-mask` reads text anywhere in the photographs (every
+//! `--tcz-skip-seen` switches on one that is off by default;
+//! `--no-object-mask` reads text anywhere in the photographs and
+//! `--keep-cut-words` keeps the words at cut-off line ends (every
 //! strategy).
 //!
 //! Writes `DIR/metrics.json`, `DIR/report.md` (Tables 7.1 and 7.2 beside
@@ -127,8 +129,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "TCZ treats round objects (cans, cups) as boxes",
             ),
             (
-                "tcz-no-skip-seen",
-                "TCZ plans again for text an earlier zoomed view already held",
+                "tcz-skip-seen",
+                "TCZ does not plan again for text an earlier zoomed view already held",
+            ),
+            (
+                "keep-cut-words",
+                "keep the words at the ends of lines cut off by the image border or the object's outline",
             ),
             (
                 "no-object-mask",
@@ -142,7 +148,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         arm_occludes: !args.flag("tcz-no-occlusion"),
         unseen_faces: !args.flag("tcz-no-unseen"),
         round_objects: !args.flag("tcz-not-round"),
-        skip_seen: !args.flag("tcz-no-skip-seen"),
+        skip_seen: args.flag("tcz-skip-seen"),
         ..TextCentringZooming::default()
     };
     let out = args
@@ -235,6 +241,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut cfg = ExploreConfig {
         poses,
         mask_with_object: !args.flag("no-object-mask"),
+        drop_cut_words: !args.flag("keep-cut-words"),
         ..ExploreConfig::default()
     };
 

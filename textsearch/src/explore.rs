@@ -125,6 +125,17 @@ pub struct ExploreConfig {
     /// detector also fired on the robot and the room: the robot's fingers
     /// side by side look like a word.
     pub mask_with_object: bool,
+    /// Drop the word at an end of a line that is cut off: by the image's
+    /// border (its corners within a line height of it), or, on a round
+    /// object ([`crate::round::round_surface`] of
+    /// [`Explorer::object_in_hand`]), where the surface turns away from
+    /// the camera by more than `cut_angle` (a label wrapping out of
+    /// sight). The word there is often a piece of a word that the speller
+    /// passes ("conte", "mended"); a view that sees it whole reads it.
+    /// Beyond the thesis. Default on.
+    pub drop_cut_words: bool,
+    /// With `drop_cut_words`: radians, in (0, π/2]. Default 60°.
+    pub cut_angle: f32,
 }
 
 impl Default for ExploreConfig {
@@ -145,6 +156,8 @@ impl Default for ExploreConfig {
             min_ray_points: 20,
             fit_fraction: 0.9,
             max_view_angle: 50f32.to_radians(),
+            drop_cut_words: true,
+            cut_angle: 60f32.to_radians(),
             mask_with_object: true,
         }
     }
@@ -485,7 +498,7 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             );
             paragraphs.retain(|p| mask.contains(p.quad.centre()));
         }
-        let readings = if read {
+        let mut readings = if read {
             let lines: Vec<_> = paragraphs
                 .iter()
                 .flat_map(|p| p.lines.iter().cloned())
@@ -494,6 +507,26 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
         } else {
             Vec::new()
         };
+        if self.cfg.drop_cut_words && !readings.is_empty() {
+            if !(self.cfg.cut_angle > 0.0 && self.cfg.cut_angle <= std::f32::consts::FRAC_PI_2) {
+                return Err(TextError::InvalidConfig {
+                    field: "ExploreConfig::cut_angle".into(),
+                    reason: format!("{} rad is not in (0, π/2]", self.cfg.cut_angle),
+                });
+            }
+            let round = round_surface(&self.seen_in_hand);
+            let hand_from_zoom = self.hand_from_depth(&q)? * self.me.depth_from_zoom;
+            for r in &mut readings {
+                let [start, end] = cut_ends(
+                    &r.quad,
+                    &frame.intrinsics,
+                    &hand_from_zoom,
+                    round.as_ref(),
+                    f64::from(self.cfg.cut_angle),
+                );
+                r.drop_end_words(start, end, self.speller, &self.cfg.read);
+            }
+        }
         Ok(Shot {
             view: View { q, zoom: level },
             frame,
@@ -512,6 +545,54 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             .map_err(|e| TextError::InvalidInput(format!("forward kinematics: {e}")))?
             .inverse())
     }
+}
+
+/// Whether each end of the line `quad` (its start, at corners 0 and 3,
+/// and its end, at 1 and 2) in an image of intrinsics `k` is cut off: a
+/// corner there within a line height of the image's border, or, on the
+/// round object `round` (hand frame; the zoom camera at `hand_from_zoom`)
+/// when the line's centre lies on its side, the side there seen more
+/// obliquely than `cut_angle` radians (or not at all: the ray passes
+/// beside it).
+fn cut_ends(
+    quad: &Quad,
+    k: &Intrinsics,
+    hand_from_zoom: &DAffine3,
+    round: Option<&RoundSurface>,
+    cut_angle: f64,
+) -> [bool; 2] {
+    let h = f64::from(quad.height()).max(1.0);
+    let (w, hh) = (f64::from(k.width), f64::from(k.height));
+    let near_border = |c: [f32; 2]| {
+        let (x, y) = (f64::from(c[0]), f64::from(c[1]));
+        x < h || y < h || x > w - 1.0 - h || y > hh - 1.0 - h
+    };
+    let [c0, c1, c2, c3] = quad.corners;
+    let mut cut = [
+        near_border(c0) || near_border(c3),
+        near_border(c1) || near_border(c2),
+    ];
+    if let Some(round) = round {
+        let origin = hand_from_zoom.translation;
+        let ray = |px: [f32; 2]| {
+            let d = k.unproject(Vec2::new(px[0], px[1]), 1.0);
+            hand_from_zoom.transform_vector3(d.as_dvec3()).normalize_or_zero()
+        };
+        let mid = |a: [f32; 2], b: [f32; 2]| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+        if round.hit(origin, ray(quad.centre())).is_some() {
+            let cos_cut = cut_angle.cos();
+            let turned_away = |px: [f32; 2]| {
+                let d = ray(px);
+                match round.hit(origin, d) {
+                    Some(x) => -round.normal_at(x).dot(d) < cos_cut,
+                    None => true,
+                }
+            };
+            cut[0] |= turned_away(mid(c0, c3));
+            cut[1] |= turned_away(mid(c1, c2));
+        }
+    }
+    cut
 }
 
 /// Where the held object is in a photograph: the cells of a coarse grid
@@ -816,9 +897,10 @@ pub struct TextCentringZooming {
     /// step round the axis (`round_steps`), and each quadrilateral is
     /// placed on the cylinder instead of a plane and cut into pieces
     /// spanning at most `round_piece_angle` of it, each its own target of
-    /// the set cover, faced squarely. A line of print wrapped a third of
-    /// the way round a can is then read piece by piece instead of
-    /// foreshortened at both ends from one view. Default on.
+    /// the set cover, faced squarely by a view that holds the whole line
+    /// (so the border cuts none of its words). A line of print wrapped a
+    /// third of the way round a can is then read facing each part of it
+    /// instead of foreshortened at both ends from one view. Default on.
     pub round_objects: bool,
     /// With `round_objects`: the largest arc round the axis of one piece
     /// of a quadrilateral, radians, in (0, π]. Default 30°.
@@ -827,7 +909,11 @@ pub struct TextCentringZooming {
     /// survey already holds (by the same test as the set cover's: facing
     /// within `max_view_angle`, inside the image, not behind the arm): the
     /// set cover of the thesis is per survey, so a line that several
-    /// surveys find is otherwise photographed again from each. Default on.
+    /// surveys find is otherwise photographed again from each. Default
+    /// off: the views again read what one view misses (glare, a line
+    /// found only in part), so they are worth their cost. On the four
+    /// round example objects, 4 grasps each, on: TCZ recall 0.56 at 23
+    /// images; off: 0.68 at 38 (docs/CHAPTER7.md).
     pub skip_seen: bool,
 }
 
@@ -844,7 +930,7 @@ impl Default for TextCentringZooming {
             round_steps: 8,
             round_objects: true,
             round_piece_angle: 30f32.to_radians(),
-            skip_seen: true,
+            skip_seen: false,
         }
     }
 }
@@ -916,6 +1002,10 @@ struct PlacedQuad {
     corners: [DVec3; 4],
     normal: DVec3,
     centre: DVec3,
+    /// A piece of a line on a round object: the whole line's corners,
+    /// which a view must hold in its image (so that no word of the line is
+    /// cut by the border) while it faces this piece.
+    line: Option<[DVec3; 4]>,
 }
 
 impl Strategy for TextCentringZooming {
@@ -1362,6 +1452,7 @@ fn place_quad(
         .corners
         .map(|c| hand_from_depth.transform_point3(cut(ray(c)).as_dvec3()));
     PlacedQuad {
+        line: None,
         corners,
         normal: hand_from_depth
             .transform_vector3(plane.normal.as_dvec3())
@@ -1405,42 +1496,56 @@ fn place_on_round(
     };
     let centre = round.hit(origin, ray(at(0.5, 0.5)))?;
     let on = |s: f64, t: f64| round.hit_or_outline(origin, ray(at(s, t)));
-    // The arc round the axis a path through the quad spans.
-    let span = |path: &dyn Fn(f64) -> (f64, f64)| -> Option<f64> {
-        const STEPS: usize = 8;
-        let mut total = 0.0;
-        let mut last = None;
-        for i in 0..=STEPS {
+    // The cumulative arc round the axis along a path through the quad,
+    // sampled, to cut it at equal arcs (equal steps in the image are not:
+    // the side foreshortens towards the outline).
+    const STEPS: usize = 32;
+    let arcs = |path: &dyn Fn(f64) -> (f64, f64)| -> Option<Vec<f64>> {
+        let mut acc = vec![0.0];
+        let mut last = round.azimuth(on(path(0.0).0, path(0.0).1)?);
+        for i in 1..=STEPS {
             let (s, t) = path(i as f64 / STEPS as f64);
             let a = round.azimuth(on(s, t)?);
-            if let Some(l) = last {
-                let mut d: f64 = a - l;
-                d = (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                    - std::f64::consts::PI;
-                total += d;
-            }
-            last = Some(a);
+            let d = (a - last + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            acc.push(acc[i - 1] + d);
+            last = a;
         }
-        Some(total.abs())
+        Some(acc)
     };
-    let pieces = |arc: f64| ((arc / piece).ceil() as usize).clamp(1, MAX_PIECES);
-    let ns = pieces(span(&|x| (x, 0.5))?);
-    let nt = pieces(span(&|x| (0.5, x))?);
+    // The path parameter where the arc reaches `share` of its total.
+    let at_share = |acc: &[f64], share: f64| -> f64 {
+        let goal = share * acc[STEPS];
+        for i in 0..STEPS {
+            let (a, b) = (acc[i], acc[i + 1]);
+            if (goal - a) * (goal - b) <= 0.0 && a != b {
+                return (i as f64 + (goal - a) / (b - a)) / STEPS as f64;
+            }
+        }
+        share
+    };
+    // Pieces of at most `piece` (1% over is one piece: rounding).
+    let cuts = |acc: &[f64]| -> Vec<f64> {
+        let n = ((acc[STEPS].abs() / piece - 0.01).ceil() as usize).clamp(1, MAX_PIECES);
+        (0..=2 * n).map(|j| at_share(acc, j as f64 / (2 * n) as f64)).collect()
+    };
+    // Along the line: cuts at equal arcs, with each piece's middle between.
+    let along = cuts(&arcs(&|x| (x, 0.5))?);
+    let across = cuts(&arcs(&|x| (0.5, x))?);
+    let (ns, nt) = ((along.len() - 1) / 2, (across.len() - 1) / 2);
+    let whole = [on(0.0, 0.0)?, on(1.0, 0.0)?, on(1.0, 1.0)?, on(0.0, 1.0)?];
     let mut out = Vec::with_capacity(ns * nt);
     for i in 0..ns {
         for j in 0..nt {
-            let (s0, s1) = (i as f64 / ns as f64, (i + 1) as f64 / ns as f64);
-            let (t0, t1) = (j as f64 / nt as f64, (j + 1) as f64 / nt as f64);
+            let (s0, sm, s1) = (along[2 * i], along[2 * i + 1], along[2 * i + 2]);
+            let (t0, tm, t1) = (across[2 * j], across[2 * j + 1], across[2 * j + 2]);
             let corners = [on(s0, t0)?, on(s1, t0)?, on(s1, t1)?, on(s0, t1)?];
-            let mid = if ns * nt == 1 {
-                centre
-            } else {
-                on(0.5 * (s0 + s1), 0.5 * (t0 + t1))?
-            };
+            let mid = if ns * nt == 1 { centre } else { on(sm, tm)? };
             out.push(PlacedQuad {
                 corners,
                 normal: round.normal_at(mid),
                 centre: mid,
+                line: Some(whole),
             });
         }
     }
@@ -1465,7 +1570,8 @@ fn project_quad(zoom_from_hand: &DAffine3, k: &Intrinsics, p: &PlacedQuad) -> Op
 }
 
 /// Whether the zoom camera at `q` with intrinsics `k` sees all of `p`
-/// (corners inside `fit_fraction` of the image) facing it within
+/// (corners, or for a piece of a line its whole line's, inside
+/// `fit_fraction` of the image) facing it within
 /// `max_view_angle`, and, if `arm_occludes`, with no capsule of the arm
 /// (all but the last, which ends at the hand;
 /// [`crate::filter::arm_capsules`] at the filter's arm radius) on the line
@@ -1496,7 +1602,7 @@ fn sees(
         0.5 * f64::from(k.width) - 0.5,
         0.5 * f64::from(k.height) - 0.5,
     );
-    Ok(p.corners.iter().all(|corner| {
+    Ok(p.line.as_ref().unwrap_or(&p.corners).iter().all(|corner| {
         let x = zoom_from_hand.transform_point3(*corner);
         if x.z <= 0.0 {
             return false;
@@ -1681,5 +1787,89 @@ mod tests {
             centre + DVec3::new(0.08, 0.0, 0.0),
             DVec3::Z
         ));
+    }
+
+    /// A can of radius 33 mm, axis along the image's y, 0.5 m in front of
+    /// the zoom camera (hand frame = depth frame = zoom frame).
+    fn can() -> RoundSurface {
+        RoundSurface {
+            axis: DVec3::Y,
+            centre: DVec3::new(0.0, 0.0, 0.5),
+            radius_m: 0.033,
+            rms_m: 0.0,
+            arc_deg: 360.0,
+            half_length_m: 0.06,
+            side_points: 0,
+        }
+    }
+
+    /// The pixel (image `k`, camera frame) of the can's side at azimuth
+    /// `a` (radians from facing the camera, towards +x) and height `y`.
+    fn on_can(k: &Intrinsics, a: f64, y: f64) -> [f32; 2] {
+        let p = DVec3::new(0.033 * a.sin(), y, 0.5 - 0.033 * a.cos());
+        [
+            (f64::from(k.fx) * p.x / p.z + f64::from(k.cx)) as f32,
+            (f64::from(k.fy) * p.y / p.z + f64::from(k.cy)) as f32,
+        ]
+    }
+
+    #[test]
+    fn a_line_round_a_can_is_placed_in_pieces_that_face_out() {
+        let k = levels()[1];
+        let a = 60f64.to_radians();
+        let quad = Quad {
+            corners: [
+                on_can(&k, -a, -0.004),
+                on_can(&k, a, -0.004),
+                on_can(&k, a, 0.004),
+                on_can(&k, -a, 0.004),
+            ],
+        };
+        let id = DAffine3::IDENTITY;
+        let r = can();
+        let pieces = place_on_round(&quad, &k, &id, &id, &r, 30f64.to_radians()).expect("on it");
+        // 120° of arc in pieces of at most 30°; across, 8 mm is one piece.
+        assert_eq!(pieces.len(), 4);
+        for p in &pieces {
+            let radial = r.normal_at(p.centre);
+            assert!(p.normal.dot(radial) > 0.9999);
+            assert!(((p.centre - r.centre).with_y(0.0).length() - 0.033).abs() < 1e-6);
+            for c in &p.corners {
+                assert!(((*c - r.centre).with_y(0.0).length() - 0.033).abs() < 1e-6);
+            }
+        }
+        // The pieces step round the can from one end of the line to the other.
+        let az: Vec<f64> = pieces.iter().map(|p| p.normal.x.atan2(-p.normal.z)).collect();
+        for w in az.windows(2) {
+            assert!((w[1] - w[0] - 30f64.to_radians()).abs() < 1f64.to_radians(), "{az:?}");
+        }
+        // A quad beside the can is not on it.
+        let beside = Quad::from_frame([100.0, 100.0], [1.0, 0.0], 80.0, 20.0);
+        assert!(place_on_round(&beside, &k, &id, &id, &r, 0.5).is_none());
+    }
+
+    #[test]
+    fn a_line_cut_by_the_outline_or_the_border_is_cut_at_that_end() {
+        let k = levels()[1];
+        let id = DAffine3::IDENTITY;
+        let r = can();
+        let line = |a0: f64, a1: f64| Quad {
+            corners: [
+                on_can(&k, a0, -0.003),
+                on_can(&k, a1, -0.003),
+                on_can(&k, a1, 0.003),
+                on_can(&k, a0, 0.003),
+            ],
+        };
+        let cut = 60f64.to_radians();
+        // Facing the camera, both ends within 40°: whole.
+        let d = |x: f64| x.to_radians();
+        assert_eq!(cut_ends(&line(d(-40.0), d(40.0)), &k, &id, Some(&r), cut), [false, false]);
+        // Running round to 80° on the right: cut there only.
+        assert_eq!(cut_ends(&line(d(-20.0), d(80.0)), &k, &id, Some(&r), cut), [false, true]);
+        // Without the round model only the border cuts.
+        assert_eq!(cut_ends(&line(d(-20.0), d(80.0)), &k, &id, None, cut), [false, false]);
+        let at_left = Quad::from_frame([30.0, 700.0], [1.0, 0.0], 200.0, 30.0);
+        assert_eq!(cut_ends(&at_left, &k, &id, None, cut), [true, false]);
     }
 }

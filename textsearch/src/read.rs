@@ -75,6 +75,36 @@ pub struct LineReading {
     pub error: Option<String>,
 }
 
+impl LineReading {
+    /// Drops the word at the line's start (the end at `quad.corners[0]`
+    /// and `[3]`) if `start`, and the word at its end (`[1]` and `[2]`) if
+    /// `end`, then spell-checks what is left again. For a line cut off by
+    /// the image's border or by the object's outline: the word there is
+    /// likely a piece of one ("conte" for "content"), which the speller can
+    /// pass. Does nothing to a reading that keeps both ways round
+    /// ([`ReadConfig::keep_both`]), whose words are not in one order.
+    pub fn drop_end_words(
+        &mut self,
+        start: bool,
+        end: bool,
+        speller: &dyn Speller,
+        cfg: &ReadConfig,
+    ) {
+        if cfg.keep_both || self.words.is_empty() || !(start || end) {
+            return;
+        }
+        // Read turned, the engine's first word is at the quad's far end.
+        let (first, last) = if self.turned { (end, start) } else { (start, end) };
+        if last {
+            self.words.pop();
+        }
+        if first && !self.words.is_empty() {
+            self.words.remove(0);
+        }
+        self.readable = readable(&self.words, speller, cfg);
+    }
+}
+
 /// The word's letters, lower case, with punctuation at either end removed;
 /// `None` if anything but letters (and inner apostrophes or hyphens) is left.
 pub fn normalise(word: &str) -> Option<String> {
@@ -165,4 +195,47 @@ pub fn read_lines(
         out.push(reading);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spell::WordList;
+
+    fn word(t: &str) -> OcrWord {
+        OcrWord {
+            text: t.into(),
+            confidence: 90.0,
+        }
+    }
+
+    #[test]
+    fn a_cut_end_loses_its_word_whichever_way_the_line_was_read() {
+        let speller = WordList::new(["high", "caffeine", "conte", "hig"]);
+        let cfg = ReadConfig::default();
+        let reading = |turned: bool| LineReading {
+            quad: Quad::from_frame([50.0, 50.0], [1.0, 0.0], 80.0, 10.0),
+            turned,
+            words: ["high", "caffeine", "conte"].map(word).to_vec(),
+            readable: vec!["high".into(), "caffeine".into(), "conte".into()],
+            error: None,
+        };
+        let mut r = reading(false);
+        r.drop_end_words(false, true, &speller, &cfg);
+        assert_eq!(r.readable, ["high", "caffeine"]);
+        // Read turned, the quad's end is where the engine's first word is.
+        let mut r = reading(true);
+        r.drop_end_words(false, true, &speller, &cfg);
+        assert_eq!(r.readable, ["caffeine", "conte"]);
+        let mut r = reading(false);
+        r.drop_end_words(true, true, &speller, &cfg);
+        assert_eq!(r.readable, ["caffeine"]);
+        let mut r = reading(false);
+        r.drop_end_words(false, false, &speller, &cfg);
+        assert_eq!(r.readable.len(), 3);
+        // Kept both ways round, the order is unknown: nothing dropped.
+        let mut r = reading(false);
+        r.drop_end_words(true, true, &speller, &ReadConfig { keep_both: true, ..cfg.clone() });
+        assert_eq!(r.readable.len(), 3);
+    }
 }

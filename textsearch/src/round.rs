@@ -16,8 +16,10 @@
 //!    normals: for each, a circle fitted (Kåsa's algebraic least squares)
 //!    to the points whose normals are square to it, projected along it;
 //!    the axis with most points on its cylinder (within 3 mm, normals
-//!    along its radius) wins and is refined on them;
-//! 3. accepted as round when those points are at least 40% of all, lie on
+//!    along its radius) going at least [`MIN_ARC_DEG`] round it wins
+//!    (a flat face is a piece of many a wide cylinder) and is refined on
+//!    them;
+//! 3. accepted as round when those points are at least a quarter of all, lie on
 //!    it (RMS within [`MAX_RMS_M`] and a tenth of the radius), their
 //!    normals point away from its axis (median [`MAX_NORMAL_DEG`]), and
 //!    they go round at least [`MIN_ARC_DEG`] of it. A box's sides fail the normals test (a
@@ -62,7 +64,7 @@ pub const MIN_ARC_DEG: f64 = 120.0;
 /// Radii accepted, metres: a pen to a bucket.
 const RADIUS_M: (f64, f64) = (0.005, 0.2);
 /// Share of the points with normals that must lie on the side.
-const MIN_SIDE_SHARE: f64 = 0.4;
+const MIN_SIDE_SHARE: f64 = 0.25;
 /// Axis candidates tried.
 const AXIS_TRIALS: usize = 300;
 
@@ -207,7 +209,13 @@ pub fn round_surface(points: &[Vec3]) -> Option<RoundSurface> {
         let Some(cyl) = Cylinder::fit(&with, c.normalize()) else {
             continue;
         };
-        let count = cyl.inliers(&with).count();
+        // A flat face is a piece of many a wide cylinder: only those its
+        // points go round far enough count.
+        let on: Vec<(DVec3, DVec3)> = cyl.inliers(&with).collect();
+        let count = on.len();
+        if cyl.arc_deg(&on) < MIN_ARC_DEG {
+            continue;
+        }
         if best.as_ref().is_none_or(|(k, _)| count > *k) {
             best = Some((count, cyl));
         }
@@ -248,12 +256,7 @@ pub fn round_surface(points: &[Vec3]) -> Option<RoundSurface> {
     if off[off.len() / 2] > MAX_NORMAL_DEG {
         return None;
     }
-    let mut bins = [false; 36];
-    for (p, _) in &side {
-        let a = cyl.azimuth(*p).to_degrees().rem_euclid(360.0);
-        bins[((a / 10.0) as usize).min(35)] = true;
-    }
-    let arc = 10.0 * bins.iter().filter(|b| **b).count() as f64;
+    let arc = cyl.arc_deg(&side);
     if arc < MIN_ARC_DEG {
         return None;
     }
@@ -334,6 +337,16 @@ impl Cylinder {
     fn azimuth(&self, p: DVec3) -> f64 {
         let r = self.radial(p);
         r.dot(self.v).atan2(r.dot(self.u))
+    }
+
+    /// The arc round the axis that `points` cover, degrees, in 10° bins.
+    fn arc_deg(&self, points: &[(DVec3, DVec3)]) -> f64 {
+        let mut bins = [false; 36];
+        for (p, _) in points {
+            let a = self.azimuth(*p).to_degrees().rem_euclid(360.0);
+            bins[((a / 10.0) as usize).min(35)] = true;
+        }
+        10.0 * bins.iter().filter(|b| **b).count() as f64
     }
 
     /// The points of `with` on the cylinder (within [`INLIER_M`]) whose
@@ -498,6 +511,25 @@ mod tests {
         assert_eq!(r.hit(o, DVec3::X), None, "behind the ray");
         let a = r.azimuth(DVec3::new(0.0, 0.04, 0.0)) - r.azimuth(DVec3::new(0.04, 0.0, 0.0));
         assert!((a.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_densely_seen_end_does_not_outvote_the_axis() {
+        // 150° of side and an end sampled seven times as densely (an end
+        // held towards the camera): the end's normals and a strip of the
+        // side share many axes square to them; the side's cylinder wins.
+        let mut pts = can(0.033, 2.6, false);
+        for i in -20..=20 {
+            for j in -20..=20 {
+                let (x, y) = (0.0015 * i as f32, 0.0015 * j as f32);
+                if x.hypot(y) < 0.03 {
+                    pts.push(Vec3::new(x, y, 0.0));
+                }
+            }
+        }
+        let r = round_surface(&noisy(pts, 0.0007)).expect("round");
+        assert!(r.axis.z.abs() > 0.99, "axis {:?}", r.axis);
+        assert!((r.radius_m - 0.033).abs() < 0.002, "radius {}", r.radius_m);
     }
 
     #[test]
