@@ -49,7 +49,7 @@ use crate::gaze::{GazeConfig, align, gaze, zoom_from_hand};
 use crate::ocr::Ocr;
 use crate::plane::{Plane, RansacConfig, face_under_ray, plane_under_ray, ransac_planes};
 use crate::quad::{Quad, in_convex_polygon};
-use crate::read::{LineReading, ReadConfig, read_lines};
+use crate::read::{LineMap, LineReading, ReadConfig, read_lines_mapped};
 use crate::round::{RoundSurface, round_surface};
 use crate::spell::Speller;
 
@@ -136,6 +136,14 @@ pub struct ExploreConfig {
     pub drop_cut_words: bool,
     /// With `drop_cut_words`: radians, in (0, π/2]. Default 60°.
     pub cut_angle: f32,
+    /// Unroll each line printed on the side of a round object
+    /// ([`crate::round::round_surface`] of [`Explorer::object_in_hand`])
+    /// through the cylinder before it is read
+    /// ([`crate::rectify::rectify_mapped`]), instead of warping it as if it
+    /// were flat: a line round a can is curved in the photograph and its
+    /// letters squeezed towards the outline, which the projective warp of
+    /// the thesis leaves as they are. Beyond the thesis. Default on.
+    pub unroll_round: bool,
 }
 
 impl Default for ExploreConfig {
@@ -158,6 +166,7 @@ impl Default for ExploreConfig {
             max_view_angle: 50f32.to_radians(),
             drop_cut_words: true,
             cut_angle: 60f32.to_radians(),
+            unroll_round: true,
             mask_with_object: true,
         }
     }
@@ -498,12 +507,30 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             );
             paragraphs.retain(|p| mask.contains(p.quad.centre()));
         }
-        let mut readings = if read {
-            let lines: Vec<_> = paragraphs
+        let lines: Vec<_> = if read {
+            paragraphs
                 .iter()
                 .flat_map(|p| p.lines.iter().cloned())
-                .collect();
-            read_lines(&grey, &lines, self.ocr, self.speller, &self.cfg.read)?
+                .collect()
+        } else {
+            Vec::new()
+        };
+        // The held object's shape, for lines printed round it.
+        let round = if !lines.is_empty() && (self.cfg.drop_cut_words || self.cfg.unroll_round) {
+            round_surface(&self.seen_in_hand)
+        } else {
+            None
+        };
+        let hand_from_zoom = self.hand_from_depth(&q)? * self.me.depth_from_zoom;
+        let maps: Vec<Option<LineMap>> = match (&round, self.cfg.unroll_round) {
+            (Some(r), true) => lines
+                .iter()
+                .map(|l| unroll(&l.quad, &frame.intrinsics, &hand_from_zoom, r))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let mut readings = if read {
+            read_lines_mapped(&grey, &lines, &maps, self.ocr, self.speller, &self.cfg.read)?
         } else {
             Vec::new()
         };
@@ -514,8 +541,6 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
                     reason: format!("{} rad is not in (0, π/2]", self.cfg.cut_angle),
                 });
             }
-            let round = round_surface(&self.seen_in_hand);
-            let hand_from_zoom = self.hand_from_depth(&q)? * self.me.depth_from_zoom;
             for r in &mut readings {
                 let [start, end] = cut_ends(
                     &r.quad,
@@ -547,6 +572,71 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     }
 }
 
+/// The line `quad` (pixels of an image of intrinsics `k`, the zoom camera
+/// at `hand_from_zoom`) unrolled from the side of the round object
+/// `round` (hand frame): its corners' rays meet the side
+/// ([`RoundSurface::hit_or_outline`]); in the side's unrolled plane
+/// (arc length round the axis, height along it) the printed line is a
+/// rectangle, mapped back through the cylinder and the camera pixel by
+/// pixel. `None` when the line's centre ray does not meet the side (print
+/// on an end, or off the object) or the line is degenerate there.
+fn unroll(
+    quad: &Quad,
+    k: &Intrinsics,
+    hand_from_zoom: &DAffine3,
+    round: &RoundSurface,
+) -> Option<LineMap> {
+    let origin = hand_from_zoom.translation;
+    let ray = |px: [f32; 2]| {
+        let d = k.unproject(Vec2::new(px[0], px[1]), 1.0);
+        hand_from_zoom.transform_vector3(d.as_dvec3())
+    };
+    let centre = round.hit(origin, ray(quad.centre()))?;
+    let a0 = round.azimuth(centre);
+    let r = round.radius_m;
+    // Unrolled coordinates: arc length from the centre's azimuth, height.
+    let mut unrolled = [[0.0f64; 2]; 4];
+    for (u, c) in unrolled.iter_mut().zip(quad.corners) {
+        let x = round.hit_or_outline(origin, ray(c))?;
+        let da = (round.azimuth(x) - a0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        *u = [r * da, (x - round.centre).dot(round.axis)];
+    }
+    let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let [u0, u1, u2, u3] = unrolled;
+    let length = 0.5 * (dist(u0, u1) + dist(u3, u2));
+    let height = 0.5 * (dist(u0, u3) + dist(u1, u2));
+    if !(length > 1e-5 && height > 1e-5) {
+        return None;
+    }
+    let h_px = quad.height();
+    let size_px = [(f64::from(h_px) * length / height) as f32, h_px];
+    let zoom_from_hand = hand_from_zoom.inverse();
+    let round = *round;
+    let k = *k;
+    let map = move |s: f32, t: f32| -> (f32, f32) {
+        let (s, t) = (f64::from(s), f64::from(t));
+        let w = [(1.0 - s) * (1.0 - t), s * (1.0 - t), s * t, (1.0 - s) * t];
+        let (mut x, mut y) = (0.0, 0.0);
+        for (w, u) in w.iter().zip(&unrolled) {
+            x += w * u[0];
+            y += w * u[1];
+        }
+        let p = zoom_from_hand.transform_point3(round.point_at(a0 + x / r, y));
+        if p.z <= 1e-6 {
+            return (-1.0, -1.0);
+        }
+        (
+            (f64::from(k.fx) * p.x / p.z + f64::from(k.cx)) as f32,
+            (f64::from(k.fy) * p.y / p.z + f64::from(k.cy)) as f32,
+        )
+    };
+    Some(LineMap {
+        size_px,
+        map: Box::new(map),
+    })
+}
+
 /// Whether each end of the line `quad` (its start, at corners 0 and 3,
 /// and its end, at 1 and 2) in an image of intrinsics `k` is cut off: a
 /// corner there within a line height of the image's border, or, on the
@@ -576,7 +666,9 @@ fn cut_ends(
         let origin = hand_from_zoom.translation;
         let ray = |px: [f32; 2]| {
             let d = k.unproject(Vec2::new(px[0], px[1]), 1.0);
-            hand_from_zoom.transform_vector3(d.as_dvec3()).normalize_or_zero()
+            hand_from_zoom
+                .transform_vector3(d.as_dvec3())
+                .normalize_or_zero()
         };
         let mid = |a: [f32; 2], b: [f32; 2]| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
         if round.hit(origin, ray(quad.centre())).is_some() {
@@ -1527,7 +1619,9 @@ fn place_on_round(
     // Pieces of at most `piece` (1% over is one piece: rounding).
     let cuts = |acc: &[f64]| -> Vec<f64> {
         let n = ((acc[STEPS].abs() / piece - 0.01).ceil() as usize).clamp(1, MAX_PIECES);
-        (0..=2 * n).map(|j| at_share(acc, j as f64 / (2 * n) as f64)).collect()
+        (0..=2 * n)
+            .map(|j| at_share(acc, j as f64 / (2 * n) as f64))
+            .collect()
     };
     // Along the line: cuts at equal arcs, with each piece's middle between.
     let along = cuts(&arcs(&|x| (x, 0.5))?);
@@ -1839,9 +1933,15 @@ mod tests {
             }
         }
         // The pieces step round the can from one end of the line to the other.
-        let az: Vec<f64> = pieces.iter().map(|p| p.normal.x.atan2(-p.normal.z)).collect();
+        let az: Vec<f64> = pieces
+            .iter()
+            .map(|p| p.normal.x.atan2(-p.normal.z))
+            .collect();
         for w in az.windows(2) {
-            assert!((w[1] - w[0] - 30f64.to_radians()).abs() < 1f64.to_radians(), "{az:?}");
+            assert!(
+                (w[1] - w[0] - 30f64.to_radians()).abs() < 1f64.to_radians(),
+                "{az:?}"
+            );
         }
         // A quad beside the can is not on it.
         let beside = Quad::from_frame([100.0, 100.0], [1.0, 0.0], 80.0, 20.0);
@@ -1864,12 +1964,64 @@ mod tests {
         let cut = 60f64.to_radians();
         // Facing the camera, both ends within 40°: whole.
         let d = |x: f64| x.to_radians();
-        assert_eq!(cut_ends(&line(d(-40.0), d(40.0)), &k, &id, Some(&r), cut), [false, false]);
+        assert_eq!(
+            cut_ends(&line(d(-40.0), d(40.0)), &k, &id, Some(&r), cut),
+            [false, false]
+        );
         // Running round to 80° on the right: cut there only.
-        assert_eq!(cut_ends(&line(d(-20.0), d(80.0)), &k, &id, Some(&r), cut), [false, true]);
+        assert_eq!(
+            cut_ends(&line(d(-20.0), d(80.0)), &k, &id, Some(&r), cut),
+            [false, true]
+        );
         // Without the round model only the border cuts.
-        assert_eq!(cut_ends(&line(d(-20.0), d(80.0)), &k, &id, None, cut), [false, false]);
+        assert_eq!(
+            cut_ends(&line(d(-20.0), d(80.0)), &k, &id, None, cut),
+            [false, false]
+        );
         let at_left = Quad::from_frame([30.0, 700.0], [1.0, 0.0], 200.0, 30.0);
         assert_eq!(cut_ends(&at_left, &k, &id, None, cut), [true, false]);
+    }
+
+    #[test]
+    fn a_line_round_a_can_unrolls_at_equal_arcs() {
+        let k = levels()[1];
+        let id = DAffine3::IDENTITY;
+        let r = can();
+        let d = |x: f64| x.to_radians();
+        let quad = Quad {
+            corners: [
+                on_can(&k, d(-60.0), -0.003),
+                on_can(&k, d(60.0), -0.003),
+                on_can(&k, d(60.0), 0.003),
+                on_can(&k, d(-60.0), 0.003),
+            ],
+        };
+        let m = unroll(&quad, &k, &id, &r).expect("on the side");
+        // 120° of a 33 mm radius against 6 mm of height.
+        let aspect = m.size_px[0] / m.size_px[1];
+        let want = (0.033 * d(120.0) / 0.006) as f32;
+        assert!(
+            (aspect - want).abs() < 0.02 * want,
+            "{aspect} against {want}"
+        );
+        // Equal steps along the unrolled line are equal arcs of the can,
+        // however foreshortened in the image.
+        for (s, a) in [
+            (0.5, 0.0),
+            (0.25, -30.0),
+            (0.75, 30.0),
+            (0.0, -60.0),
+            (1.0, 60.0),
+        ] {
+            let got = (m.map)(s, 0.5);
+            let want = on_can(&k, d(a), 0.0);
+            assert!(
+                (got.0 - want[0]).abs() < 0.5 && (got.1 - want[1]).abs() < 0.5,
+                "s {s}: {got:?} against {want:?}"
+            );
+        }
+        // A line beside the can is not unrolled.
+        let beside = Quad::from_frame([100.0, 100.0], [1.0, 0.0], 80.0, 20.0);
+        assert!(unroll(&beside, &k, &id, &r).is_none());
     }
 }

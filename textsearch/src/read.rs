@@ -18,7 +18,7 @@ use crate::TextError;
 use crate::detect::TextLine;
 use crate::ocr::{Ocr, OcrWord};
 use crate::quad::Quad;
-use crate::rectify::{RectifyConfig, rectify, turned};
+use crate::rectify::{RectifyConfig, rectify, rectify_mapped, turned};
 use crate::spell::Speller;
 
 /// Parameters of reading.
@@ -94,7 +94,11 @@ impl LineReading {
             return;
         }
         // Read turned, the engine's first word is at the quad's far end.
-        let (first, last) = if self.turned { (end, start) } else { (start, end) };
+        let (first, last) = if self.turned {
+            (end, start)
+        } else {
+            (start, end)
+        };
         if last {
             self.words.pop();
         }
@@ -125,6 +129,17 @@ fn readable(words: &[OcrWord], speller: &dyn Speller, cfg: &ReadConfig) -> Vec<S
         .collect()
 }
 
+/// Where a line that does not lie on a plane is in the image, for
+/// [`rectify_mapped`]: e.g. a line printed round a can.
+pub struct LineMap {
+    /// The line's length and height as if seen squarely, pixels of the
+    /// image at the scale of its letter height.
+    pub size_px: [f32; 2],
+    /// From a point of the line's rectangle (`s` along from its start, `t`
+    /// across, each 0 to 1) to its pixel in the image.
+    pub map: Box<dyn Fn(f32, f32) -> (f32, f32) + Send + Sync>,
+}
+
 /// Reads each of `lines` (found in `grey`).
 ///
 /// # Errors
@@ -138,11 +153,28 @@ pub fn read_lines(
     speller: &dyn Speller,
     cfg: &ReadConfig,
 ) -> Result<Vec<LineReading>, TextError> {
+    read_lines_mapped(grey, lines, &[], ocr, speller, cfg)
+}
+
+/// As [`read_lines`], with line `i` unrolled by `maps[i]` when it is
+/// `Some` ([`rectify_mapped`]) instead of warped projectively; lines
+/// beyond `maps` are warped.
+///
+/// # Errors
+/// As [`read_lines`].
+pub fn read_lines_mapped(
+    grey: &GrayImage,
+    lines: &[TextLine],
+    maps: &[Option<LineMap>],
+    ocr: &mut dyn Ocr,
+    speller: &dyn Speller,
+    cfg: &ReadConfig,
+) -> Result<Vec<LineReading>, TextError> {
     if grey.width() == 0 || grey.height() == 0 {
         return Err(TextError::InvalidInput("the image is empty".into()));
     }
     let mut out = Vec::with_capacity(lines.len());
-    for line in lines {
+    for (i, line) in lines.iter().enumerate() {
         let mut reading = LineReading {
             quad: line.quad,
             turned: false,
@@ -151,14 +183,26 @@ pub fn read_lines(
             error: None,
         };
         let result = (|| -> Result<(), TextError> {
-            let img = rectify(
-                grey,
-                &line.quad,
-                line.letter_height_px,
-                line.polarity,
-                cfg.binarise.then_some(line.ink_level),
-                &cfg.rectify,
-            )?;
+            let ink = cfg.binarise.then_some(line.ink_level);
+            let img = match maps.get(i).and_then(Option::as_ref) {
+                Some(m) => rectify_mapped(
+                    grey,
+                    m.size_px,
+                    line.letter_height_px,
+                    line.polarity,
+                    ink,
+                    &cfg.rectify,
+                    &m.map,
+                )?,
+                None => rectify(
+                    grey,
+                    &line.quad,
+                    line.letter_height_px,
+                    line.polarity,
+                    ink,
+                    &cfg.rectify,
+                )?,
+            };
             // Nothing left to read (binarisation found no ink inside the
             // line): an explicit empty reading, without calling the engine.
             if img.pixels().all(|p| p.0[0] == 255) {
@@ -235,7 +279,15 @@ mod tests {
         assert_eq!(r.readable.len(), 3);
         // Kept both ways round, the order is unknown: nothing dropped.
         let mut r = reading(false);
-        r.drop_end_words(true, true, &speller, &ReadConfig { keep_both: true, ..cfg.clone() });
+        r.drop_end_words(
+            true,
+            true,
+            &speller,
+            &ReadConfig {
+                keep_both: true,
+                ..cfg.clone()
+            },
+        );
         assert_eq!(r.readable.len(), 3);
     }
 }

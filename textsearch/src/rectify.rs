@@ -36,7 +36,7 @@
 //! ```
 
 use image::GrayImage;
-use imageproc::geometric_transformations::{Border, Interpolation, Projection, warp_into};
+use imageproc::geometric_transformations::{Border, Interpolation, Projection, warp_into_with};
 
 use crate::TextError;
 use crate::mser::Polarity;
@@ -106,33 +106,85 @@ pub fn rectify(
             "letter height {letter_height_px} px is not positive"
         )));
     }
+    let [a, b, c, d] = quad.corners;
+    let unit = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+    let projection = Projection::from_control_points(
+        unit,
+        [(a[0], a[1]), (b[0], b[1]), (c[0], c[1]), (d[0], d[1])],
+    )
+    .ok_or_else(|| TextError::InvalidInput("the quadrilateral has no projective map".into()))?;
+    rectify_mapped(
+        grey,
+        [quad.length(), quad.height()],
+        letter_height_px,
+        polarity,
+        ink_level,
+        cfg,
+        |s, t| projection * (s, t),
+    )
+}
+
+/// As [`rectify`], for a line that does not lie on a plane: `map` takes
+/// a point of the line's rectangle, `s` along it and `t` across it (each
+/// 0 to 1, from the corner where the line starts), to its pixel in
+/// `grey`. `size_px` is the line's length and height as if seen squarely
+/// at the scale of `letter_height_px` (pixels of `grey`): the output keeps
+/// its proportions. Used to unroll a line printed round a can
+/// ([`crate::round::RoundSurface`]), whose letters a projective warp
+/// leaves curved and squeezed towards the can's outline.
+///
+/// # Errors
+/// As [`rectify`], for a size that is not positive and finite.
+pub fn rectify_mapped(
+    grey: &GrayImage,
+    size_px: [f32; 2],
+    letter_height_px: f32,
+    polarity: Polarity,
+    ink_level: Option<u8>,
+    cfg: &RectifyConfig,
+    map: impl Fn(f32, f32) -> (f32, f32) + Send + Sync,
+) -> Result<GrayImage, TextError> {
+    if !(cfg.letter_height_px >= 4.0) || !cfg.letter_height_px.is_finite() {
+        return Err(TextError::InvalidConfig {
+            field: "RectifyConfig::letter_height_px".into(),
+            reason: "must be finite and ≥ 4 px".into(),
+        });
+    }
+    if !(cfg.margin >= 0.0) || !cfg.margin.is_finite() || cfg.max_side_px < 16 {
+        return Err(TextError::InvalidConfig {
+            field: "RectifyConfig::margin / max_side_px".into(),
+            reason: "margin must be finite and ≥ 0, max_side_px ≥ 16".into(),
+        });
+    }
+    if grey.width() == 0 || grey.height() == 0 {
+        return Err(TextError::InvalidInput("the image is empty".into()));
+    }
+    let [length, height] = size_px;
+    if !(length > 0.0 && height > 0.0 && length.is_finite() && height.is_finite()) {
+        return Err(TextError::InvalidInput(format!(
+            "line size {size_px:?} px is not positive"
+        )));
+    }
+    if !(letter_height_px > 0.0) || !letter_height_px.is_finite() {
+        return Err(TextError::InvalidInput(format!(
+            "letter height {letter_height_px} px is not positive"
+        )));
+    }
     let mut scale = cfg.letter_height_px / letter_height_px;
-    let longest = quad.length().max(quad.height()) * scale;
+    let longest = length.max(height) * scale;
     if longest > cfg.max_side_px as f32 {
         scale *= cfg.max_side_px as f32 / longest;
     }
     let margin = (cfg.margin * letter_height_px * scale).round();
     let (w, h) = (
-        (quad.length() * scale).round().max(1.0),
-        (quad.height() * scale).round().max(1.0),
+        (length * scale).round().max(1.0),
+        (height * scale).round().max(1.0),
     );
     let (ow, oh) = ((w + 2.0 * margin) as u32, (h + 2.0 * margin) as u32);
-    let [a, b, c, d] = quad.corners;
-    let to = [
-        (margin, margin),
-        (margin + w, margin),
-        (margin + w, margin + h),
-        (margin, margin + h),
-    ];
-    let projection = Projection::from_control_points(
-        [(a[0], a[1]), (b[0], b[1]), (c[0], c[1]), (d[0], d[1])],
-        to,
-    )
-    .ok_or_else(|| TextError::InvalidInput("the quadrilateral has no projective map".into()))?;
     let mut out = GrayImage::new(ow, oh);
-    warp_into(
+    warp_into_with(
         grey,
-        projection,
+        |x, y| map((x - margin) / w, (y - margin) / h),
         Interpolation::Bilinear,
         Border::Replicate,
         &mut out,
@@ -289,4 +341,94 @@ pub fn turned(image: &GrayImage) -> GrayImage {
     let mut out = image.clone();
     image::imageops::rotate180_in_place(&mut out);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Luma;
+
+    #[test]
+    fn a_mapped_line_follows_its_curve() {
+        // A dark band 8 px thick along a parabola, as a line round a can
+        // looks from above its middle.
+        let curve = |x: f32| 60.0 + 0.01 * (x - 100.0).powi(2);
+        let img = GrayImage::from_fn(200, 120, |x, y| {
+            let on = (40..160).contains(&x) && (y as f32 - curve(x as f32)).abs() < 4.0;
+            Luma([if on { 20 } else { 230 }])
+        });
+        let cfg = RectifyConfig {
+            letter_height_px: 16.0,
+            margin: 0.0,
+            ..RectifyConfig::default()
+        };
+        let map = |s: f32, t: f32| {
+            let x = 40.0 + 120.0 * s;
+            (x, curve(x) + (t - 0.5) * 16.0)
+        };
+        let out = rectify_mapped(
+            &img,
+            [120.0, 16.0],
+            16.0,
+            Polarity::DarkOnLight,
+            None,
+            &cfg,
+            map,
+        )
+        .expect("rectified");
+        assert_eq!(out.dimensions(), (120, 16));
+        // Straightened: the middle rows are ink from end to end, the
+        // outer rows paper.
+        let mean = |y: u32| {
+            (5..115)
+                .map(|x| f32::from(out.get_pixel(x, y)[0]))
+                .sum::<f32>()
+                / 110.0
+        };
+        assert!(mean(8) < 60.0, "middle {}", mean(8));
+        assert!(
+            mean(1) > 180.0 && mean(14) > 180.0,
+            "edges {} {}",
+            mean(1),
+            mean(14)
+        );
+        // The projective warp of the band's bounding box leaves it curved:
+        // no row is ink from end to end.
+        let quad = Quad {
+            corners: [[40.0, 52.0], [160.0, 52.0], [160.0, 100.0], [40.0, 100.0]],
+        };
+        let flat = rectify(&img, &quad, 16.0, Polarity::DarkOnLight, None, &cfg).expect("warped");
+        let full = |im: &GrayImage| {
+            (0..im.height())
+                .filter(|&y| (5..115).all(|x| im.get_pixel(x, y)[0] < 128))
+                .count()
+        };
+        assert_eq!(full(&flat), 0);
+        assert!(full(&out) >= 4, "mapped rows of ink {}", full(&out));
+        // Bad sizes are typed errors.
+        assert!(
+            rectify_mapped(
+                &img,
+                [0.0, 16.0],
+                16.0,
+                Polarity::DarkOnLight,
+                None,
+                &cfg,
+                map
+            )
+            .is_err()
+        );
+        assert!(
+            rectify_mapped(
+                &img,
+                [f32::NAN, 16.0],
+                16.0,
+                Polarity::DarkOnLight,
+                None,
+                &cfg,
+                map
+            )
+            .is_err()
+        );
+    }
 }

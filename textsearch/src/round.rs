@@ -154,6 +154,15 @@ impl RoundSurface {
         (radial != DVec3::ZERO).then(|| self.centre + self.axis * along + radial * self.radius_m)
     }
 
+    /// The point of the side at azimuth `azimuth` (radians, as
+    /// [`Self::azimuth`]) and `along` metres along the axis from
+    /// [`Self::centre`].
+    pub fn point_at(&self, azimuth: f64, along: f64) -> DVec3 {
+        let u = self.axis.any_orthonormal_vector();
+        let v = self.axis.cross(u);
+        self.centre + self.axis * along + (u * azimuth.cos() + v * azimuth.sin()) * self.radius_m
+    }
+
     /// The outward unit normal of the side at `x` (the points' frame).
     pub fn normal_at(&self, x: DVec3) -> DVec3 {
         let r = x - self.centre;
@@ -511,6 +520,10 @@ mod tests {
         assert_eq!(r.hit(o, DVec3::X), None, "behind the ray");
         let a = r.azimuth(DVec3::new(0.0, 0.04, 0.0)) - r.azimuth(DVec3::new(0.04, 0.0, 0.0));
         assert!((a.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        // point_at inverts azimuth and the height along the axis.
+        let p = r.point_at(1.0, 0.02);
+        assert!((r.azimuth(p) - 1.0).abs() < 1e-12 && (p.z - 0.02).abs() < 1e-12);
+        assert!((p.truncate().length() - 0.04).abs() < 1e-12);
     }
 
     #[test]
