@@ -36,6 +36,10 @@
 //! cargo run --release --features tesseract --example text -- --objects my_objects/ --trials 3 --out out/mine
 //! ```
 //!
+//! `--present "energy drink,gravy"` presents only those objects (the
+//! classifier is still trained on every object of the set), so a long run
+//! can be split between processes.
+//!
 //! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion`,
 //! `--tcz-no-unseen` and `--tcz-not-round` switch off TCZ's refinements of the thesis one by one
 //! (see [`TextCentringZooming`]'s fields), to measure what each is worth;
@@ -101,6 +105,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "folder of object JSON files (default hw/sim/assets/text_objects)",
             ),
             ("trials", "presentations per object (default 10)"),
+            (
+                "present",
+                "comma-separated object names: present only these (the classifier still knows every object)",
+            ),
+            (
+                "cut-angle",
+                "degrees: a line end where a round object's side turns further from the camera is cut off (default 75)",
+            ),
             (
                 "model",
                 "folder with model.json and hand_reference.{ply,json} (default: bootstrap now)",
@@ -242,6 +254,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         poses,
         mask_with_object: !args.flag("no-object-mask"),
         drop_cut_words: !args.flag("keep-cut-words"),
+        cut_angle: args.get("cut-angle", 75.0f32).to_radians(),
         ..ExploreConfig::default()
     };
 
@@ -266,8 +279,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut faults = 0usize;
     let mut unseen = 0usize;
     let mut presentations: Vec<serde_json::Value> = Vec::new();
-    let bar = amb_examples::progress((specs.len() * trials) as u64, "presentations");
-    for spec in &specs {
+    // `--present`: present only these (the classifier still knows all).
+    let present: BTreeSet<String> = args
+        .get("present", String::new())
+        .split(',')
+        .map(|n| n.trim().to_owned())
+        .filter(|n| !n.is_empty())
+        .collect();
+    let present = (!present.is_empty()).then_some(present);
+    if let Some(p) = &present {
+        if let Some(unknown) = p.iter().find(|n| !specs.iter().any(|s| &s.name == *n)) {
+            return Err(format!("--present: no object is named {unknown:?}").into());
+        }
+    }
+    let presented: Vec<&ObjectSpec> = specs
+        .iter()
+        .filter(|s| present.as_ref().is_none_or(|p| p.contains(&s.name)))
+        .collect();
+    let bar = amb_examples::progress((presented.len() * trials) as u64, "presentations");
+    for spec in presented.iter().copied() {
         let built = std::sync::Arc::new(spec.build()?);
         let truth: BTreeSet<String> = spec
             .ground_truth_text()
@@ -476,11 +506,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .collect::<Vec<_>>()
                     .join(", ")
             );
-            presentations.push(serde_json::Value::Object(record));
             let predicted = classifier
                 .classify(tcz_words.iter().map(String::as_str))
                 .map(|p| p.class)
                 .unwrap_or_else(|_| "(no words)".into());
+            record.insert("classified_as".into(), json!(predicted));
+            presentations.push(serde_json::Value::Object(record));
             *confusion.entry((spec.name.clone(), predicted)).or_default() += 1;
             sim.release_object()?;
             faults += sim.faults().len();
@@ -492,7 +523,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let compute_s = t_all.elapsed().as_secs_f64();
 
     // Tables and metrics.
-    let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    let names: Vec<String> = presented.iter().map(|s| s.name.clone()).collect();
+    let all_names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
     let mut report = String::new();
     writeln!(report, "# Chapter 7: reading text on held objects\n")?;
     writeln!(
@@ -563,18 +595,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     writeln!(report, "## Table 7.2 (classification from TCZ's words)\n")?;
     let mut header = String::from("| true \\ predicted |");
-    for n in &names {
+    for n in &all_names {
         write!(header, " {n} |")?;
     }
     writeln!(
         report,
         "{header} (no words) |\n|{}",
-        "---|".repeat(names.len() + 2)
+        "---|".repeat(all_names.len() + 2)
     )?;
     let mut correct_class = 0;
     for t in &names {
         let mut row = format!("| {t} |");
-        for p in names.iter().map(String::as_str).chain(["(no words)"]) {
+        for p in all_names.iter().map(String::as_str).chain(["(no words)"]) {
             let k = confusion
                 .get(&(t.clone(), p.to_owned()))
                 .copied()
