@@ -287,10 +287,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter(|n| !n.is_empty())
         .collect();
     let present = (!present.is_empty()).then_some(present);
-    if let Some(p) = &present {
-        if let Some(unknown) = p.iter().find(|n| !specs.iter().any(|s| &s.name == *n)) {
-            return Err(format!("--present: no object is named {unknown:?}").into());
-        }
+    if let Some(unknown) = present
+        .iter()
+        .flatten()
+        .find(|n| !specs.iter().any(|s| &s.name == *n))
+    {
+        return Err(format!("--present: no object is named {unknown:?}").into());
     }
     let presented: Vec<&ObjectSpec> = specs
         .iter()

@@ -267,6 +267,9 @@ pub struct Explorer<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Si
     seen_in_hand: Vec<Vec3>,
     /// The voxels of `seen_in_hand`.
     seen_voxels: HashSet<(i32, i32, i32)>,
+    /// [`round_surface`] of `seen_in_hand` when it held this many points
+    /// (the points only grow until forgotten, so the count keys it).
+    round: Option<(usize, Option<RoundSurface>)>,
 }
 
 /// Voxel side of the object points an [`Explorer`] keeps in the hand
@@ -318,6 +321,7 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             robot_index,
             seen_in_hand: Vec::new(),
             seen_voxels: HashSet::new(),
+            round: None,
         })
     }
 
@@ -432,6 +436,22 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     pub fn forget_object(&mut self) {
         self.seen_in_hand.clear();
         self.seen_voxels.clear();
+        self.round = None;
+    }
+
+    /// The circular cylinder that [`Explorer::object_in_hand`] lies on, if
+    /// it does ([`round_surface`]); computed again only when points were
+    /// added since the last call.
+    pub fn object_round(&mut self) -> Option<RoundSurface> {
+        let n = self.seen_in_hand.len();
+        match self.round {
+            Some((k, r)) if k == n => r,
+            _ => {
+                let r = round_surface(&self.seen_in_hand);
+                self.round = Some((n, r));
+                r
+            }
+        }
     }
 
     /// `q` with the neck turned to centre `target_in_hand` in the zoom image
@@ -519,7 +539,7 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
         };
         // The held object's shape, for lines printed round it.
         let round = if !lines.is_empty() && (self.cfg.drop_cut_words || self.cfg.unroll_round) {
-            round_surface(&self.seen_in_hand)
+            self.object_round()
         } else {
             None
         };
@@ -1193,7 +1213,7 @@ impl TextCentringZooming {
             Vec::new()
         };
         let round = if self.round_objects {
-            round_surface(ex.object_in_hand())
+            ex.object_round()
         } else {
             None
         };
@@ -1335,7 +1355,7 @@ impl TextCentringZooming {
     ) -> Result<(usize, usize), TextError> {
         let object: Vec<Vec3> = ex.object_in_hand().to_vec();
         let round = (self.round_objects && self.round_steps > 0)
-            .then(|| round_surface(&object))
+            .then(|| ex.object_round())
             .flatten();
         let directions = match round {
             Some(r) => {

@@ -69,13 +69,7 @@ pub fn ransac_planes(points: &[Vec3], cfg: &RansacConfig) -> Result<Vec<Plane>, 
         });
     }
     let mut left: Vec<Vec3> = points.iter().copied().filter(|p| p.is_finite()).collect();
-    let mut state = cfg.seed | 1;
-    let mut next = move |n: usize| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state % n as u64) as usize
-    };
+    let mut next = xorshift(cfg.seed);
     let mut planes = Vec::new();
     while planes.len() < cfg.max_planes && left.len() >= cfg.min_support {
         let mut best: Option<(usize, Vec3, Vec3)> = None;
@@ -124,6 +118,19 @@ pub fn ransac_planes(points: &[Vec3], cfg: &RansacConfig) -> Result<Vec<Plane>, 
         left = keep;
     }
     Ok(planes)
+}
+
+/// A seeded xorshift64 stream of indices below `n` (each call's
+/// argument), for the RANSAC samplers: reproducible runs without a
+/// random-number dependency. An even `seed` is made odd (0 would stick).
+pub(crate) fn xorshift(seed: u64) -> impl FnMut(usize) -> usize {
+    let mut state = seed | 1;
+    move |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    }
 }
 
 /// The plane of least squares through `points` (PCA: the eigenvector of

@@ -80,21 +80,7 @@ pub fn rectify(
     ink_level: Option<u8>,
     cfg: &RectifyConfig,
 ) -> Result<GrayImage, TextError> {
-    if !(cfg.letter_height_px >= 4.0) || !cfg.letter_height_px.is_finite() {
-        return Err(TextError::InvalidConfig {
-            field: "RectifyConfig::letter_height_px".into(),
-            reason: "must be finite and ≥ 4 px".into(),
-        });
-    }
-    if !(cfg.margin >= 0.0) || !cfg.margin.is_finite() || cfg.max_side_px < 16 {
-        return Err(TextError::InvalidConfig {
-            field: "RectifyConfig::margin / max_side_px".into(),
-            reason: "margin must be finite and ≥ 0, max_side_px ≥ 16".into(),
-        });
-    }
-    if grey.width() == 0 || grey.height() == 0 {
-        return Err(TextError::InvalidInput("the image is empty".into()));
-    }
+    check(grey, cfg)?;
     if !quad.is_finite() || !(quad.area() > 1.0) {
         return Err(TextError::InvalidInput(format!(
             "degenerate quadrilateral {:?}",
@@ -124,6 +110,27 @@ pub fn rectify(
     )
 }
 
+/// The configuration and image checks shared by [`rectify`] and
+/// [`rectify_mapped`].
+fn check(grey: &GrayImage, cfg: &RectifyConfig) -> Result<(), TextError> {
+    if !(cfg.letter_height_px >= 4.0) || !cfg.letter_height_px.is_finite() {
+        return Err(TextError::InvalidConfig {
+            field: "RectifyConfig::letter_height_px".into(),
+            reason: "must be finite and ≥ 4 px".into(),
+        });
+    }
+    if !(cfg.margin >= 0.0) || !cfg.margin.is_finite() || cfg.max_side_px < 16 {
+        return Err(TextError::InvalidConfig {
+            field: "RectifyConfig::margin / max_side_px".into(),
+            reason: "margin must be finite and ≥ 0, max_side_px ≥ 16".into(),
+        });
+    }
+    if grey.width() == 0 || grey.height() == 0 {
+        return Err(TextError::InvalidInput("the image is empty".into()));
+    }
+    Ok(())
+}
+
 /// As [`rectify`], for a line that does not lie on a plane: `map` takes
 /// a point of the line's rectangle, `s` along it and `t` across it (each
 /// 0 to 1, from the corner where the line starts), to its pixel in
@@ -144,21 +151,7 @@ pub fn rectify_mapped(
     cfg: &RectifyConfig,
     map: impl Fn(f32, f32) -> (f32, f32) + Send + Sync,
 ) -> Result<GrayImage, TextError> {
-    if !(cfg.letter_height_px >= 4.0) || !cfg.letter_height_px.is_finite() {
-        return Err(TextError::InvalidConfig {
-            field: "RectifyConfig::letter_height_px".into(),
-            reason: "must be finite and ≥ 4 px".into(),
-        });
-    }
-    if !(cfg.margin >= 0.0) || !cfg.margin.is_finite() || cfg.max_side_px < 16 {
-        return Err(TextError::InvalidConfig {
-            field: "RectifyConfig::margin / max_side_px".into(),
-            reason: "margin must be finite and ≥ 0, max_side_px ≥ 16".into(),
-        });
-    }
-    if grey.width() == 0 || grey.height() == 0 {
-        return Err(TextError::InvalidInput("the image is empty".into()));
-    }
+    check(grey, cfg)?;
     let [length, height] = size_px;
     if !(length > 0.0 && height > 0.0 && length.is_finite() && height.is_finite()) {
         return Err(TextError::InvalidInput(format!(

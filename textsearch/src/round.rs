@@ -49,6 +49,8 @@
 use glam::{DVec3, Vec3};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
+use crate::plane::{pca_plane, xorshift};
+
 /// Neighbourhood radius of the point normals, metres.
 pub const NORMAL_RADIUS_M: f32 = 0.012;
 /// Fewest neighbours (the point included) for a point to get a normal.
@@ -200,13 +202,7 @@ pub fn round_surface(points: &[Vec3]) -> Option<RoundSurface> {
     // points that lie on its best cylinder with their normals along its
     // radius. (Counting only the normals square to an axis would let a
     // can's end and a strip of its side outvote the true axis.)
-    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
-    let mut next = |n: usize| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state % n as u64) as usize
-    };
+    let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
     let min_sin = 20f64.to_radians().sin();
     let mut best: Option<(usize, Cylinder)> = None;
     for _ in 0..AXIS_TRIALS {
@@ -370,7 +366,7 @@ impl Cylinder {
     }
 }
 
-/// A unit normal per point by PCA of its neighbours within
+/// A unit normal per point: [`pca_plane`] of its neighbours within
 /// [`NORMAL_RADIUS_M`]; `None` with fewer than [`MIN_NEIGHBOURS`] or on a
 /// line.
 fn point_normals(pts: &[Vec3]) -> Vec<Option<DVec3>> {
@@ -384,26 +380,8 @@ fn point_normals(pts: &[Vec3]) -> Vec<Option<DVec3>> {
             if near.len() < MIN_NEIGHBOURS {
                 return None;
             }
-            let ps: Vec<DVec3> = near
-                .iter()
-                .map(|n| pts[n.item as usize].as_dvec3())
-                .collect();
-            let mean = ps.iter().fold(DVec3::ZERO, |a, p| a + *p) / ps.len() as f64;
-            let mut cov = nalgebra::Matrix3::<f64>::zeros();
-            for p in &ps {
-                let d = *p - mean;
-                let d = nalgebra::Vector3::new(d.x, d.y, d.z);
-                cov += d * d.transpose();
-            }
-            let eig = nalgebra::SymmetricEigen::new(cov);
-            let mut order = [0usize, 1, 2];
-            order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-            if eig.eigenvalues[order[1]] <= 1e-12 * eig.eigenvalues[order[2]].max(1e-300) {
-                return None;
-            }
-            let c = eig.eigenvectors.column(order[0]);
-            let n = DVec3::new(c[0], c[1], c[2]).normalize_or_zero();
-            (n != DVec3::ZERO).then_some(n)
+            let ps: Vec<Vec3> = near.iter().map(|n| pts[n.item as usize]).collect();
+            pca_plane(&ps).map(|p| p.normal.as_dvec3().normalize_or_zero())
         })
         .collect()
 }
