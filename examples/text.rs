@@ -38,7 +38,9 @@
 //!
 //! `--present "energy drink,gravy"` presents only those objects (the
 //! classifier is still trained on every object of the set), so a long run
-//! can be split between processes.
+//! can be split between processes. `--first-trial 8 --trials 1` makes
+//! only presentation 8 of each object, at the same grasp as in a full run
+//! (the sensor noise differs).
 //!
 //! `--tcz-wide-survey`, `--tcz-no-faces`, `--tcz-no-occlusion`,
 //! `--tcz-no-unseen` and `--tcz-not-round` switch off TCZ's refinements of the thesis one by one
@@ -53,7 +55,9 @@
 //! its last photograph with readable words, the lines drawn (green read
 //! as is, blue read turned, red nothing readable; yellow the paragraphs
 //! found in a survey photograph, not read). `AMB_TEXT_SHOTS=DIR2`
-//! saves every photograph of every exploration into DIR2 the same way, and
+//! saves every photograph of every exploration into DIR2 the same way,
+//! each beside a `.txt` of its lines (corners, height, the engine's words
+//! with their confidences, the words kept), and
 //! `AMB_TEXT_RAW=1` the samples without drawing too.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -105,6 +109,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "folder of object JSON files (default hw/sim/assets/text_objects)",
             ),
             ("trials", "presentations per object (default 10)"),
+            (
+                "first-trial",
+                "number of the first presentation (default 0): --first-trial 8 --trials 1 repeats trial 8's grasp",
+            ),
             (
                 "present",
                 "comma-separated object names: present only these (the classifier still knows every object)",
@@ -169,6 +177,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let seed: u64 = args.get("seed", 0);
     let trials: usize = args.get("trials", 10);
+    let first_trial: usize = args.get("first-trial", 0);
     let objects_dir = args
         .path("objects")
         .unwrap_or_else(|| PathBuf::from("hw/sim/assets/text_objects"));
@@ -328,7 +337,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         let mut sample_saved = [false; 3];
-        for trial in 0..trials {
+        for trial in first_trial..first_trial + trials {
             // The robot waits at the receiving pose, hand open.
             let mut ex = Explorer::new(&mut sim, &mut zoom, &me, &mut ocr, &speller, &cfg)?;
             let moved = ex.move_to(&zero);
@@ -472,7 +481,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             name.to_lowercase(),
                             shot.view.zoom
                         );
-                        save_shot(shot, &dir.join(f))?;
+                        save_shot(shot, &dir.join(&f))?;
+                        let mut log = String::new();
+                        for r in &shot.readings {
+                            let c = r.quad.corners;
+                            let raw: Vec<String> = r
+                                .words
+                                .iter()
+                                .map(|w| format!("{}:{:.0}", w.text, w.confidence))
+                                .collect();
+                            log.push_str(&format!(
+                                "quad ({:.0},{:.0}) ({:.0},{:.0}) h {:.0} turned {} | {} | kept {:?}{}\n",
+                                c[0][0],
+                                c[0][1],
+                                c[2][0],
+                                c[2][1],
+                                r.quad.height(),
+                                r.turned,
+                                raw.join(" "),
+                                r.readable,
+                                r.error.as_deref().map(|e| format!(" error {e}")).unwrap_or_default(),
+                            ));
+                        }
+                        std::fs::write(dir.join(f.replace(".png", ".txt")), log)?;
                     }
                 }
                 let by_face: serde_json::Map<String, serde_json::Value> = face_words

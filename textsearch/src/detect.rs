@@ -10,13 +10,19 @@
 //!    on dark), kept if their size, aspect ratio and fill ratio are those of
 //!    a glyph and they do not touch the image border. A region that holds
 //!    two or more other candidates is a word or a blob, not a letter, and is
-//!    dropped; of two nested candidates of nearly the same box the more
-//!    stable is kept.
+//!    dropped; of nested candidates of nearly the same size the outermost is
+//!    kept, and much smaller ones inside a candidate (letters over a darker
+//!    band of artwork) stay as letters of their own.
 //! 2. **Links**: two candidates of the same polarity are neighbours when
 //!    their centres are within [`DetectConfig::link_distance`] of the
 //!    larger one's size, their sizes are within
-//!    [`DetectConfig::max_size_ratio`], and their mean grey levels within
-//!    [`DetectConfig::max_grey_difference`] (a line is printed in one ink).
+//!    [`DetectConfig::max_size_ratio`], and their grey levels within
+//!    [`DetectConfig::max_grey_difference`] (a line is printed in one ink):
+//!    the mean greys of their regions, or of their cores (the darkest, for
+//!    light print the brightest, of each one's nested versions). The
+//!    region takes in the anti-aliased border and so the background, which
+//!    differs along a line printed across artwork; the core of a thin
+//!    stroke under blur never reaches the ink's grey.
 //!    Connected components of the links are paragraphs.
 //! 3. **Direction**: a paragraph's line direction is the mean of its links'
 //!    directions (doubled angles, weighted by 1/distance², so that the short
@@ -57,6 +63,12 @@ use crate::TextError;
 use crate::mser::{Mser, MserConfig, Polarity, Region};
 use crate::quad::Quad;
 
+/// Candidates inside a larger one whose size (box long side) is under
+/// this fraction of the larger's, two or more of them side by side, are
+/// letters over a band of artwork, not thinner versions or fragments of
+/// one letter: they are kept.
+const NESTED_VERSION_SIZE: f32 = 0.35;
+
 /// Parameters of the text detector.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectConfig {
@@ -75,7 +87,8 @@ pub struct DetectConfig {
     pub link_distance: f32,
     /// Largest ratio of linked letters' sizes.
     pub max_size_ratio: f32,
-    /// Largest difference of linked letters' mean grey levels.
+    /// Largest difference of linked letters' grey levels: of their regions'
+    /// mean greys, or of their cores' (see the module's step 2).
     pub max_grey_difference: f32,
     /// Fewest letters in a line.
     pub min_letters: usize,
@@ -194,6 +207,12 @@ struct Letter {
     region: Region,
     /// Long side of its box, pixels.
     size: f32,
+    /// Grey level of its core: the mean grey of its darkest nested version
+    /// (brightest for light ink). The outermost version's mean takes in the
+    /// anti-aliased border, and so the background: black letters over red
+    /// and over yellow differ by 60 grey levels there, by 10 in their
+    /// cores.
+    ink_grey: f32,
 }
 
 impl TextDetector {
@@ -256,15 +275,24 @@ impl TextDetector {
                     && size / bw.min(bh) <= c.max_aspect
                     && fill >= c.fill_range[0]
                     && fill <= c.fill_range[1];
-                ok.then_some(Letter { region: r, size })
+                ok.then_some(Letter {
+                    ink_grey: r.mean_grey,
+                    region: r,
+                    size,
+                })
             })
             .collect();
         // Nesting. Largest first: a candidate whose largest disjoint
         // contained candidates are two or more and cover most of it is a
         // group of letters (dropped, its letters stay); otherwise what it
-        // contains are thinner versions or fragments of the same letter
-        // (anti-aliasing and blur make a letter stable at several
-        // thresholds), and only the outermost stays.
+        // contains of nearly its size are thinner versions or fragments of
+        // the same letter (anti-aliasing and blur make a letter stable at
+        // several thresholds), and only the outermost stays. But two or
+        // more disjoint contained candidates under `NESTED_VERSION_SIZE` of
+        // its size stay: letters printed over a band of darker artwork (a
+        // red stripe under black ink) merge with the band into one larger
+        // region that covers them only thinly, and dropping them lost the
+        // words there.
         letters.sort_by_key(|l| std::cmp::Reverse(l.region.area));
         let grid = Grid::new(&letters, 64.0);
         let mut keep = vec![true; letters.len()];
@@ -297,9 +325,22 @@ impl TextDetector {
             if disjoint.len() >= 2 && covered as f32 >= 0.45 * letters[i].region.area as f32 {
                 keep[i] = false;
             } else {
+                // Two or more much smaller disjoint candidates: letters over
+                // a band of artwork, not fragments of this one.
+                let small = |j: usize| letters[j].size < NESTED_VERSION_SIZE * letters[i].size;
+                let letters_over_band = disjoint.iter().filter(|&&j| small(j)).count() >= 2;
+                let mut ink = letters[i].ink_grey;
                 for j in inside {
-                    keep[j] = false;
+                    if !(letters_over_band && small(j)) {
+                        keep[j] = false;
+                        let g = letters[j].region.mean_grey;
+                        ink = match letters[i].region.polarity {
+                            Polarity::DarkOnLight => ink.min(g),
+                            Polarity::LightOnDark => ink.max(g),
+                        };
+                    }
                 }
+                letters[i].ink_grey = ink;
             }
         }
         letters
@@ -647,7 +688,8 @@ fn linked(c: &DetectConfig, a: &Letter, b: &Letter) -> bool {
     if big > c.max_size_ratio * small {
         return false;
     }
-    if (a.region.mean_grey - b.region.mean_grey).abs() > c.max_grey_difference {
+    let d = c.max_grey_difference;
+    if (a.region.mean_grey - b.region.mean_grey).abs() > d && (a.ink_grey - b.ink_grey).abs() > d {
         return false;
     }
     let dx = a.region.centroid[0] - b.region.centroid[0];

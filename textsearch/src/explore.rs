@@ -126,7 +126,7 @@ pub struct ExploreConfig {
     /// side by side look like a word.
     pub mask_with_object: bool,
     /// Drop the word at an end of a line that is cut off: by the image's
-    /// border (its corners within a line height of it), or, on a round
+    /// border (its corners within `cut_margin` of it), or, on a round
     /// object ([`crate::round::round_surface`] of
     /// [`Explorer::object_in_hand`]), where the surface turns away from
     /// the camera by more than `cut_angle` (a label wrapping out of
@@ -138,6 +138,17 @@ pub struct ExploreConfig {
     /// example cans (4 × 4 grasps) 60° and 90° (the border only) read the
     /// same to ±0.01 of recall; 75° kept precision within 0.02 of 60°.
     pub cut_angle: f32,
+    /// With `drop_cut_words`: how near the image's border a line's end must
+    /// come to be cut off, in heights of its (padded) quadrilateral; finite
+    /// and ≥ 0. Default 0.5. The detector drops letters that touch the
+    /// border, so a line the border cuts ends at the last whole letter:
+    /// within a letter's width and the padding (¼ of the text's height) of
+    /// the border, about 0.5 of the quadrilateral's height (1.5 of the
+    /// text's). TCZ's planner keeps the lines a view is chosen for this far
+    /// inside the image. One height, the first rule, dropped whole words
+    /// of short lines of large print ("Sunburst", "Coffee") that the
+    /// planner had placed whole in the view.
+    pub cut_margin: f32,
     /// Unroll each line printed on the side of a round object
     /// ([`crate::round::round_surface`] of [`Explorer::object_in_hand`])
     /// through the cylinder before it is read
@@ -168,6 +179,7 @@ impl Default for ExploreConfig {
             max_view_angle: 50f32.to_radians(),
             drop_cut_words: true,
             cut_angle: 75f32.to_radians(),
+            cut_margin: 0.5,
             unroll_round: true,
             mask_with_object: true,
         }
@@ -563,6 +575,12 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
                     reason: format!("{} rad is not in (0, π/2]", self.cfg.cut_angle),
                 });
             }
+            if !(self.cfg.cut_margin >= 0.0 && self.cfg.cut_margin.is_finite()) {
+                return Err(TextError::InvalidConfig {
+                    field: "ExploreConfig::cut_margin".into(),
+                    reason: format!("{} is not finite and ≥ 0", self.cfg.cut_margin),
+                });
+            }
             for r in &mut readings {
                 let [start, end] = cut_ends(
                     &r.quad,
@@ -570,6 +588,7 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
                     &hand_from_zoom,
                     round.as_ref(),
                     f64::from(self.cfg.cut_angle),
+                    f64::from(self.cfg.cut_margin),
                 );
                 r.drop_end_words(start, end, self.speller, &self.cfg.read);
             }
@@ -661,7 +680,8 @@ fn unroll(
 
 /// Whether each end of the line `quad` (its start, at corners 0 and 3,
 /// and its end, at 1 and 2) in an image of intrinsics `k` is cut off: a
-/// corner there within a line height of the image's border, or, on the
+/// corner there within `margin` of the quad's heights of the image's
+/// border, or, on the
 /// round object `round` (hand frame; the zoom camera at `hand_from_zoom`)
 /// when the line's centre lies on its side, the side there seen more
 /// obliquely than `cut_angle` radians (or not at all: the ray passes
@@ -672,8 +692,9 @@ fn cut_ends(
     hand_from_zoom: &DAffine3,
     round: Option<&RoundSurface>,
     cut_angle: f64,
+    margin: f64,
 ) -> [bool; 2] {
-    let h = f64::from(quad.height()).max(1.0);
+    let h = margin * f64::from(quad.height()).max(1.0);
     let (w, hh) = (f64::from(k.width), f64::from(k.height));
     let near_border = |c: [f32; 2]| {
         let (x, y) = (f64::from(c[0]), f64::from(c[1]));
@@ -1687,7 +1708,8 @@ fn project_quad(zoom_from_hand: &DAffine3, k: &Intrinsics, p: &PlacedQuad) -> Op
 
 /// Whether the zoom camera at `q` with intrinsics `k` sees all of `p`
 /// (corners, or for a piece of a line its whole line's, inside
-/// `fit_fraction` of the image) facing it within
+/// `fit_fraction` of the image and, with `drop_cut_words`, `cut_margin`
+/// of its height in from the border) facing it within
 /// `max_view_angle`, and, if `arm_occludes`, with no capsule of the arm
 /// (all but the last, which ends at the hand;
 /// [`crate::filter::arm_capsules`] at the filter's arm radius) on the line
@@ -1712,23 +1734,37 @@ fn sees(
     if arm_occludes && arm_blocks(model, depth_from_zoom, q, p, cfg.filter.arm_radius_m)? {
         return Ok(false);
     }
-    let f = f64::from(cfg.fit_fraction);
-    let (hw, hh) = (0.5 * f64::from(k.width) * f, 0.5 * f64::from(k.height) * f);
-    let (cx, cy) = (
-        0.5 * f64::from(k.width) - 0.5,
-        0.5 * f64::from(k.height) - 0.5,
-    );
-    Ok(p.line.as_ref().unwrap_or(&p.corners).iter().all(|corner| {
+    let corners = p.line.as_ref().unwrap_or(&p.corners);
+    let mut px = [[0.0f64; 2]; 4];
+    for (uv, corner) in px.iter_mut().zip(corners) {
         let x = zoom_from_hand.transform_point3(*corner);
         if x.z <= 0.0 {
-            return false;
+            return Ok(false);
         }
-        let (u, v) = (
+        *uv = [
             f64::from(k.fx) * x.x / x.z + f64::from(k.cx),
             f64::from(k.fy) * x.y / x.z + f64::from(k.cy),
-        );
-        (u - cx).abs() <= hw && (v - cy).abs() <= hh
-    }))
+        ];
+    }
+    // Inside the central `fit_fraction`, and, when cut words are dropped,
+    // far enough in from the border that neither end reads as cut
+    // (`cut_ends`).
+    let f = f64::from(cfg.fit_fraction);
+    let (w, h) = (f64::from(k.width), f64::from(k.height));
+    let margin = if cfg.drop_cut_words {
+        let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        f64::from(cfg.cut_margin) * 0.5 * (dist(px[0], px[3]) + dist(px[1], px[2]))
+    } else {
+        0.0
+    };
+    let (hw, hh) = (
+        (0.5 * w * f).min(0.5 * w - 0.5 - margin),
+        (0.5 * h * f).min(0.5 * h - 0.5 - margin),
+    );
+    let (cx, cy) = (0.5 * w - 0.5, 0.5 * h - 0.5);
+    Ok(px
+        .iter()
+        .all(|&[u, v]| (u - cx).abs() <= hw && (v - cy).abs() <= hh))
 }
 
 /// Whether the arm at `q` (its capsules but the last, which ends at the
@@ -1984,6 +2020,9 @@ mod tests {
             ],
         };
         let cut = 60f64.to_radians();
+        let cut_ends = |q: &Quad, k: &Intrinsics, z: &DAffine3, r: Option<&RoundSurface>, a| {
+            cut_ends(q, k, z, r, a, 0.5)
+        };
         // Facing the camera, both ends within 40°: whole.
         let d = |x: f64| x.to_radians();
         assert_eq!(
@@ -2002,6 +2041,14 @@ mod tests {
         );
         let at_left = Quad::from_frame([30.0, 700.0], [1.0, 0.0], 200.0, 30.0);
         assert_eq!(cut_ends(&at_left, &k, &id, None, cut), [true, false]);
+        // The margin is in heights of the quad: an end 20 px in from the
+        // border is whole at half of a 30 px height, cut at one height.
+        let near_left = Quad::from_frame([120.0, 700.0], [1.0, 0.0], 200.0, 30.0);
+        assert_eq!(cut_ends(&near_left, &k, &id, None, cut), [false, false]);
+        assert_eq!(
+            super::cut_ends(&near_left, &k, &id, None, cut, 1.0),
+            [true, false]
+        );
     }
 
     #[test]

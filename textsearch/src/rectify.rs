@@ -13,6 +13,13 @@
 //! edge, the object's silhouette, a neighbouring line) is removed: the
 //! letters' own threshold is immune to the shading and glare that
 //! mislead a global threshold, and Tesseract reads clean ink far better.
+//! The line's level is its letters' median; a letter whose own threshold
+//! was lower (the paper darkening towards a can's outline, a letter
+//! touching a ring of artwork) is one at that level with what it touches,
+//! and that may reach the border. So inside the removed ink the threshold
+//! is lowered step by step, and pieces that come free of the border and
+//! are letter-tall are kept (beyond the thesis: on the example cup this
+//! read "Mountain" where the line had come out as "tain Roast").
 //! Without it the contrast is stretched between the line's 2nd and 98th
 //! percentiles. Either way a margin of paper is put round it (Tesseract
 //! misreads letters that touch the image border, and a margin of real
@@ -185,7 +192,13 @@ pub fn rectify_mapped(
     let (x0, y0) = (margin as u32, margin as u32);
     let (x1, y1) = ((x0 + w as u32).min(ow), (y0 + h as u32).min(oh));
     if let Some(level) = ink_level {
-        binarise(&mut out, level, polarity, [x0, y0, x1, y1]);
+        binarise(
+            &mut out,
+            level,
+            polarity,
+            [x0, y0, x1, y1],
+            cfg.letter_height_px,
+        );
         return Ok(out);
     }
     if polarity == Polarity::LightOnDark {
@@ -227,58 +240,77 @@ pub fn rectify_mapped(
 
 /// Ink (black) where `out` is on the ink side of `level` inside `rect`
 /// (`[x0, y0, x1, y1)`), paper (white) elsewhere, without the ink
-/// components that touch the rectangle's border.
-fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4]) {
+/// components that touch the rectangle's border. Letters that such a
+/// component swallowed at `level` (a letter where the paper darkens
+/// towards an outline, or one that touches a ring of artwork: its own
+/// threshold was below the line's) are taken back: inside what was
+/// dropped the threshold is lowered in [`DESCENT_STEPS`] steps towards
+/// its darkest ink, and pieces that come free of the border and are at
+/// least [`MIN_FREED_HEIGHT`] of `letter_px` (the output letter height)
+/// tall are kept.
+fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4], letter_px: f32) {
     let (w, h) = out.dimensions();
     let [x0, y0, x1, y1] = rect;
-    let ink: Vec<bool> = out
-        .enumerate_pixels()
-        .map(|(x, y, p)| {
-            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
-            inside
-                && match polarity {
-                    Polarity::DarkOnLight => p.0[0] <= level,
-                    Polarity::LightOnDark => p.0[0] >= level,
-                }
-        })
-        .collect();
-    // Flood the ink from the rectangle's border and drop what is reached.
-    let mut dropped = vec![false; ink.len()];
-    let mut todo: Vec<usize> = Vec::new();
+    // Ink darkness, 0 at white to 255 at black, whatever the polarity.
+    let darkness = |v: u8| -> f32 {
+        match polarity {
+            Polarity::DarkOnLight => 255.0 - f32::from(v),
+            Polarity::LightOnDark => f32::from(v),
+        }
+    };
+    let dark: Vec<f32> = out.pixels().map(|p| darkness(p.0[0])).collect();
+    let inside = |i: usize| {
+        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+        x >= x0 && x < x1 && y >= y0 && y < y1
+    };
+    let ink_at =
+        |d: f32| -> Vec<bool> { (0..dark.len()).map(|i| inside(i) && dark[i] >= d).collect() };
+    let ink = ink_at(darkness(level));
+    let mut border: Vec<usize> = Vec::new();
     let idx = |x: u32, y: u32| y as usize * w as usize + x as usize;
     for x in x0..x1 {
         for y in [y0, y1.saturating_sub(1)] {
-            todo.push(idx(x, y));
+            border.push(idx(x, y));
         }
     }
     for y in y0..y1 {
         for x in [x0, x1.saturating_sub(1)] {
-            todo.push(idx(x, y));
+            border.push(idx(x, y));
         }
     }
-    while let Some(i) = todo.pop() {
-        if i >= ink.len() || !ink[i] || dropped[i] {
-            continue;
-        }
-        dropped[i] = true;
-        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-        if x > 0 {
-            todo.push(i - 1);
-        }
-        if x + 1 < w {
-            todo.push(i + 1);
-        }
-        if y > 0 {
-            todo.push(i - w as usize);
-        }
-        if y + 1 < h {
-            todo.push(i + w as usize);
+    // Flood the ink from the rectangle's border and drop what is reached.
+    let dropped = flood(&ink, &border, w, h);
+    let mut keep: Vec<bool> = (0..ink.len()).map(|i| ink[i] && !dropped[i]).collect();
+    let deepest_dropped = (0..ink.len())
+        .filter(|&i| dropped[i])
+        .map(|i| dark[i])
+        .fold(f32::NEG_INFINITY, f32::max);
+    if deepest_dropped.is_finite() {
+        let from = darkness(level);
+        let min_height = (MIN_FREED_HEIGHT * letter_px).max(2.0) as u32;
+        for k in 1..=DESCENT_STEPS {
+            let d = from + (deepest_dropped - from) * k as f32 / (DESCENT_STEPS + 1) as f32;
+            let ink_k: Vec<bool> = (0..ink.len())
+                .map(|i| dropped[i] && !keep[i] && dark[i] >= d)
+                .collect();
+            let reached = flood(&ink_k, &border, w, h);
+            let free: Vec<bool> = (0..ink.len()).map(|i| ink_k[i] && !reached[i]).collect();
+            for piece in components(&free, w, h) {
+                let (top, bottom) = piece.iter().fold((u32::MAX, 0), |(t, b), &i| {
+                    let y = (i / w as usize) as u32;
+                    (t.min(y), b.max(y))
+                });
+                if bottom + 1 - top >= min_height {
+                    for i in piece {
+                        keep[i] = true;
+                    }
+                }
+            }
         }
     }
     // Keep the grey levels (their anti-aliasing helps the OCR engine) of
     // the kept ink and the pixels next to it, stretched from the darkest
     // ink to the paper; everything else is paper.
-    let keep: Vec<bool> = (0..ink.len()).map(|i| ink[i] && !dropped[i]).collect();
     let near = |i: usize| {
         let (x, y) = ((i % w as usize) as i64, (i / w as usize) as i64);
         (-1..=1).any(|dy| {
@@ -291,13 +323,6 @@ fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4]) 
                     && keep[yy as usize * w as usize + xx as usize]
             })
         })
-    };
-    // Ink darkness, 0 at the paper to 1 at the darkest ink, whatever the polarity.
-    let darkness = |v: u8| -> f32 {
-        match polarity {
-            Polarity::DarkOnLight => 255.0 - f32::from(v),
-            Polarity::LightOnDark => f32::from(v),
-        }
     };
     let (mut paper, mut np, mut deepest) = (0.0f64, 0u64, 0.0f32);
     for (i, p) in out.pixels().enumerate() {
@@ -336,10 +361,107 @@ pub fn turned(image: &GrayImage) -> GrayImage {
     out
 }
 
+/// Steps of the threshold's descent in [`binarise`].
+const DESCENT_STEPS: usize = 6;
+
+/// Shortest piece [`binarise`] takes back from ink that touched the
+/// border, in output letter heights: a letter, not a speck of shading.
+const MIN_FREED_HEIGHT: f32 = 0.4;
+
+/// The `set` pixels 4-connected to a pixel of `seeds` within `set`
+/// (image `w` × `h`, row-major).
+fn flood(set: &[bool], seeds: &[usize], w: u32, h: u32) -> Vec<bool> {
+    let mut reached = vec![false; set.len()];
+    let mut todo: Vec<usize> = seeds.to_vec();
+    while let Some(i) = todo.pop() {
+        if i >= set.len() || !set[i] || reached[i] {
+            continue;
+        }
+        reached[i] = true;
+        push_neighbours(i, w, h, &mut todo);
+    }
+    reached
+}
+
+/// The 4-connected components of the `set` pixels, each its pixel indices.
+fn components(set: &[bool], w: u32, h: u32) -> Vec<Vec<usize>> {
+    let mut seen = vec![false; set.len()];
+    let mut out = Vec::new();
+    let mut todo: Vec<usize> = Vec::new();
+    for start in 0..set.len() {
+        if !set[start] || seen[start] {
+            continue;
+        }
+        let mut piece = Vec::new();
+        todo.push(start);
+        while let Some(i) = todo.pop() {
+            if !set[i] || seen[i] {
+                continue;
+            }
+            seen[i] = true;
+            piece.push(i);
+            push_neighbours(i, w, h, &mut todo);
+        }
+        out.push(piece);
+    }
+    out
+}
+
+/// Pushes the 4-neighbours of pixel `i` of a `w` × `h` image.
+fn push_neighbours(i: usize, w: u32, h: u32, todo: &mut Vec<usize>) {
+    let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+    if x > 0 {
+        todo.push(i - 1);
+    }
+    if x + 1 < w {
+        todo.push(i + 1);
+    }
+    if y > 0 {
+        todo.push(i - w as usize);
+    }
+    if y + 1 < h {
+        todo.push(i + w as usize);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use image::Luma;
+
+    #[test]
+    fn a_letter_in_shading_that_reaches_the_border_is_kept() {
+        // Two letters (bars of ink 30) on paper 230; towards the right end
+        // the paper darkens to 120, below the line's ink level 150, and
+        // runs into the border: at 150 the right letter is one with the
+        // shading, which touches the border. Lowering the threshold inside
+        // the shading frees it; the shading itself stays paper.
+        let img = GrayImage::from_fn(200, 60, |x, y| {
+            let bar = (15..45).contains(&y) && ((40..50).contains(&x) || (160..170).contains(&x));
+            Luma([if bar {
+                30
+            } else if x >= 140 {
+                120
+            } else {
+                230
+            }])
+        });
+        let cfg = RectifyConfig {
+            letter_height_px: 30.0,
+            margin: 0.0,
+            ..RectifyConfig::default()
+        };
+        let quad = Quad::from_frame([100.0, 30.0], [1.0, 0.0], 200.0, 60.0);
+        let out =
+            rectify(&img, &quad, 30.0, Polarity::DarkOnLight, Some(150), &cfg).expect("rectified");
+        assert_eq!(out.dimensions(), (200, 60));
+        let v = |x: u32, y: u32| out.get_pixel(x, y)[0];
+        assert!(v(45, 30) < 60, "left letter {}", v(45, 30));
+        assert!(v(165, 30) < 60, "right letter {}", v(165, 30));
+        assert_eq!(v(150, 30), 255, "shading");
+        assert_eq!(v(190, 5), 255, "shading at the border");
+        assert_eq!(v(100, 30), 255, "paper");
+    }
 
     #[test]
     fn a_mapped_line_follows_its_curve() {

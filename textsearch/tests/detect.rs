@@ -179,3 +179,33 @@ fn artwork_and_noise_alone_hold_no_text() {
             .is_empty()
     );
 }
+
+#[test]
+fn a_line_over_a_darker_stripe_of_artwork_is_found_whole() {
+    // A can's red stripe crosses the middle of a black line at a slant.
+    // Black ink over red merges with the stripe into one large region,
+    // which held the letters there and once hid them: the line came out
+    // as two pieces with a gap where the stripe is.
+    let lines = [Line {
+        text: "Shake gently before opening",
+        size_px: 30.0,
+        centre: [320.0, 200.0],
+        angle_deg: 0.0,
+        ink: [20, 20, 20],
+    }];
+    let bg = |x: u32, y: u32| {
+        let u = x as f32 - 0.6 * y as f32;
+        if (170.0..230.0).contains(&u) {
+            [200, 30, 25]
+        } else {
+            [235, 190, 20]
+        }
+    };
+    let (img, truths) = page(640, 400, bg, &lines, 2.0, 5);
+    let paragraphs = TextDetector::new(DetectConfig::default())
+        .unwrap()
+        .detect(&img)
+        .unwrap();
+    let all: Vec<_> = paragraphs.iter().flat_map(|p| p.lines.clone()).collect();
+    check(&all, &truths);
+}
