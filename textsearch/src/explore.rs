@@ -1001,7 +1001,12 @@ pub struct TextCentringZooming {
     /// the camera. Default on.
     pub faces_first: bool,
     /// Reject views in which the arm model lies on the line of sight to a
-    /// quadrilateral ([`crate::filter::sight_blocked`]). Default on.
+    /// quadrilateral ([`crate::filter::sight_blocked`]). Default on. A
+    /// quadrilateral that the arm hides from its own view (faced and
+    /// gazed at) at every zoom is planned without this check, as in the
+    /// thesis, rather than not at all: a bag held flat on the palm has its
+    /// forearm lying beside the text on that face, and the check (with the
+    /// filter's arm radius, 5 cm) had left the face's text unread.
     pub arm_occludes: bool,
     /// After the PP surveys, survey the object's faces that none of them
     /// showed squarely: the six directions of the object's frame
@@ -1289,9 +1294,14 @@ impl TextCentringZooming {
             }
             placed = keep;
         }
-        // One view per quadrilateral: faced, centred, most zoomed that holds it.
+        // One view per quadrilateral: faced, centred, most zoomed that holds
+        // it. A quadrilateral that the arm hides from its own view at every
+        // zoom is judged without the arm (the thesis's rule), here and in
+        // the cover: the arm check is there to choose between views, and
+        // dropping the text would read none of it.
         let mut views: Vec<View> = Vec::new();
-        for p in &placed {
+        let mut judge_arm = vec![self.arm_occludes; placed.len()];
+        for (i, p) in placed.iter().enumerate() {
             let Ok(aligned) = align(
                 &ex.me.model,
                 &ex.me.depth_from_zoom,
@@ -1306,18 +1316,16 @@ impl TextCentringZooming {
                 continue;
             };
             let mut best = None;
-            for z in 0..levels {
-                let k = ex.intrinsics(z)?;
-                if sees(
-                    &ex.me.model,
-                    &ex.me.depth_from_zoom,
-                    &k,
-                    &q,
-                    p,
-                    ex.cfg,
-                    self.arm_occludes,
-                )? {
-                    best = Some(z);
+            for arm in [self.arm_occludes, false] {
+                for z in 0..levels {
+                    let k = ex.intrinsics(z)?;
+                    if sees(&ex.me.model, &ex.me.depth_from_zoom, &k, &q, p, ex.cfg, arm)? {
+                        best = Some(z);
+                    }
+                }
+                if best.is_some() || !arm {
+                    judge_arm[i] = arm;
+                    break;
                 }
             }
             if let Some(zoom) = best {
@@ -1337,7 +1345,7 @@ impl TextCentringZooming {
                     &v.q,
                     p,
                     ex.cfg,
-                    self.arm_occludes,
+                    judge_arm[i],
                 )? {
                     set.push(i);
                 }
