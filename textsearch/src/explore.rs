@@ -295,7 +295,8 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
     /// # Errors
     /// [`TextError::InvalidInput`] if a model joint is not one of the
     /// robot's or a PP pose does not fit the model or its limits;
-    /// [`TextError::InvalidConfig`] for a bad detector configuration.
+    /// [`TextError::InvalidConfig`] for a bad detector configuration, or a
+    /// `cut_angle` or `cut_margin` out of range.
     pub fn new(
         robot: &'a mut R,
         zoom: &'a mut Z,
@@ -320,6 +321,18 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
         for (k, p) in cfg.poses.iter().enumerate() {
             check_limits(&me.model, p)
                 .map_err(|e| TextError::InvalidInput(format!("PP pose {k}: {e}")))?;
+        }
+        if !(cfg.cut_angle > 0.0 && cfg.cut_angle <= std::f32::consts::FRAC_PI_2) {
+            return Err(TextError::InvalidConfig {
+                field: "ExploreConfig::cut_angle".into(),
+                reason: format!("{} rad is not in (0, π/2]", cfg.cut_angle),
+            });
+        }
+        if !(cfg.cut_margin >= 0.0 && cfg.cut_margin.is_finite()) {
+            return Err(TextError::InvalidConfig {
+                field: "ExploreConfig::cut_margin".into(),
+                reason: format!("{} is not finite and ≥ 0", cfg.cut_margin),
+            });
         }
         Ok(Self {
             detector: TextDetector::new(cfg.detect.clone())?,
@@ -569,18 +582,6 @@ impl<'a, R: Actuators + DepthCamera + ?Sized, Z: ZoomCamera + ?Sized> Explorer<'
             Vec::new()
         };
         if self.cfg.drop_cut_words && !readings.is_empty() {
-            if !(self.cfg.cut_angle > 0.0 && self.cfg.cut_angle <= std::f32::consts::FRAC_PI_2) {
-                return Err(TextError::InvalidConfig {
-                    field: "ExploreConfig::cut_angle".into(),
-                    reason: format!("{} rad is not in (0, π/2]", self.cfg.cut_angle),
-                });
-            }
-            if !(self.cfg.cut_margin >= 0.0 && self.cfg.cut_margin.is_finite()) {
-                return Err(TextError::InvalidConfig {
-                    field: "ExploreConfig::cut_margin".into(),
-                    reason: format!("{} is not finite and ≥ 0", self.cfg.cut_margin),
-                });
-            }
             for r in &mut readings {
                 let [start, end] = cut_ends(
                     &r.quad,

@@ -278,3 +278,46 @@ fn text_on_the_held_object_is_kept_even_where_the_depth_camera_cannot_see_it() {
     let forgotten = centres(&ex.photograph(0, false).unwrap());
     assert!(forgotten.is_empty(), "{forgotten:?}");
 }
+
+#[test]
+fn a_cut_angle_or_margin_out_of_range_is_a_config_error() {
+    let mut robot = Bench::new();
+    let mut zoom = Zoom::new();
+    let me = SelfModel {
+        model: robot.model.clone(),
+        hand_in_hand: Vec::new(),
+        depth_from_zoom: DAffine3::IDENTITY,
+        wrist: vec![4, 5, 6],
+    };
+    let mut ocr = NoOcr;
+    let speller = WordList::new(["box"]);
+    for (cfg, field) in [
+        (
+            ExploreConfig {
+                cut_angle: 2.0,
+                ..ExploreConfig::default()
+            },
+            "ExploreConfig::cut_angle",
+        ),
+        (
+            ExploreConfig {
+                cut_margin: -0.5,
+                ..ExploreConfig::default()
+            },
+            "ExploreConfig::cut_margin",
+        ),
+        (
+            ExploreConfig {
+                cut_margin: f32::NAN,
+                ..ExploreConfig::default()
+            },
+            "ExploreConfig::cut_margin",
+        ),
+    ] {
+        match Explorer::new(&mut robot, &mut zoom, &me, &mut ocr, &speller, &cfg) {
+            Err(TextError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+            Err(e) => panic!("{field}: wrong error {e}"),
+            Ok(_) => panic!("{field}: accepted"),
+        }
+    }
+}
