@@ -1761,8 +1761,10 @@ fn sees(
     let f = f64::from(cfg.fit_fraction);
     let (w, h) = (f64::from(k.width), f64::from(k.height));
     let margin = if cfg.drop_cut_words {
-        let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
-        f64::from(cfg.cut_margin) * 0.5 * (dist(px[0], px[3]) + dist(px[1], px[2]))
+        let projected = Quad {
+            corners: px.map(|[u, v]| [u as f32, v as f32]),
+        };
+        f64::from(cfg.cut_margin) * f64::from(projected.height())
     } else {
         0.0
     };

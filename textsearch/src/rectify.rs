@@ -42,8 +42,9 @@
 //! # Ok::<(), amb_textsearch::TextError>(())
 //! ```
 
-use image::GrayImage;
+use image::{GrayImage, Luma};
 use imageproc::geometric_transformations::{Border, Interpolation, Projection, warp_into_with};
+use imageproc::region_labelling::{Connectivity, connected_components};
 
 use crate::TextError;
 use crate::mser::Polarity;
@@ -263,24 +264,15 @@ fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4], 
         let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
         x >= x0 && x < x1 && y >= y0 && y < y1
     };
-    let ink_at =
-        |d: f32| -> Vec<bool> { (0..dark.len()).map(|i| inside(i) && dark[i] >= d).collect() };
-    let ink = ink_at(darkness(level));
-    let mut border: Vec<usize> = Vec::new();
-    let idx = |x: u32, y: u32| y as usize * w as usize + x as usize;
-    for x in x0..x1 {
-        for y in [y0, y1.saturating_sub(1)] {
-            border.push(idx(x, y));
-        }
-    }
-    for y in y0..y1 {
-        for x in [x0, x1.saturating_sub(1)] {
-            border.push(idx(x, y));
-        }
-    }
-    // Flood the ink from the rectangle's border and drop what is reached.
-    let dropped = flood(&ink, &border, w, h);
-    let mut keep: Vec<bool> = (0..ink.len()).map(|i| ink[i] && !dropped[i]).collect();
+    let ink: Vec<bool> = (0..dark.len())
+        .map(|i| inside(i) && dark[i] >= darkness(level))
+        .collect();
+    // Drop the ink that reaches the rectangle's border.
+    let pieces = Pieces::of(&ink, w, h, rect);
+    let mut keep: Vec<bool> = (0..ink.len())
+        .map(|i| ink[i] && !pieces.at_border(i))
+        .collect();
+    let dropped: Vec<bool> = (0..ink.len()).map(|i| ink[i] && !keep[i]).collect();
     let deepest_dropped = (0..ink.len())
         .filter(|&i| dropped[i])
         .map(|i| dark[i])
@@ -293,17 +285,10 @@ fn binarise(out: &mut GrayImage, level: u8, polarity: Polarity, rect: [u32; 4], 
             let ink_k: Vec<bool> = (0..ink.len())
                 .map(|i| dropped[i] && !keep[i] && dark[i] >= d)
                 .collect();
-            let reached = flood(&ink_k, &border, w, h);
-            let free: Vec<bool> = (0..ink.len()).map(|i| ink_k[i] && !reached[i]).collect();
-            for piece in components(&free, w, h) {
-                let (top, bottom) = piece.iter().fold((u32::MAX, 0), |(t, b), &i| {
-                    let y = (i / w as usize) as u32;
-                    (t.min(y), b.max(y))
-                });
-                if bottom + 1 - top >= min_height {
-                    for i in piece {
-                        keep[i] = true;
-                    }
+            let freed = Pieces::of(&ink_k, w, h, rect);
+            for i in 0..ink.len() {
+                if ink_k[i] && !freed.at_border(i) && freed.height(i) >= min_height {
+                    keep[i] = true;
                 }
             }
         }
@@ -368,59 +353,59 @@ const DESCENT_STEPS: usize = 6;
 /// border, in output letter heights: a letter, not a speck of shading.
 const MIN_FREED_HEIGHT: f32 = 0.4;
 
-/// The `set` pixels 4-connected to a pixel of `seeds` within `set`
-/// (image `w` × `h`, row-major).
-fn flood(set: &[bool], seeds: &[usize], w: u32, h: u32) -> Vec<bool> {
-    let mut reached = vec![false; set.len()];
-    let mut todo: Vec<usize> = seeds.to_vec();
-    while let Some(i) = todo.pop() {
-        if i >= set.len() || !set[i] || reached[i] {
-            continue;
-        }
-        reached[i] = true;
-        push_neighbours(i, w, h, &mut todo);
-    }
-    reached
+/// The 4-connected pieces of a pixel set (`set`, row-major, `w` × `h`;
+/// `imageproc`'s labelling): which reach the border of `rect`
+/// (`[x0, y0, x1, y1)`), and how many rows each spans.
+struct Pieces {
+    labels: Vec<u32>,
+    at_border: Vec<bool>,
+    rows: Vec<(u32, u32)>,
 }
 
-/// The 4-connected components of the `set` pixels, each its pixel indices.
-fn components(set: &[bool], w: u32, h: u32) -> Vec<Vec<usize>> {
-    let mut seen = vec![false; set.len()];
-    let mut out = Vec::new();
-    let mut todo: Vec<usize> = Vec::new();
-    for start in 0..set.len() {
-        if !set[start] || seen[start] {
-            continue;
-        }
-        let mut piece = Vec::new();
-        todo.push(start);
-        while let Some(i) = todo.pop() {
-            if !set[i] || seen[i] {
+impl Pieces {
+    fn of(set: &[bool], w: u32, h: u32, rect: [u32; 4]) -> Self {
+        let mask = GrayImage::from_fn(w, h, |x, y| {
+            Luma([if set[y as usize * w as usize + x as usize] {
+                255
+            } else {
+                0
+            }])
+        });
+        let labels: Vec<u32> = connected_components(&mask, Connectivity::Four, Luma([0u8]))
+            .pixels()
+            .map(|p| p[0])
+            .collect();
+        let n = labels.iter().copied().max().unwrap_or(0) as usize + 1;
+        let (mut at_border, mut rows) = (vec![false; n], vec![(u32::MAX, 0u32); n]);
+        let [x0, y0, x1, y1] = rect;
+        for (i, &l) in labels.iter().enumerate() {
+            if l == 0 {
                 continue;
             }
-            seen[i] = true;
-            piece.push(i);
-            push_neighbours(i, w, h, &mut todo);
+            let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+            let l = l as usize;
+            at_border[l] |= x == x0 || y == y0 || x + 1 == x1 || y + 1 == y1;
+            rows[l] = (rows[l].0.min(y), rows[l].1.max(y));
         }
-        out.push(piece);
+        Self {
+            labels,
+            at_border,
+            rows,
+        }
     }
-    out
-}
 
-/// Pushes the 4-neighbours of pixel `i` of a `w` × `h` image.
-fn push_neighbours(i: usize, w: u32, h: u32, todo: &mut Vec<usize>) {
-    let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-    if x > 0 {
-        todo.push(i - 1);
+    /// Whether pixel `i` is in a piece that reaches the border.
+    fn at_border(&self, i: usize) -> bool {
+        let l = self.labels[i] as usize;
+        l > 0 && self.at_border[l]
     }
-    if x + 1 < w {
-        todo.push(i + 1);
-    }
-    if y > 0 {
-        todo.push(i - w as usize);
-    }
-    if y + 1 < h {
-        todo.push(i + w as usize);
+
+    /// Rows spanned by pixel `i`'s piece (0 off the set).
+    fn height(&self, i: usize) -> u32 {
+        match self.labels[i] as usize {
+            0 => 0,
+            l => self.rows[l].1 + 1 - self.rows[l].0,
+        }
     }
 }
 

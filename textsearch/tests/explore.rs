@@ -217,18 +217,22 @@ fn near(a: [f32; 2], b: [f32; 2], px: f32) -> bool {
     (a[0] - b[0]).hypot(a[1] - b[1]) < px
 }
 
+/// The bench's self-model. No hand model: nothing of the plate is dropped
+/// as hand, and no cluster needs to touch it (with `touch_distance_m` 0).
+fn self_model(robot: &Bench) -> SelfModel {
+    SelfModel {
+        model: robot.model.clone(),
+        hand_in_hand: Vec::new(),
+        depth_from_zoom: DAffine3::IDENTITY,
+        wrist: vec![4, 5, 6],
+    }
+}
+
 #[test]
 fn text_on_the_held_object_is_kept_even_where_the_depth_camera_cannot_see_it() {
     let mut robot = Bench::new();
     let mut zoom = Zoom::new();
-    let me = SelfModel {
-        model: robot.model.clone(),
-        // No hand model: nothing of the plate is dropped as hand, and no
-        // cluster needs to touch it.
-        hand_in_hand: Vec::new(),
-        depth_from_zoom: DAffine3::IDENTITY,
-        wrist: vec![4, 5, 6],
-    };
+    let me = self_model(&robot);
     let cfg = ExploreConfig {
         filter: FilterConfig {
             touch_distance_m: 0.0,
@@ -283,12 +287,7 @@ fn text_on_the_held_object_is_kept_even_where_the_depth_camera_cannot_see_it() {
 fn a_cut_angle_or_margin_out_of_range_is_a_config_error() {
     let mut robot = Bench::new();
     let mut zoom = Zoom::new();
-    let me = SelfModel {
-        model: robot.model.clone(),
-        hand_in_hand: Vec::new(),
-        depth_from_zoom: DAffine3::IDENTITY,
-        wrist: vec![4, 5, 6],
-    };
+    let me = self_model(&robot);
     let mut ocr = NoOcr;
     let speller = WordList::new(["box"]);
     for (cfg, field) in [
