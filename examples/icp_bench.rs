@@ -73,6 +73,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("seed", "noise seed (default 0)"),
             ("runs", "number of timed runs (default 30)"),
             ("max-iterations", "ICP iteration cap (default: IcpConfig's)"),
+            (
+                "insignificant-step",
+                "ICP's convergence step, standard deviations (default: IcpConfig's)",
+            ),
+            (
+                "photometric-weight",
+                "weight of ICP's photometric term, 0 = depth only (default: IcpConfig's)",
+            ),
         ],
         &[
             (
@@ -99,6 +107,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let mut icp_config = IcpConfig::default();
     icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
+    icp_config.insignificant_step = args.get("insignificant-step", icp_config.insignificant_step);
+    icp_config.photometric_weight = args.get("photometric-weight", icp_config.photometric_weight);
     let cloud_config = CloudConfig::default();
 
     let scan_config = ScanConfig::default();
@@ -158,7 +168,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         crop_in_model,
         cloud_config,
         icp_config,
-        colour_sigma: f64::from(rig_sim.rig().noise.colour_sigma),
     };
     let mut metrics = if args.flag("precision") {
         precision(&mut bench)?
@@ -190,8 +199,6 @@ struct Bench {
     crop_in_model: OrientedBox,
     cloud_config: CloudConfig,
     icp_config: IcpConfig,
-    /// The simulated Kinect's colour noise, 8-bit levels per channel.
-    colour_sigma: f64,
 }
 
 /// Pair mode: see the module docs.
@@ -390,10 +397,9 @@ fn sequence(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error::
 /// axes relative to the mean rotation). Runs that hit the iteration cap
 /// are counted (`iteration_capped_runs`) and kept: their pose is the last
 /// iterate. Each position also reports the Cramér–Rao bound of its runs'
-/// rotation (`rot_bound_deg`) and, from its first frame, that bound with a
-/// photometric term added (`rot_bound_with_colour_deg`,
-/// [`rotation_bound_with_colour_deg`]): how much the colour image could
-/// add to what depth alone gives.
+/// rotation (`rot_bound_deg`, [`rotation_bound_deg`]), from ICP's own
+/// information matrix: depth alone with `--photometric-weight 0`, depth
+/// and colour by default.
 fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let Bench {
         stage,
@@ -402,7 +408,6 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
         crop,
         cloud_config,
         icp_config,
-        colour_sigma,
         ..
     } = bench;
     let camera_from_hand_a = *camera_from_hand_a;
@@ -431,7 +436,6 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
                 let mut t = Vec::new();
                 let mut r = Vec::new();
                 let mut bound = DVec3::ZERO;
-                let mut with_colour = DVec3::ZERO;
                 for _ in 0..REPEATS {
                     let frame = stage.render(offset * camera_from_hand_a, sequence)?;
                     sequence += 1;
@@ -447,10 +451,6 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
                             .into());
                         }
                     }
-                    if t.is_empty() {
-                        with_colour =
-                            rotation_bound_with_colour_deg(model, &frame, &res, *colour_sigma);
-                    }
                     let pose = res.camera_from_model * pose_a.inverse();
                     t.push(pose.transform_point3(centre).as_dvec3() * 1e3);
                     r.push(affine_f64(&pose));
@@ -462,7 +462,6 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
                     "trans_std_mm": st.to_array(),
                     "rot_std_deg": sr.to_array(),
                     "rot_bound_deg": bound.to_array(),
-                    "rot_bound_with_colour_deg": with_colour.to_array(),
                 }));
             }
         }
@@ -486,11 +485,6 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
         "trans_std_mm_mean": [axis_mean("trans_std_mm", 0), axis_mean("trans_std_mm", 1), axis_mean("trans_std_mm", 2)],
         "rot_std_deg_mean": [axis_mean("rot_std_deg", 0), axis_mean("rot_std_deg", 1), axis_mean("rot_std_deg", 2)],
         "rot_bound_deg_mean": [axis_mean("rot_bound_deg", 0), axis_mean("rot_bound_deg", 1), axis_mean("rot_bound_deg", 2)],
-        "rot_bound_with_colour_deg_mean": [
-            axis_mean("rot_bound_with_colour_deg", 0),
-            axis_mean("rot_bound_with_colour_deg", 1),
-            axis_mean("rot_bound_with_colour_deg", 2),
-        ],
         "trans_std_mm_max": axis_max("trans_std_mm"),
         "rot_std_deg_max": axis_max("rot_std_deg"),
         "grid": rows,
@@ -500,8 +494,9 @@ fn precision(bench: &mut Bench) -> Result<serde_json::Value, Box<dyn std::error:
 /// The Cramér–Rao bound of one run's rotation, per camera axis, degrees:
 /// `sqrt(diag((JᵀWJ)⁻¹) · rms²)` from the run's own pairs, i.e. the
 /// smallest standard deviation any unbiased estimator could reach from
-/// these point-to-plane pairs if their residuals were independent with the
-/// run's RMS. The rotation block does not depend on the reference point of
+/// these pairs if their residuals were independent with the run's RMS
+/// (`JᵀWJ` holds the photometric term too when it is on, in point-to-plane
+/// units, see `amb_icp::icp`). The rotation block does not depend on the reference point of
 /// the perturbation, so it compares directly with [`rotation_std_deg`].
 fn rotation_bound_deg(res: &amb_icp::IcpResult) -> DVec3 {
     let sigma2 = f64::from(res.rms_residual).powi(2);
@@ -572,72 +567,4 @@ fn write_matrix(path: &Path, a: &Affine3A) -> std::io::Result<()> {
         .map(|x| format!("{x:.9}"))
         .collect();
     std::fs::write(path, format!("{}\n", rows.join(" ")))
-}
-
-/// What the colour image could add: the Cramér–Rao bound of the rotation
-/// (per camera axis, degrees) from `res`'s point-to-plane pairs (as
-/// [`rotation_bound_deg`]) together with a photometric term, each model
-/// surfel facing the camera at `res`'s pose and matched by the frame's
-/// depth within 5 mm contributing the residual `I(π(p)) − c` with Jacobian
-/// `∇I · ∂π/∂p · [p× | 1]` (the grey image's central differences), of
-/// standard deviation the frame's grey noise (`colour_sigma` per channel,
-/// 8-bit levels). It assumes brightness constancy and exact model colours,
-/// so it is a floor for a photometric ICP term, not a figure amb reaches;
-/// `amb_icp` has no such term yet.
-fn rotation_bound_with_colour_deg(
-    model: &SurfelModel,
-    frame: &amb_hw::RgbdFrame,
-    res: &amb_icp::IcpResult,
-    colour_sigma: f64,
-) -> DVec3 {
-    let k = frame.intrinsics;
-    let grey = |u: u32, v: u32| {
-        let p = frame.colour.get_pixel(u, v).0;
-        0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2])
-    };
-    let sigma_grey = colour_sigma * (0.299f64.powi(2) + 0.587f64.powi(2) + 0.114f64.powi(2)).sqrt();
-    if !(sigma_grey > 0.0) {
-        return DVec3::ZERO;
-    }
-    let mut info = nalgebra::Matrix6::<f64>::zeros();
-    let pose = res.camera_from_model;
-    let (fx, fy) = (f64::from(k.fx), f64::from(k.fy));
-    for (p, n) in model.positions().iter().zip(model.normals()) {
-        let c = pose.transform_point3(*p);
-        if c.z <= 0.1 || pose.transform_vector3(*n).dot(c) >= 0.0 {
-            continue;
-        }
-        let (u, v) = (
-            (k.fx * c.x / c.z + k.cx).round() as i64,
-            (k.fy * c.y / c.z + k.cy).round() as i64,
-        );
-        if u < 1 || v < 1 || u + 1 >= i64::from(k.width) || v + 1 >= i64::from(k.height) {
-            continue;
-        }
-        let (u, v) = (u as u32, v as u32);
-        if !frame
-            .depth
-            .get(u, v)
-            .is_some_and(|z| (z - c.z).abs() < 0.005)
-        {
-            continue;
-        }
-        let gu = 0.5 * (grey(u + 1, v) - grey(u - 1, v));
-        let gv = 0.5 * (grey(u, v + 1) - grey(u, v - 1));
-        let (x, y, z) = (f64::from(c.x), f64::from(c.y), f64::from(c.z));
-        // ∇I · ∂π/∂p, then p × that for the rotation (left perturbation).
-        let g = DVec3::new(
-            gu * fx / z,
-            gv * fy / z,
-            -(gu * fx * x + gv * fy * y) / (z * z),
-        );
-        let w = DVec3::new(x, y, z).cross(g);
-        let j = nalgebra::Vector6::new(w.x, w.y, w.z, g.x, g.y, g.z);
-        info += j * j.transpose() / (sigma_grey * sigma_grey);
-    }
-    let geometric = res.information / f64::from(res.rms_residual).powi(2);
-    match (geometric + info).try_inverse() {
-        Some(c) => DVec3::new(c[(0, 0)], c[(1, 1)], c[(2, 2)]).map(|v| v.sqrt().to_degrees()),
-        None => DVec3::splat(f64::INFINITY),
-    }
 }

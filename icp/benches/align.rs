@@ -97,6 +97,25 @@ fn benches(c: &mut Criterion) {
                     .expect("align")
             })
         });
+        // With the photometric term (off by default).
+        let colour = IcpConfig {
+            photometric_weight: 1.0,
+            ..config
+        };
+        let r = aligner
+            .align(model, &s.frame, Affine3A::IDENTITY, &colour)
+            .expect("align");
+        eprintln!(
+            "{name}, photometric: {:?} after {} iterations",
+            r.status, r.iterations
+        );
+        g.bench_function(format!("{name}_full_frame_photometric"), |b| {
+            b.iter(|| {
+                aligner
+                    .align(black_box(model), &s.frame, Affine3A::IDENTITY, &colour)
+                    .expect("align")
+            })
+        });
         let mut associator = Associator::new();
         let mut matches = Vec::new();
         g.bench_function(format!("{name}_associate"), |b| {

@@ -33,9 +33,54 @@
 //! [`IcpConfig::degeneracy_ratio`] means some motion is not observable
 //! (a plane slides in 3 directions, a cylinder along and about its axis) and
 //! the run stops with [`Status::Degenerate`] instead of returning an
-//! arbitrary pose.
+//! arbitrary pose. With the photometric term the colours count too: a
+//! textured plane is not degenerate.
+//!
+//! # Photometric term
+//!
+//! Beyond the thesis (whose ICP uses depth alone), each point-to-plane
+//! pair also contributes a brightness residual when
+//! [`IcpConfig::photometric_weight`] is positive, as in the RGB-D
+//! odometry of Steinbrücker et al. (2011, "Real-time visual odometry from
+//! dense RGB-D images", ICCV workshops, doi:10.1109/ICCVW.2011.6130321) and
+//! ElasticFusion's joint ICP + RGB tracking (Whelan et al. 2016,
+//! doi:10.1177/0278364916669237), but against the model's colours:
+//!
+//! `r_c = I(π(p)) − ĉ`, with Jacobian `∇I · ∂π/∂p · [−[p]× | I]`,
+//!
+//! where `p` is the placed surfel, `π` the pinhole projection, `I` the
+//! frame's grey level (BT.601 luma of its colour, 0–255) sampled at the
+//! surfel's sub-pixel projection from its pixel's value and central
+//! differences, and `ĉ` the surfel's grey level *relit* for this frame: a
+//! surfel's colour was taken in one view (the most head-on, 4.2.3.2) under
+//! the shading of that view, and the hand has turned since. With
+//! ambient-plus-Lambert light fixed relative to the camera,
+//! `ĉ = gain · c · S(n̂ · m) / S(n̂_then · m)`, `S(x) = 1 + max(0, x)`,
+//! where `n̂` is the surfel's normal in the camera now and `n̂_then` its
+//! normal in the camera that took its colour
+//! ([`SurfelModel::colour_views`]); `gain` (exposure) and `m` (the light's
+//! direction times its strength relative to the ambient) are fitted to
+//! the pairs every iteration by Gauss–Newton with Huber weights, from the
+//! last frame's fit. Brightness constancy against the model's raw colours
+//! does not hold for a turning hand: on the simulated hand their residual
+//! is about 9 grey levels against 4.5 relit.
+//!
+//! Each brightness residual is weighted by `w · σ_d² / σ_c²` (with its
+//! Huber weight at 1.345 σ_c), where σ_d is the point-to-plane residuals'
+//! RMS and σ_c the brightness residuals' robust scale (1.4826 × median
+//! magnitude), both from this iteration's pairs: with `w = 1` the two
+//! terms are weighed by their measured variances (maximum likelihood), and
+//! a colour term that does not fit (misaligned, or a model whose colours
+//! are wrong) weighs little by itself. The term is used on the full model
+//! only (not in the coarse phase), so the convergence basin stays that of
+//! depth. [`IcpResult::information`] includes it, in the point-to-plane
+//! units.
+//!
+//! On the simulated hand (docs/BENCHMARKS.md) it lowers the rotation
+//! spread of repeated measurements of a still hand by about a fifth; a
+//! pair costs five colour reads more per iteration.
 
-use amb_surfel::{Associator, Match, OrganisedCloud, SurfelModel};
+use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 
@@ -144,6 +189,7 @@ impl Kernel {
 /// assert_eq!(c.point_search_radius, 3);
 /// assert_eq!(c.insignificant_step, 0.5);
 /// assert_eq!(c.coarse_stride, 4);
+/// assert_eq!(c.photometric_weight, 0.0);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IcpConfig {
@@ -210,6 +256,18 @@ pub struct IcpConfig {
     /// the result's accuracy is the full model's. 1 disables. Default 4:
     /// on a 19k-surfel hand model, the early iterations cost a quarter.
     pub coarse_stride: usize,
+    /// Weight of the photometric term (beyond the thesis), dimensionless;
+    /// 0 turns it off (depth only). See the [module
+    /// docs](crate::icp#photometric-term). With 1 each pair's brightness residual is
+    /// weighted against its point-to-plane residual by the ratio of their
+    /// variances (both estimated from the pairs each iteration), the
+    /// maximum-likelihood weighting; larger trusts colour more. Used by
+    /// [`Metric::PointToPlane`] only, once depth alone has nearly
+    /// converged. Default 0 (off): on the simulated hand, 1 lowers the
+    /// spread of repeated measurements by about a fifth but not the error
+    /// of a single one, and costs about 0.1 ms per iteration
+    /// (docs/BENCHMARKS.md).
+    pub photometric_weight: f32,
 }
 
 impl Default for IcpConfig {
@@ -227,6 +285,7 @@ impl Default for IcpConfig {
             point_search_radius: 3,
             insignificant_step: 0.5,
             coarse_stride: 4,
+            photometric_weight: 0.0,
         }
     }
 }
@@ -278,6 +337,14 @@ impl IcpConfig {
                 "translation_tolerance",
                 v,
                 "must be finite, >= 0 (metres)",
+            ));
+        }
+        if !(self.photometric_weight >= 0.0 && self.photometric_weight.is_finite()) {
+            let v = f64::from(self.photometric_weight);
+            return Err(invalid(
+                "photometric_weight",
+                v,
+                "must be finite, >= 0 (0 turns colour off)",
             ));
         }
         if self.coarse_stride == 0 {
@@ -486,6 +553,81 @@ struct Pair {
     w: f32,
 }
 
+/// The brightness of one pair for the photometric term: the frame's grey
+/// level `i` at the surfel's projection, its derivative `di_dp` with
+/// respect to the placed surfel's position (grey levels per metre), the
+/// surfel's grey level `c`, its placed normal `n` (camera frame) and its
+/// normal `n_then` in the camera that took its colour (zero if unknown).
+#[derive(Clone, Copy, Debug)]
+struct Shade {
+    /// Index of the pair in [`Aligner::pairs`].
+    pair: u32,
+    i: f32,
+    c: f32,
+    di_dp: Vec3,
+    n: Vec3,
+    n_then: Vec3,
+}
+
+/// The lighting of the photometric term: the frame's grey level at a
+/// surfel is predicted as `gain · c · S(n̂ · m) / S(n̂_then · m)` with
+/// `S(x) = 1 + max(0, x)`, i.e. ambient plus Lambertian light from
+/// direction `m / |m|` (camera frame) whose strength relative to the
+/// ambient is `|m|`, seen now with normal `n̂` and when the colour was
+/// taken with `n̂_then`; `gain` takes exposure changes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Lighting {
+    gain: f32,
+    m: Vec3,
+}
+
+impl Lighting {
+    /// The predicted grey level of `s` and its derivatives with respect to
+    /// `gain` and `m`.
+    #[inline]
+    fn predict(&self, s: &Shade) -> (f32, f32, Vec3) {
+        let (x_now, x_then) = (s.n.dot(self.m), s.n_then.dot(self.m));
+        let (now, then) = (1.0 + x_now.max(0.0), 1.0 + x_then.max(0.0));
+        let ratio = now / then;
+        let f = self.gain * s.c * ratio;
+        // ∂(now/then)/∂m = (1[x_now > 0] n̂ · then − now · 1[x_then > 0] n̂_then) / then².
+        let mut d = Vec3::ZERO;
+        if x_now > 0.0 {
+            d += s.n / then;
+        }
+        if x_then > 0.0 {
+            d -= s.n_then * (ratio / then);
+        }
+        (f, s.c * ratio, d * (self.gain * s.c))
+    }
+}
+
+/// Gauss–Newton steps of the lighting fit in the first iteration that
+/// uses it; later iterations (and later calls with the same [`Aligner`])
+/// take one, from the last fit.
+const LIGHTING_STEPS: usize = 3;
+
+/// Grey level of an RGB colour (ITU-R BT.601 luma weights), 0–255.
+#[inline]
+fn grey([r, g, b]: [u8; 3]) -> f32 {
+    0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b)
+}
+
+/// Fewest pairs with a brightness sample for the photometric term.
+const MIN_SHADED_PAIRS: usize = 100;
+/// Floor of the photometric residuals' scale, grey levels (about the
+/// 8-bit quantisation's standard deviation, 1/√12, rounded up): keeps the
+/// weight finite when the residuals vanish (an untextured, unlit frame).
+const MIN_GREY_SIGMA: f32 = 0.5;
+/// Floor of the point-to-plane residuals' scale for the photometric
+/// weight, metres: with exact depth the residuals vanish and would give
+/// colour no weight at all, also where depth sees nothing (a plane sliding
+/// in itself). A tenth of a millimetre is below any depth camera's noise.
+const MIN_DEPTH_SIGMA: f64 = 1e-4;
+/// Huber threshold of the photometric residuals, in robust standard
+/// deviations (the 95%-efficiency value for Gaussian residuals).
+const GREY_HUBER: f32 = 1.345;
+
 /// Reusable buffers for [`align`]: the association's z-buffer, the
 /// matches and the pairs of an iteration. Keep one per tracked stream (as
 /// [`crate::Tracker`] does) so that repeated alignments allocate nothing
@@ -518,6 +660,10 @@ pub struct Aligner {
     associator: Associator,
     matches: Vec<Match>,
     pairs: Vec<Pair>,
+    shades: Vec<Shade>,
+    scratch: Vec<f32>,
+    /// The last lighting fit (the next one starts from it).
+    lighting: Option<Lighting>,
 }
 
 impl Aligner {
@@ -547,7 +693,10 @@ fn build_system(
     cloud: &OrganisedCloud,
     camera_from_model: Affine3A,
     config: &IcpConfig,
+    photometric: bool,
 ) -> Result<System, IcpError> {
+    let photometric =
+        photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
     work.associator
         .associate(model, cloud, camera_from_model, &mut work.matches)
         .map_err(|source| IcpError::Surfel {
@@ -558,9 +707,16 @@ fn build_system(
     let max_d2 = config.max_distance * config.max_distance;
     let (points, normals) = (cloud.points(), cloud.normals());
     let (positions, surfel_normals) = (model.positions(), model.normals());
-    // Pass 1: place, reject, weight.
+    let (colours, surfel_colours, valid) = (cloud.colours(), model.colours(), cloud.valid());
+    let surfel_views = model.colour_views();
+    let k = *cloud.intrinsics();
+    let (w_img, h_img) = (cloud.width() as usize, cloud.height() as usize);
+    // Pass 1: place, reject, weight; with the photometric term, sample the
+    // frame's brightness at each pair's surfel.
     let pairs = &mut work.pairs;
     pairs.clear();
+    let shades = &mut work.shades;
+    shades.clear();
     for m in &work.matches {
         let p = camera_from_model.transform_point3(positions[m.surfel]);
         let n_s = camera_from_model.transform_vector3(surfel_normals[m.surfel]);
@@ -583,9 +739,53 @@ fn build_system(
             Metric::PointToPoint => d.length(),
         };
         let w = config.kernel.weight(r);
-        if w > 0.0 {
-            pairs.push(Pair { p, q, n_q, w });
+        if w <= 0.0 {
+            continue;
         }
+        if photometric {
+            let c = grey(surfel_colours[m.surfel]);
+            let (u, v) = cloud.pixel(point);
+            let (u, v) = (u as usize, v as usize);
+            let interior = u >= 1 && v >= 1 && u + 1 < w_img && v + 1 < h_img;
+            if c >= 1.0
+                && interior
+                && valid[point - 1]
+                && valid[point + 1]
+                && valid[point - w_img]
+                && valid[point + w_img]
+            {
+                // Central differences, grey levels per pixel, and the
+                // first-order value at the sub-pixel projection (pixel
+                // centres are at integers).
+                let gu = 0.5 * (grey(colours[point + 1]) - grey(colours[point - 1]));
+                let gv = 0.5 * (grey(colours[point + w_img]) - grey(colours[point - w_img]));
+                let inv_z = 1.0 / p.z;
+                let du = k.fx * p.x * inv_z + k.cx - u as f32;
+                let dv = k.fy * p.y * inv_z + k.cy - v as f32;
+                let i = grey(colours[point]) + gu * du + gv * dv;
+                // ∇I · ∂π/∂p.
+                let di_dp = Vec3::new(
+                    gu * k.fx * inv_z,
+                    gv * k.fy * inv_z,
+                    -(gu * k.fx * p.x + gv * k.fy * p.y) * inv_z * inv_z,
+                );
+                let view = surfel_views[m.surfel];
+                let n_then = if view == NO_VIEW {
+                    Vec3::ZERO
+                } else {
+                    view * surfel_normals[m.surfel]
+                };
+                shades.push(Shade {
+                    pair: pairs.len() as u32,
+                    i,
+                    c,
+                    di_dp,
+                    n: n_s,
+                    n_then,
+                });
+            }
+        }
+        pairs.push(Pair { p, q, n_q, w });
     }
     let n = pairs.len();
     let centroid = if n > 0 {
@@ -624,6 +824,19 @@ fn build_system(
             }
         }
     }
+    if photometric && n > 0 {
+        let sigma_d2 = (sum_r2 / n as f64).max(MIN_DEPTH_SIGMA * MIN_DEPTH_SIGMA);
+        add_photometric(
+            &mut h,
+            &mut g,
+            &work.shades,
+            pairs,
+            centroid,
+            sigma_d2 * f64::from(config.photometric_weight),
+            &mut work.scratch,
+            &mut work.lighting,
+        );
+    }
     let h = Matrix6::from_fn(|i, j| if i <= j { h[i][j] } else { h[j][i] });
     let (spread, rms) = if n > 0 {
         (
@@ -641,6 +854,118 @@ fn build_system(
         inliers: n,
         rms,
     })
+}
+
+/// Adds the photometric term to the normal equations (see the module
+/// docs): fits the [`Lighting`] of the surfels' grey levels (Gauss–Newton
+/// with Huber weights, from `lighting`'s last fit), takes the robust scale
+/// σ_c of the residuals `r = I(π(p)) − ĉ` (1.4826 × their median
+/// magnitude), and accumulates each residual with Jacobian
+/// `[(p − c̄) × ∂r/∂p, ∂r/∂p]`, a Huber weight and the weight
+/// `scale / σ_c²` that puts it in the point-to-plane residuals' units
+/// (`scale` = their variance, m²).
+#[allow(clippy::too_many_arguments)]
+fn add_photometric(
+    h: &mut [[f64; 6]; 6],
+    g: &mut [f64; 6],
+    shades: &[Shade],
+    pairs: &[Pair],
+    centroid: Vec3,
+    scale: f64,
+    scratch: &mut Vec<f32>,
+    lighting: &mut Option<Lighting>,
+) {
+    if shades.len() < MIN_SHADED_PAIRS {
+        return;
+    }
+    let robust_sigma = |light: &Lighting, scratch: &mut Vec<f32>| {
+        scratch.clear();
+        scratch.extend(shades.iter().map(|s| (s.i - light.predict(s).0).abs()));
+        let mid = scratch.len() / 2;
+        let (_, median, _) = scratch.select_nth_unstable_by(mid, f32::total_cmp);
+        (1.4826 * *median).max(MIN_GREY_SIGMA)
+    };
+    let mut light = match *lighting {
+        Some(l) if l.gain.is_finite() && l.m.is_finite() => l,
+        _ => {
+            let (ci, cc) = shades.iter().fold((0.0f64, 0.0f64), |(ci, cc), s| {
+                (ci + f64::from(s.c * s.i), cc + f64::from(s.c * s.c))
+            });
+            // Start with a light of the ambient's strength from behind the
+            // camera (the kink of max(0, ·) at m = 0 would hold the fit
+            // there).
+            Lighting {
+                gain: (ci / cc.max(f64::MIN_POSITIVE)) as f32,
+                m: Vec3::NEG_Z,
+            }
+        }
+    };
+    let steps = if lighting.is_some() {
+        1
+    } else {
+        LIGHTING_STEPS
+    };
+    for _ in 0..steps {
+        let sigma = robust_sigma(&light, scratch);
+        let huber = Kernel::Huber {
+            delta: GREY_HUBER * sigma,
+        };
+        let mut a = nalgebra::Matrix4::<f64>::zeros();
+        let mut b = nalgebra::Vector4::<f64>::zeros();
+        for s in shades {
+            let (f, d_gain, d_m) = light.predict(s);
+            let e = s.i - f;
+            let w = f64::from(huber.weight(e));
+            let j = nalgebra::Vector4::new(
+                f64::from(d_gain),
+                f64::from(d_m.x),
+                f64::from(d_m.y),
+                f64::from(d_m.z),
+            );
+            a += j * j.transpose() * w;
+            b += j * (w * f64::from(e));
+        }
+        // Levenberg–Marquardt damping: directions of `m` the data do not
+        // see (every surfel lit now as it was then) stay where they are.
+        let damping = 1e-6 * a.trace().max(f64::MIN_POSITIVE);
+        for k in 0..4 {
+            a[(k, k)] += damping;
+        }
+        let Some(step) = a.cholesky().map(|ch| ch.solve(&b)) else {
+            break;
+        };
+        let next = Lighting {
+            gain: light.gain + step[0] as f32,
+            m: light.m + Vec3::new(step[1] as f32, step[2] as f32, step[3] as f32),
+        };
+        if !(next.gain.is_finite() && next.m.is_finite()) {
+            break;
+        }
+        light = next;
+    }
+    *lighting = Some(light);
+    let sigma = robust_sigma(&light, scratch);
+    if !sigma.is_finite() {
+        return;
+    }
+    let huber = Kernel::Huber {
+        delta: GREY_HUBER * sigma,
+    };
+    let lambda = (scale / f64::from(sigma * sigma)) as f32;
+    for s in shades {
+        let pair = &pairs[s.pair as usize];
+        let r = s.i - light.predict(s).0;
+        let arm = pair.p - centroid;
+        let axd = arm.cross(s.di_dp);
+        let d = s.di_dp;
+        accumulate(
+            h,
+            g,
+            [axd.x, axd.y, axd.z, d.x, d.y, d.z],
+            r,
+            lambda * pair.w * huber.weight(r),
+        );
+    }
 }
 
 /// Aligns `model` with `cloud` by ICP with projective association
@@ -706,10 +1031,23 @@ fn align_with(
     let mut coarse = (config.coarse_stride > 1
         && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS)
         .then(|| model.every_nth(config.coarse_stride));
+    // The photometric term joins once depth alone has come within
+    // `COARSE_SWITCH` standard deviations (or stops making progress, or
+    // cannot see every motion): brightness is linearised about the pixel a
+    // surfel falls in, so from farther away it would pull against depth.
+    let colour_wanted = config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
+    let mut colour = false;
     while iterations < config.max_iterations {
         iterations += 1;
         let current = coarse.as_ref().unwrap_or(model);
-        let sys = build_system(work, current, cloud, pose, config)?;
+        let sys = build_system(
+            work,
+            current,
+            cloud,
+            pose,
+            config,
+            coarse.is_none() && colour,
+        )?;
         // One 6x6 eigendecomposition per iteration.
         let conditioning = sys.conditioning();
         if coarse.is_some()
@@ -717,6 +1055,16 @@ fn align_with(
         {
             // Too little for the coarse model: go on with every surfel.
             coarse = None;
+            iterations -= 1;
+            continue;
+        }
+        if colour_wanted
+            && !colour
+            && sys.inliers >= config.min_correspondences
+            && conditioning < config.degeneracy_ratio
+        {
+            // Depth alone does not see every motion: try with the colours.
+            colour = true;
             iterations -= 1;
             continue;
         }
@@ -767,6 +1115,16 @@ fn align_with(
             // standard deviations).
             if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
                 coarse = None;
+                last_sigmas = f64::INFINITY;
+            } else {
+                last_sigmas = sigmas;
+            }
+            continue;
+        }
+        if colour_wanted && !colour {
+            // The same rule ends the depth-only phase.
+            if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
+                colour = true;
             }
             last_sigmas = sigmas;
             continue;
@@ -782,7 +1140,7 @@ fn align_with(
     // returned pose.
     let fin = match last {
         Some(sys) => sys,
-        None => build_system(work, model, cloud, pose, config)?,
+        None => build_system(work, model, cloud, pose, config, true)?,
     };
     Ok(IcpResult {
         camera_from_model: pose,
@@ -831,7 +1189,7 @@ mod tests {
     fn validate_names_the_bad_field() {
         let ok = IcpConfig::default();
         assert_eq!(ok.validate(), Ok(()));
-        let cases: [(IcpConfig, &str); 5] = [
+        let cases: [(IcpConfig, &str); 6] = [
             (
                 IcpConfig {
                     max_iterations: 0,
@@ -866,6 +1224,13 @@ mod tests {
                     ..ok
                 },
                 "kernel.delta",
+            ),
+            (
+                IcpConfig {
+                    photometric_weight: -0.5,
+                    ..ok
+                },
+                "photometric_weight",
             ),
         ];
         for (c, name) in cases {

@@ -91,6 +91,50 @@ fn single_plane_is_degenerate() {
     assert!(r.conditioning < 1e-3);
 }
 
+/// A smooth grey pattern on the scene, periods of 3 and 2.5 cm.
+fn pattern(p: Vec3) -> f32 {
+    let tau = std::f32::consts::TAU;
+    128.0
+        + 50.0 * (tau * p.x / 0.03).sin() * (tau * p.y / 0.025).cos()
+        + 20.0 * (tau * (p.x + p.y) / 0.05).sin()
+}
+
+#[test]
+fn a_textured_plane_sliding_in_itself_is_found_by_its_colours() {
+    let n = Vec3::new(0.2, -0.1, -1.0).normalize();
+    let shapes = [Shape::Plane {
+        n,
+        d: n.dot(Vec3::new(0.0, 0.0, 1.0)),
+    }];
+    let f0 = render_textured(camera(), &shapes, Affine3A::IDENTITY, pattern, 1.0);
+    let model = SurfelModel::from_cloud(&cloud(&f0), Affine3A::IDENTITY).expect("model");
+    // 3 mm across and 2 mm down the plane: its depth does not change.
+    let across = n.cross(Vec3::Y).normalize();
+    let slide = across * 0.003 + n.cross(across) * 0.002;
+    let truth = Affine3A::from_translation(slide);
+    // The frame is also 20% brighter: the lighting fit takes it.
+    let target = cloud(&render_textured(camera(), &shapes, truth, pattern, 1.2));
+    let r = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
+    assert_eq!(
+        r.status,
+        Status::Degenerate,
+        "depth alone cannot see the slide"
+    );
+    let colour = IcpConfig {
+        photometric_weight: 1.0,
+        ..IcpConfig::default()
+    };
+    let r = align(&model, &target, Affine3A::IDENTITY, &colour).expect("align");
+    let (rot, t) = report("textured plane", &r, truth);
+    assert_eq!(r.status, Status::Converged);
+    assert!(rot < 0.05, "rotation error {rot} deg");
+    assert!(
+        t < 2e-4,
+        "translation error {t} m (slide {} mm)",
+        slide.length() * 1e3
+    );
+}
+
 #[test]
 fn cylinder_sliding_along_its_axis_is_degenerate() {
     let axis = Vec3::new(1.0, 0.3, 0.0).normalize();

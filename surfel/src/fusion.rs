@@ -12,7 +12,7 @@ use amb_hw::Intrinsics;
 use glam::{Affine3A, Quat, Vec2, Vec3};
 
 use crate::association::{Associator, Match, ray_direction};
-use crate::surfel::{Bookkeeping, check_pose, point_surfel};
+use crate::surfel::{Bookkeeping, camera_rotation, check_pose, point_surfel};
 use crate::{OrganisedCloud, Surfel, SurfelError, SurfelModel};
 
 /// Parameters of [`fuse`]: the distance threshold and which update rules
@@ -493,6 +493,7 @@ fn fuse_thesis(
     assoc: &Assoc,
 ) -> FusionReport {
     let now = model.merge_count();
+    let view = camera_rotation(poses.camera_from_model);
     let mut report = FusionReport::default();
     for m in &assoc.matches {
         if m.surfel >= model.len() {
@@ -506,6 +507,7 @@ fn fuse_thesis(
         if delta < -d_max {
             let fresh = Bookkeeping {
                 confidence: 1.0,
+                colour_view: view,
                 created_at: now,
                 updated_at: now,
             };
@@ -514,18 +516,27 @@ fn fuse_thesis(
         } else if delta > d_max {
             report.ignored_in_front += 1;
         } else {
+            // `average` takes the observation's colour when it is more
+            // head-on; it is then read where the averaged surfel projects.
+            let recoloured = obs.view_cos > s.view_cos;
             let b = Bookkeeping {
                 confidence: b.confidence + 1.0,
                 updated_at: now,
+                colour_view: if recoloured { view } else { b.colour_view },
                 ..b
             };
-            model.write(m.surfel, average(s, obs), b);
+            let mut updated = average(s, obs);
+            if recoloured {
+                let p = poses.camera_from_model.transform_point3(updated.position);
+                updated.colour = colour_at(cloud, p, m.point);
+            }
+            model.write(m.surfel, updated, b);
             report.averaged += 1;
         }
     }
     for_each_valid(cloud.valid(), |i| {
         if !assoc.is_covered(i) {
-            model.push(point_surfel(cloud, i, poses.model_from_camera));
+            model.push(point_surfel(cloud, i, poses.model_from_camera), view);
             report.added += 1;
         }
     });
@@ -542,6 +553,7 @@ fn fuse_confidence(
     mut assoc: Assoc,
 ) -> FusionReport {
     let now = model.advance_merge_count();
+    let view = camera_rotation(poses.camera_from_model);
     let k = *cloud.intrinsics();
     let (w, h) = (k.width as usize, k.height as usize);
     let radial = RadialTable::new(&k, rules.sigma);
@@ -593,7 +605,16 @@ fn fuse_confidence(
                             colour: colours[pix],
                             view_cos: n_q.z.abs(),
                         };
+                        // `weighted_update` takes the observation's colour
+                        // when it is more head-on; it is then read where
+                        // the updated surfel projects.
+                        let recoloured = obs.view_cos > s.view_cos;
                         weighted_update(&mut s, b.confidence, &obs, alpha);
+                        if recoloured {
+                            b.colour_view = view;
+                            let p = poses.camera_from_model.transform_point3(s.position);
+                            s.colour = colour_at(cloud, p, pix);
+                        }
                         report.averaged += 1;
                     } else {
                         report.radius_gated += 1;
@@ -637,6 +658,7 @@ fn fuse_confidence(
             let q = points[pix];
             let fresh = Bookkeeping {
                 confidence: radial.at(pix) * view_cosine(normals[pix], ray_of_valid(q)),
+                colour_view: view,
                 created_at: now,
                 updated_at: now,
             };
@@ -663,6 +685,53 @@ fn for_each_valid(valid: &[bool], mut f: impl FnMut(usize)) {
             }
         }
     }
+}
+
+/// The colour of `cloud` at the projection of `p` (camera frame, metres):
+/// bilinear between the four pixel centres around it when all four are
+/// valid points, else the colour of slot `fallback`.
+///
+/// A surfel's colour is read where the surfel itself projects, not at the
+/// centre of the pixel it was matched to: after averaging, the surfel lies
+/// up to half a pixel's footprint from that pixel's ray, and on a textured
+/// surface the difference is as large as the texture's gradient times
+/// that offset (several grey levels on the simulated hand), which a
+/// photometric alignment against the model would read as misalignment.
+fn colour_at(cloud: &OrganisedCloud, p: Vec3, fallback: usize) -> [u8; 3] {
+    let k = cloud.intrinsics();
+    let (w, h) = (cloud.width() as usize, cloud.height() as usize);
+    let colours = cloud.colours();
+    let fallback_colour = colours[fallback];
+    let Some(px) = k.project(p) else {
+        return fallback_colour;
+    };
+    let (x0, y0) = (px.x.floor(), px.y.floor());
+    if !(x0 >= 0.0 && y0 >= 0.0 && (x0 as usize) + 1 < w && (y0 as usize) + 1 < h) {
+        return fallback_colour;
+    }
+    let (ax, ay) = (px.x - x0, px.y - y0);
+    let i = y0 as usize * w + x0 as usize;
+    let corners = [i, i + 1, i + w, i + w + 1];
+    let valid = cloud.valid();
+    if !corners.iter().all(|&c| valid[c]) {
+        return fallback_colour;
+    }
+    let weights = [
+        (1.0 - ax) * (1.0 - ay),
+        ax * (1.0 - ay),
+        (1.0 - ax) * ay,
+        ax * ay,
+    ];
+    let mut out = [0u8; 3];
+    for (ch, o) in out.iter_mut().enumerate() {
+        let v: f32 = corners
+            .iter()
+            .zip(weights)
+            .map(|(&c, wt)| wt * f32::from(colours[c][ch]))
+            .sum();
+        *o = v.round().clamp(0.0, 255.0) as u8;
+    }
+    out
 }
 
 /// What a matched point contributes to its surfel, in the model frame.

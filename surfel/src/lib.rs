@@ -76,4 +76,4 @@ pub use fusion::{
     ConfidenceRules, FusionConfig, FusionReport, FusionRules, MergeConfig, MergeTrigger, fuse,
 };
 pub use ply::{PlyEncoding, load_model, read_model, save_model, write_cloud, write_model};
-pub use surfel::{Surfel, SurfelModel};
+pub use surfel::{NO_VIEW, Surfel, SurfelModel};

@@ -3,7 +3,7 @@
 //! confidence and merge bookkeeping of the confidence fusion rules
 //! ([`crate::FusionRules::Confidence`], after Keller et al. 2013).
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Quat, Vec3};
 
 use crate::{OrganisedCloud, SurfelError};
 
@@ -41,6 +41,7 @@ pub struct SurfelModel {
     colours: Vec<[u8; 3]>,
     observations: Vec<u32>,
     view_cos: Vec<f32>,
+    colour_views: Vec<Quat>,
     confidences: Vec<f32>,
     created_at: Vec<u32>,
     updated_at: Vec<u32>,
@@ -54,6 +55,9 @@ pub struct SurfelModel {
 pub(crate) struct Bookkeeping {
     /// Accumulated confidence c̄ (Keller et al. 2013 §4.2).
     pub(crate) confidence: f32,
+    /// Rotation `camera_from_model` of the view whose colour the surfel
+    /// holds; [`NO_VIEW`] when unknown.
+    pub(crate) colour_view: Quat,
     /// Merge index at which the surfel was created.
     pub(crate) created_at: u32,
     /// Merge index at which the surfel was last updated.
@@ -97,8 +101,9 @@ impl SurfelModel {
     ) -> Result<Self, SurfelError> {
         check_pose(model_from_camera, "model_from_camera")?;
         let mut model = Self::new();
+        let view = camera_rotation(model_from_camera.inverse());
         for i in cloud.valid_indices() {
-            model.push(point_surfel(cloud, i, model_from_camera));
+            model.push(point_surfel(cloud, i, model_from_camera), view);
         }
         Ok(model)
     }
@@ -177,6 +182,7 @@ impl SurfelModel {
             Surfel { normal, ..s },
             Bookkeeping {
                 confidence,
+                colour_view: NO_VIEW,
                 created_at: now,
                 updated_at: now,
             },
@@ -214,6 +220,7 @@ impl SurfelModel {
             colours: pick(&self.colours, stride),
             observations: pick(&self.observations, stride),
             view_cos: pick(&self.view_cos, stride),
+            colour_views: pick(&self.colour_views, stride),
             confidences: pick(&self.confidences, stride),
             created_at: pick(&self.created_at, stride),
             updated_at: pick(&self.updated_at, stride),
@@ -262,19 +269,23 @@ impl SurfelModel {
         pick(&mut self.colours, keep);
         pick(&mut self.observations, keep);
         pick(&mut self.view_cos, keep);
+        pick(&mut self.colour_views, keep);
         pick(&mut self.confidences, keep);
         pick(&mut self.created_at, keep);
         pick(&mut self.updated_at, keep);
         Ok(())
     }
 
-    /// Appends a surfel with confidence = observations, stamped now.
-    pub(crate) fn push(&mut self, s: Surfel) {
+    /// Appends a surfel with confidence = observations, stamped now, whose
+    /// colour was seen from a camera rotated by `colour_view`
+    /// (`camera_from_model`).
+    pub(crate) fn push(&mut self, s: Surfel, colour_view: Quat) {
         let now = self.merge_count;
         self.push_with(
             s,
             Bookkeeping {
                 confidence: s.observations.max(1) as f32,
+                colour_view,
                 created_at: now,
                 updated_at: now,
             },
@@ -288,6 +299,7 @@ impl SurfelModel {
         self.colours.push(s.colour);
         self.observations.push(s.observations.max(1));
         self.view_cos.push(s.view_cos.clamp(0.0, 1.0));
+        self.colour_views.push(b.colour_view);
         self.confidences.push(b.confidence);
         self.created_at.push(b.created_at);
         self.updated_at.push(b.updated_at);
@@ -307,6 +319,7 @@ impl SurfelModel {
             },
             Bookkeeping {
                 confidence: self.confidences[i],
+                colour_view: self.colour_views[i],
                 created_at: self.created_at[i],
                 updated_at: self.updated_at[i],
             },
@@ -322,6 +335,7 @@ impl SurfelModel {
         self.colours[i] = s.colour;
         self.observations[i] = s.observations;
         self.view_cos[i] = s.view_cos;
+        self.colour_views[i] = b.colour_view;
         self.confidences[i] = b.confidence;
         self.created_at[i] = b.created_at;
         self.updated_at[i] = b.updated_at;
@@ -336,6 +350,7 @@ impl SurfelModel {
         self.colours.truncate(len);
         self.observations.truncate(len);
         self.view_cos.truncate(len);
+        self.colour_views.truncate(len);
         self.confidences.truncate(len);
         self.created_at.truncate(len);
         self.updated_at.truncate(len);
@@ -395,6 +410,20 @@ impl SurfelModel {
         &self.view_cos
     }
 
+    /// Per surfel, the rotation `camera_from_model` of the view whose
+    /// colour it holds (the view that set c(𝔰): the most head-on so far),
+    /// or [`NO_VIEW`] (the zero quaternion) where it is not known (surfels
+    /// pushed with [`SurfelModel::try_push`] or read from a PLY file).
+    ///
+    /// With a light fixed relative to the camera it says how the surfel was
+    /// lit when its colour was taken: its normal in that camera is
+    /// `colour_views()[i] * normals()[i]`. `amb-icp`'s photometric term
+    /// relights colours with it. [`SurfelModel::transform`] keeps it
+    /// consistent with the moved normals.
+    pub fn colour_views(&self) -> &[Quat] {
+        &self.colour_views
+    }
+
     /// Accumulated confidence c̄ of each surfel, dimensionless: the sum of
     /// the weights α of the observations fused into it (Keller et al. 2013,
     /// "Real-time 3D reconstruction in dynamic scenes using point-based
@@ -437,8 +466,24 @@ impl SurfelModel {
                 .try_normalize()
                 .unwrap_or(*n);
         }
+        // camera_from_new = camera_from_model · model_from_new.
+        let model_from_new = camera_rotation(new_from_model).inverse();
+        for q in &mut self.colour_views {
+            if *q != NO_VIEW {
+                *q = (*q * model_from_new).normalize();
+            }
+        }
         Ok(())
     }
+}
+
+/// The colour view of a surfel whose capturing view is not known (see
+/// [`SurfelModel::colour_views`]): the zero quaternion.
+pub const NO_VIEW: Quat = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+
+/// The rotation of a rigid `a_from_b` as a unit quaternion.
+pub(crate) fn camera_rotation(a_from_b: Affine3A) -> Quat {
+    Quat::from_mat3a(&a_from_b.matrix3).normalize()
 }
 
 /// The surfel that point `i` of `cloud` would become (4.2.3), in the model

@@ -7,10 +7,10 @@ use amb_hw::Intrinsics;
 use amb_surfel::fusion::{radial_weight, view_weight};
 use amb_surfel::{
     CloudConfig, ConfidenceRules, FusionConfig, FusionReport, FusionRules, MergeConfig,
-    MergeTrigger, OrganisedCloud, OrientedBox, Surfel, SurfelError, SurfelModel, fuse,
+    MergeTrigger, NO_VIEW, OrganisedCloud, OrientedBox, Surfel, SurfelError, SurfelModel, fuse,
 };
 use common::{frame_from, plane_depth, small_camera};
-use glam::{Affine3A, Vec2, Vec3};
+use glam::{Affine3A, Quat, Vec2, Vec3};
 use proptest::prelude::*;
 
 fn wall(z: f32) -> OrganisedCloud {
@@ -107,6 +107,68 @@ fn a_point_within_d_max_is_averaged_in() {
     )
     .unwrap();
     assert_eq!(report.replaced, strict.len());
+}
+
+#[test]
+fn a_new_colour_is_read_where_the_surfel_projects() {
+    // The frame's colour is a ramp (red = 5u, green = 7v); the surfel sits
+    // on the wall 0.4 px right of pixel (10, 10)'s centre, and averaging
+    // with that pixel's point moves it to 0.2 px.
+    let cloud = wall(1.0);
+    let k = small_camera();
+    let i = cloud.index(10, 10).unwrap();
+    let mut model = SurfelModel::new();
+    model
+        .try_push(Surfel {
+            position: k.unproject(Vec2::new(10.4, 10.0), 1.0),
+            normal: Vec3::NEG_Z,
+            radius: 0.05,
+            colour: [9, 9, 9],
+            observations: 1,
+            view_cos: 0.5,
+        })
+        .unwrap();
+    assert_eq!(model.colour_views()[0], NO_VIEW);
+    for config in [FusionConfig::thesis(), FusionConfig::confidence()] {
+        let mut m = model.clone();
+        fuse(&mut m, &cloud, Affine3A::IDENTITY, &config).unwrap();
+        let s = m.get(0).unwrap();
+        let u = k.project(s.position).unwrap().x;
+        assert!(u > 10.01 && u < 10.4, "{config:?}: surfel at u = {u}");
+        let red = (5.0 * u).round() as u8;
+        assert_ne!(red, cloud.colours()[i][0], "the pixel centre's colour");
+        assert_eq!(s.colour, [red, 70, 100], "{config:?}");
+        // The camera that took the colour: the identity here.
+        assert!(m.colour_views()[0].abs_diff_eq(Quat::IDENTITY, 1e-6));
+    }
+}
+
+#[test]
+fn colour_views_say_how_each_surfel_faced_the_camera_that_coloured_it() {
+    let cloud = wall(1.0);
+    let model_from_camera = Affine3A::from_rotation_translation(
+        Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), 0.7),
+        Vec3::new(0.1, -0.2, 0.3),
+    );
+    let mut model = SurfelModel::from_cloud(&cloud, model_from_camera).unwrap();
+    let check = |model: &SurfelModel| {
+        for (k, i) in cloud.valid_indices().enumerate() {
+            let n_then = model.colour_views()[k] * model.normals()[k];
+            assert!(
+                (n_then - cloud.normals()[i]).length() < 1e-5,
+                "{n_then} vs {}",
+                cloud.normals()[i]
+            );
+        }
+    };
+    check(&model);
+    // Moving the model to another frame keeps what each camera saw.
+    model
+        .transform(Affine3A::from_rotation_z(1.1) * Affine3A::from_translation(Vec3::X))
+        .unwrap();
+    check(&model);
+    let coarse = model.every_nth(3);
+    assert_eq!(coarse.colour_views()[1], model.colour_views()[3]);
 }
 
 #[test]

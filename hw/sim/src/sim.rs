@@ -204,6 +204,14 @@ struct SceneDraw {
     textured: Vec<(Arc<PrintedObject>, DAffine3)>,
 }
 
+/// The Sim's light direction (unit, towards the light) in the frame of a
+/// camera at `world_from_camera`: from above, behind and to the left of the
+/// robot (it lights the wall). The light is fixed in the world.
+pub(crate) fn light_in_camera(world_from_camera: &DAffine3) -> Vec3 {
+    let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
+    (world_from_camera.inverse().matrix3 * light_world).as_vec3()
+}
+
 impl SceneDraw {
     /// Rasterises everything into `renderer`.
     fn rasterise(&self, renderer: &mut Renderer, light_in_camera: Vec3) {
@@ -1106,11 +1114,10 @@ impl World {
         draw
     }
 
-    /// Light direction (unit, towards the light) in a camera's frame: from
-    /// above, behind and to the left of the robot (it lights the wall).
+    /// Light direction (unit, towards the light) in a camera's frame, see
+    /// [`light_in_camera`].
     fn light_in(world_from_camera: &DAffine3) -> Vec3 {
-        let light_world = DVec3::new(-0.5, 0.3, 1.0).normalize();
-        (world_from_camera.inverse().matrix3 * light_world).as_vec3()
+        light_in_camera(world_from_camera)
     }
 
     fn render(&mut self) -> (DepthImage, RgbImage) {

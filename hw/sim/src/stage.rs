@@ -3,6 +3,12 @@
 //! benchmarks and examples that need a known rigid motion of the hand
 //! (ICP accuracy and timing) without moving the arm.
 //!
+//! The hand looks as it does in the [`Sim`]: each visual element is drawn
+//! in its own mesh frame with the Sim's albedo and texture seed, under the
+//! Sim's light as the depth camera sees it. So a model built from the Sim's
+//! frames (its colours included) matches the stage's frames, as a real
+//! hand matches itself.
+//!
 //! ```
 //! use amb_sim::stage::HandStage;
 //! use glam::Vec3;
@@ -22,13 +28,31 @@ use crate::kinect::KinectSensor;
 use crate::render::{DrawItem, Renderer};
 use crate::{DepthNoise, Sim, SimError, TriMesh};
 
+/// One visual element drawn on the stage, as the [`Sim`] draws it.
+#[derive(Clone, Debug)]
+struct StageVisual {
+    /// The mesh in its own frame (the texture is projected in it).
+    mesh: TriMesh,
+    /// Pose of the mesh in the hand frame.
+    hand_from_mesh: Affine3A,
+    /// Linear RGB albedo.
+    albedo: Vec3,
+    /// The Sim's texture seed for this element.
+    texture_seed: u32,
+}
+
+/// The Sim's texture seed of visual `visual` of link `link`.
+fn texture_seed(link: usize, visual: usize) -> u32 {
+    (link * 16 + visual) as u32
+}
+
 /// The rig's hand mesh and a wall, rendered at chosen hand poses.
 #[derive(Clone, Debug)]
 pub struct HandStage {
     hand: TriMesh,
-    /// Everything drawn, hand frame: the hand, and with
-    /// [`HandStage::with_links_from`] the links it carries.
-    drawn: TriMesh,
+    /// Everything drawn: the hand's visuals, and with
+    /// [`HandStage::with_links_from`] those of the links it carries.
+    drawn: Vec<StageVisual>,
     wall: TriMesh,
     intrinsics: Intrinsics,
     renderer: Renderer,
@@ -70,8 +94,23 @@ impl HandStage {
         };
         let k = rig.camera.intrinsics;
         let camera_from_hand = affine_f32(&truth.camera_from_hand());
+        let robot = truth.robot();
+        let hand_link = robot
+            .link_index(&rig.hand_link)
+            .ok_or_else(|| SimError::InvalidArgument(format!("no link {:?}", rig.hand_link)))?;
+        let drawn = robot.links[hand_link]
+            .visuals
+            .iter()
+            .enumerate()
+            .map(|(vi, v)| StageVisual {
+                mesh: (*v.mesh).clone(),
+                hand_from_mesh: affine_f32(&v.link_from_mesh),
+                albedo: v.colour,
+                texture_seed: texture_seed(hand_link, vi),
+            })
+            .collect();
         Ok(Self {
-            drawn: hand.clone(),
+            drawn,
             hand,
             wall: TriMesh::cuboid(Vec3::new(4.0, 4.0, 0.02)),
             intrinsics: k,
@@ -80,7 +119,7 @@ impl HandStage {
             wall_distance: 1.2,
             centre_in_hand: 0.5 * (lo + hi),
             rig_rotation: camera_from_hand.matrix3,
-            light: Vec3::new(-0.3, -0.5, -1.0).normalize(),
+            light: crate::sim::light_in_camera(&truth.world_from_camera()),
         })
     }
 
@@ -108,13 +147,28 @@ impl HandStage {
                 Some(pj) => link = robot.joints[pj].parent,
             }
         };
-        let mut drawn = TriMesh {
-            closed: true,
-            ..Default::default()
-        };
-        for v in visuals_in_link_frame(sim, &sim.rig().hand_link)? {
-            if moved_by(v.link) {
-                drawn.append_transformed(&v.mesh, |p| p);
+        let hand_link = &sim.rig().hand_link;
+        let hand_from_world = truth
+            .world_from_link(hand_link)
+            .map(|p| p.inverse())
+            .ok_or_else(|| SimError::InvalidArgument(format!("no link {hand_link:?}")))?;
+        let mut drawn = Vec::new();
+        for (li, link) in robot.links.iter().enumerate() {
+            let Some(world_from_link) = truth.world_from_link(&link.name) else {
+                continue;
+            };
+            if !moved_by(li) {
+                continue;
+            }
+            for (vi, v) in link.visuals.iter().enumerate() {
+                drawn.push(StageVisual {
+                    mesh: (*v.mesh).clone(),
+                    hand_from_mesh: affine_f32(
+                        &(hand_from_world * world_from_link * v.link_from_mesh),
+                    ),
+                    albedo: v.colour,
+                    texture_seed: texture_seed(li, vi),
+                });
             }
         }
         self.drawn = drawn;
@@ -164,24 +218,22 @@ impl HandStage {
         sequence: u64,
     ) -> Result<RgbdFrame, SimError> {
         let k = self.intrinsics;
-        let items = [
-            DrawItem {
-                mesh: &self.drawn,
-                camera_from_mesh: camera_from_hand,
-                albedo: Vec3::new(0.7, 0.7, 0.72),
-                texture_seed: 1,
-            },
-            DrawItem {
-                mesh: &self.wall,
-                camera_from_mesh: Affine3A::from_translation(Vec3::new(
-                    0.0,
-                    0.0,
-                    self.wall_distance,
-                )),
-                albedo: Vec3::new(0.6, 0.55, 0.5),
-                texture_seed: 2,
-            },
-        ];
+        let mut items: Vec<DrawItem<'_>> = self
+            .drawn
+            .iter()
+            .map(|v| DrawItem {
+                mesh: &v.mesh,
+                camera_from_mesh: camera_from_hand * v.hand_from_mesh,
+                albedo: v.albedo,
+                texture_seed: v.texture_seed,
+            })
+            .collect();
+        items.push(DrawItem {
+            mesh: &self.wall,
+            camera_from_mesh: Affine3A::from_translation(Vec3::new(0.0, 0.0, self.wall_distance)),
+            albedo: Vec3::new(0.6, 0.55, 0.5),
+            texture_seed: 2,
+        });
         self.renderer.rasterise(&items, self.light);
         let (depth, colour) = self.sensor.capture(&self.renderer);
         let size_error = |what: &str| {

@@ -93,6 +93,32 @@ pub fn render(k: Intrinsics, shapes: &[Shape], camera_from_scene: Affine3A) -> R
     frame(k, data)
 }
 
+/// Renders `shapes` as [`render`] does, with the grey level
+/// `gain · texture(p)` at each hit point `p` (scene frame, metres): a
+/// texture fixed to the scene, for the photometric term.
+pub fn render_textured(
+    k: Intrinsics,
+    shapes: &[Shape],
+    camera_from_scene: Affine3A,
+    texture: impl Fn(Vec3) -> f32,
+    gain: f32,
+) -> RgbdFrame {
+    let mut f = render(k, shapes, camera_from_scene);
+    let scene_from_camera = camera_from_scene.inverse();
+    for v in 0..k.height {
+        for u in 0..k.width {
+            let Some(z) = f.depth.get(u, v) else {
+                continue;
+            };
+            let p =
+                scene_from_camera.transform_point3(k.unproject(Vec2::new(u as f32, v as f32), z));
+            let g = (gain * texture(p)).round().clamp(0.0, 255.0) as u8;
+            f.colour.put_pixel(u, v, amb_hw::image::Rgb([g, g, g]));
+        }
+    }
+    f
+}
+
 /// A frame with the given depths and a grey colour image.
 pub fn frame(k: Intrinsics, depth: Vec<f32>) -> RgbdFrame {
     RgbdFrame {
