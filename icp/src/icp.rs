@@ -77,8 +77,12 @@
 //! units.
 //!
 //! On the simulated hand (docs/BENCHMARKS.md) it lowers the rotation
-//! spread of repeated measurements of a still hand by about a fifth; a
-//! pair costs five colour reads more per iteration.
+//! spread of repeated measurements of a still hand by 10–22% per axis and
+//! the single-frame error of the built model by 15%, but raises that of a
+//! model made from one frame (the simulator's unfiltered texture sampling
+//! biases brightness between two pixel grids), and costs about 0.1 ms per
+//! iteration (five colour reads per pair and the lighting fit), so it is
+//! off by default.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec3};
@@ -264,8 +268,8 @@ pub struct IcpConfig {
     /// maximum-likelihood weighting; larger trusts colour more. Used by
     /// [`Metric::PointToPlane`] only, once depth alone has nearly
     /// converged. Default 0 (off): on the simulated hand, 1 lowers the
-    /// spread of repeated measurements by about a fifth but not the error
-    /// of a single one, and costs about 0.1 ms per iteration
+    /// spread of repeated measurements by 10–22% per axis but not the
+    /// error of every single one, and costs about 0.1 ms per iteration
     /// (docs/BENCHMARKS.md).
     pub photometric_weight: f32,
 }

@@ -8,10 +8,11 @@
 //! [`SurfelModel::confidences`]). MeshLab, CloudCompare and Open3D load
 //! such files as a point cloud with normals and colours (the extra
 //! properties show up as scalar fields / custom attributes). Observation
-//! counts, view cosines and merge indices are not stored: a model read
-//! back starts with one observation per surfel, every surfel created at
-//! merge 0, and a merge count of 0; files without `confidence` give
-//! confidence 1 (= observations).
+//! counts, view cosines, colour views and merge indices are not stored: a
+//! model read back starts with one observation per surfel, no known colour
+//! view ([`crate::NO_VIEW`]), every surfel created at merge 0, and a merge
+//! count of 0; files without `confidence` give confidence 1
+//! (= observations).
 //!
 //! Writing supports binary little-endian and ASCII; reading accepts ASCII,
 //! binary little- and big-endian, any numeric property types, and colours

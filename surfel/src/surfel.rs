@@ -12,9 +12,11 @@ use crate::{OrganisedCloud, SurfelError};
 ///
 /// Per surfel: position 𝐯(𝔰) (metres, model frame), unit normal n̂(𝔰)
 /// (model frame), radius r(𝔰) (metres, eq. 4.8), colour c(𝔰) (RGB), the
-/// number of observations averaged into it, and the best view cosine
+/// number of observations averaged into it, the best view cosine
 /// `|n̂_point · n̂_image|` seen so far (which decides colour updates,
-/// 4.2.3.2).
+/// 4.2.3.2), and the rotation of the view that took its colour
+/// ([`SurfelModel::colour_views`], beyond the thesis: it says how the
+/// colour was lit).
 ///
 /// # Confidence and merge bookkeeping
 ///
