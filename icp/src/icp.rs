@@ -49,9 +49,11 @@
 //! `r_c = I(π(p)) − ĉ`, with Jacobian `∇I · ∂π/∂p · [−[p]× | I]`,
 //!
 //! where `p` is the placed surfel, `π` the pinhole projection, `I` the
-//! frame's grey level (BT.601 luma of its colour, 0–255) sampled at the
-//! surfel's sub-pixel projection from its pixel's value and central
-//! differences, and `ĉ` the surfel's grey level *relit* for this frame: a
+//! frame's grey level (BT.601 luma of its colour, 0–255) interpolated
+//! bilinearly at the surfel's sub-pixel projection (with the derivative of
+//! that interpolant: a per-pixel linearisation from the nearest pixel's
+//! central differences cycles, and left the rotation spread on the
+//! simulated hand 15% higher), and `ĉ` the surfel's grey level *relit* for this frame: a
 //! surfel's colour was taken in one view (the most head-on, 4.2.3.2) under
 //! the shading of that view, and the hand has turned since. With
 //! ambient-plus-Lambert light fixed relative to the camera,
@@ -748,25 +750,37 @@ fn build_system(
         }
         if photometric {
             let c = grey(surfel_colours[m.surfel]);
-            let (u, v) = cloud.pixel(point);
-            let (u, v) = (u as usize, v as usize);
-            let interior = u >= 1 && v >= 1 && u + 1 < w_img && v + 1 < h_img;
+            // The frame's grey level at the surfel's sub-pixel projection,
+            // bilinear between the four pixel centres around it (pixel
+            // centres are at integers), and the derivative of that
+            // interpolant: continuous in the pose, so Gauss–Newton settles
+            // instead of cycling as a per-pixel linearisation does.
+            let inv_z = 1.0 / p.z;
+            let x = k.fx * p.x * inv_z + k.cx;
+            let y = k.fy * p.y * inv_z + k.cy;
+            let (x0, y0) = (x.floor(), y.floor());
+            let inside =
+                x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w_img as f32 && y0 + 1.0 < h_img as f32;
+            let q00 = if inside {
+                y0 as usize * w_img + x0 as usize
+            } else {
+                0
+            };
             if c >= 1.0
-                && interior
-                && valid[point - 1]
-                && valid[point + 1]
-                && valid[point - w_img]
-                && valid[point + w_img]
+                && inside
+                && valid[q00]
+                && valid[q00 + 1]
+                && valid[q00 + w_img]
+                && valid[q00 + w_img + 1]
             {
-                // Central differences, grey levels per pixel, and the
-                // first-order value at the sub-pixel projection (pixel
-                // centres are at integers).
-                let gu = 0.5 * (grey(colours[point + 1]) - grey(colours[point - 1]));
-                let gv = 0.5 * (grey(colours[point + w_img]) - grey(colours[point - w_img]));
-                let inv_z = 1.0 / p.z;
-                let du = k.fx * p.x * inv_z + k.cx - u as f32;
-                let dv = k.fy * p.y * inv_z + k.cy - v as f32;
-                let i = grey(colours[point]) + gu * du + gv * dv;
+                let (ax, ay) = (x - x0, y - y0);
+                let (v00, v10) = (grey(colours[q00]), grey(colours[q00 + 1]));
+                let (v01, v11) = (grey(colours[q00 + w_img]), grey(colours[q00 + w_img + 1]));
+                let i =
+                    (1.0 - ay) * ((1.0 - ax) * v00 + ax * v10) + ay * ((1.0 - ax) * v01 + ax * v11);
+                // Grey levels per pixel.
+                let gu = (1.0 - ay) * (v10 - v00) + ay * (v11 - v01);
+                let gv = (1.0 - ax) * (v01 - v00) + ax * (v11 - v10);
                 // ∇I · ∂π/∂p.
                 let di_dp = Vec3::new(
                     gu * k.fx * inv_z,
