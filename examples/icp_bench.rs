@@ -74,6 +74,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("runs", "number of timed runs (default 30)"),
             ("max-iterations", "ICP iteration cap (default: IcpConfig's)"),
             (
+                "huber-mm",
+                "ICP's Huber kernel threshold, mm (default: no kernel)",
+            ),
+            (
                 "insignificant-step",
                 "ICP's convergence step, standard deviations (default: IcpConfig's)",
             ),
@@ -107,6 +111,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let mut icp_config = IcpConfig::default();
     icp_config.max_iterations = args.get("max-iterations", icp_config.max_iterations);
+    let huber_mm: f32 = args.get("huber-mm", 0.0);
+    if huber_mm > 0.0 {
+        icp_config.kernel = amb_icp::Kernel::Huber {
+            delta: huber_mm * 1e-3,
+        };
+    }
     icp_config.insignificant_step = args.get("insignificant-step", icp_config.insignificant_step);
     icp_config.photometric_weight = args.get("photometric-weight", icp_config.photometric_weight);
     let cloud_config = CloudConfig::default();

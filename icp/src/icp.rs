@@ -625,6 +625,9 @@ const MIN_SHADED_PAIRS: usize = 100;
 /// 8-bit quantisation's standard deviation, 1/√12, rounded up): keeps the
 /// weight finite when the residuals vanish (an untextured, unlit frame).
 const MIN_GREY_SIGMA: f32 = 0.5;
+/// Largest depth span of a pixel cell whose points are interpolated in the
+/// refinement phase, metres; wider cells straddle a depth jump.
+const MAX_CELL_DEPTH_SPAN: f32 = 0.01;
 /// Floor of the point-to-plane residuals' scale for the photometric
 /// weight, metres: with exact depth the residuals vanish and would give
 /// colour no weight at all, also where depth sees nothing (a plane sliding
@@ -693,6 +696,42 @@ impl Aligner {
     }
 }
 
+/// The four valid pixel slots around the projection of `p` (camera
+/// frame, `z > 0`), in the order (u0, v0), (u0 + 1, v0), (u0, v0 + 1),
+/// (u0 + 1, v0 + 1), with their bilinear weights; `None` outside the
+/// image or if one of them is invalid.
+#[inline]
+fn bilinear_cell(
+    k: &amb_hw::Intrinsics,
+    w: usize,
+    h: usize,
+    valid: &[bool],
+    p: Vec3,
+) -> Option<([usize; 4], [f32; 4])> {
+    let inv_z = 1.0 / p.z;
+    let x = k.fx * p.x * inv_z + k.cx;
+    let y = k.fy * p.y * inv_z + k.cy;
+    let (x0, y0) = (x.floor(), y.floor());
+    if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
+        return None;
+    }
+    let q00 = y0 as usize * w + x0 as usize;
+    let cell = [q00, q00 + 1, q00 + w, q00 + w + 1];
+    if !cell.iter().all(|&c| valid[c]) {
+        return None;
+    }
+    let (ax, ay) = (x - x0, y - y0);
+    Some((
+        cell,
+        [
+            (1.0 - ax) * (1.0 - ay),
+            ax * (1.0 - ay),
+            (1.0 - ax) * ay,
+            ax * ay,
+        ],
+    ))
+}
+
 fn build_system(
     work: &mut Aligner,
     model: &SurfelModel,
@@ -735,7 +774,25 @@ fn build_system(
                 }
             }
         };
-        let (q, n_q) = (points[point], normals[point]);
+        let (mut q, mut n_q) = (points[point], normals[point]);
+        if photometric && let Some((cell, weights)) = bilinear_cell(&k, w_img, h_img, valid, p) {
+            // The refinement phase matches the surfel with the frame's
+            // surface interpolated at its sub-pixel projection (unless the
+            // cell spans a depth jump): continuous in the pose, where the
+            // matched pixel's point jumps from pixel to pixel.
+            let (lo, hi) = cell.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), &c| {
+                (lo.min(points[c].z), hi.max(points[c].z))
+            });
+            if hi - lo < MAX_CELL_DEPTH_SPAN {
+                q = cell.iter().zip(weights).map(|(&c, w)| points[c] * w).sum();
+                n_q = cell
+                    .iter()
+                    .zip(weights)
+                    .map(|(&c, w)| normals[c] * w)
+                    .sum::<Vec3>()
+                    .normalize_or(n_q);
+            }
+        }
         let d = p - q;
         if d.length_squared() > max_d2 || n_s.dot(n_q) < cos_reject {
             continue;
@@ -755,27 +812,14 @@ fn build_system(
             // centres are at integers), and the derivative of that
             // interpolant: continuous in the pose, so Gauss–Newton settles
             // instead of cycling as a per-pixel linearisation does.
-            let inv_z = 1.0 / p.z;
-            let x = k.fx * p.x * inv_z + k.cx;
-            let y = k.fy * p.y * inv_z + k.cy;
-            let (x0, y0) = (x.floor(), y.floor());
-            let inside =
-                x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w_img as f32 && y0 + 1.0 < h_img as f32;
-            let q00 = if inside {
-                y0 as usize * w_img + x0 as usize
-            } else {
-                0
-            };
             if c >= 1.0
-                && inside
-                && valid[q00]
-                && valid[q00 + 1]
-                && valid[q00 + w_img]
-                && valid[q00 + w_img + 1]
+                && let Some((cell, _)) = bilinear_cell(&k, w_img, h_img, valid, p)
             {
-                let (ax, ay) = (x - x0, y - y0);
-                let (v00, v10) = (grey(colours[q00]), grey(colours[q00 + 1]));
-                let (v01, v11) = (grey(colours[q00 + w_img]), grey(colours[q00 + w_img + 1]));
+                let inv_z = 1.0 / p.z;
+                let x = k.fx * p.x * inv_z + k.cx;
+                let y = k.fy * p.y * inv_z + k.cy;
+                let (ax, ay) = (x - x.floor(), y - y.floor());
+                let [v00, v10, v01, v11] = cell.map(|c| grey(colours[c]));
                 let i =
                     (1.0 - ay) * ((1.0 - ax) * v00 + ax * v10) + ay * ((1.0 - ax) * v01 + ax * v11);
                 // Grey levels per pixel.
