@@ -73,18 +73,20 @@
 //! magnitude), both from this iteration's pairs: with `w = 1` the two
 //! terms are weighed by their measured variances (maximum likelihood), and
 //! a colour term that does not fit (misaligned, or a model whose colours
-//! are wrong) weighs little by itself. The term is used on the full model
-//! only (not in the coarse phase), so the convergence basin stays that of
-//! depth. [`IcpResult::information`] includes it, in the point-to-plane
+//! are wrong) weighs little by itself. The term joins in a last,
+//! refinement phase, once depth alone has come within 2 standard
+//! deviations, so the convergence basin stays that of depth. In that
+//! phase the point-to-plane pairs also take the frame's points and normals
+//! interpolated bilinearly at each surfel's sub-pixel projection instead
+//! of its pixel's (a continuous residual: the matched pixel's point jumps
+//! from pixel to pixel, and the iterates cycle).
+//! [`IcpResult::information`] includes the term, in the point-to-plane
 //! units.
 //!
-//! On the simulated hand (docs/BENCHMARKS.md) it lowers the rotation
-//! spread of repeated measurements of a still hand by 10–22% per axis and
-//! the single-frame error of the built model by 15%, but raises that of a
-//! model made from one frame (the simulator's unfiltered texture sampling
-//! biases brightness between two pixel grids), and costs about 0.1 ms per
-//! iteration (five colour reads per pair and the lighting fit), so it is
-//! off by default.
+//! On the simulated hand (docs/BENCHMARKS.md) the refinement phase lowers
+//! the rotation spread of repeated measurements of a still hand by about a
+//! third (0.033° against 0.050° per axis, mean of three noise seeds) and
+//! costs about 0.5 ms more per alignment, so it is off by default.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec3};
@@ -269,10 +271,10 @@ pub struct IcpConfig {
     /// variances (both estimated from the pairs each iteration), the
     /// maximum-likelihood weighting; larger trusts colour more. Used by
     /// [`Metric::PointToPlane`] only, once depth alone has nearly
-    /// converged. Default 0 (off): on the simulated hand, 1 lowers the
-    /// spread of repeated measurements by 10–22% per axis but not the
-    /// error of every single one, and costs about 0.1 ms per iteration
-    /// (docs/BENCHMARKS.md).
+    /// converged, together with interpolated point-to-plane pairs (see the
+    /// module docs). Default 0 (off): on the simulated hand, 1 lowers the
+    /// spread of repeated measurements by about a third and costs about
+    /// 0.5 ms more per alignment (docs/BENCHMARKS.md).
     pub photometric_weight: f32,
 }
 
