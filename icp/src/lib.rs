@@ -4,7 +4,11 @@
 //! (5.1.5, eq. 5.2) of an `amb-surfel` [`SurfelModel`](amb_surfel::SurfelModel)
 //! against an [`OrganisedCloud`](amb_surfel::OrganisedCloud), with projective
 //! association every iteration, and a rigid [`Tracker`] that follows the
-//! model over frames.
+//! model over frames. Beyond the thesis, an optional refinement phase
+//! ([`IcpConfig::photometric_weight`]) adds a brightness residual against
+//! the model's colours, relit for the frame, and interpolated pairs: on
+//! the simulated hand it lowers the spread of repeated measurements by a
+//! third (docs/BENCHMARKS.md).
 //!
 //! ```
 //! use amb_hw::{DepthImage, Intrinsics, RgbdFrame, image::RgbImage};
