@@ -50,10 +50,13 @@
 //!
 //! where `p` is the placed surfel, `π` the pinhole projection, `I` the
 //! frame's grey level (BT.601 luma of its colour, 0–255) interpolated
-//! bilinearly at the surfel's sub-pixel projection (with the derivative of
-//! that interpolant: a per-pixel linearisation from the nearest pixel's
-//! central differences cycles, and left the rotation spread on the
-//! simulated hand 15% higher), and `ĉ` the surfel's grey level *relit* for this frame: a
+//! bilinearly at the surfel's sub-pixel projection, with its gradient the
+//! four corners' central differences interpolated alike (a per-pixel
+//! linearisation from the nearest pixel cycles and left the rotation
+//! spread on the simulated hand 15% higher; the bilinear interpolant's own
+//! derivative jumps at pixel centres, where a still hand seen by a model
+//! made at the same pose sits), and `ĉ` the surfel's grey level *relit*
+//! for this frame: a
 //! surfel's colour was taken in one view (the most head-on, 4.2.3.2) under
 //! the shading of that view, and the hand has turned since. With
 //! ambient-plus-Lambert light fixed relative to the camera,
@@ -89,7 +92,7 @@
 //! costs about 0.5 ms more per alignment, so it is off by default.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
-use glam::{Affine3A, Quat, Vec3};
+use glam::{Affine3A, Quat, Vec2, Vec3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 
 use crate::IcpError;
@@ -630,6 +633,9 @@ const MIN_GREY_SIGMA: f32 = 0.5;
 /// Largest depth span of a pixel cell whose points are interpolated in the
 /// refinement phase, metres; wider cells straddle a depth jump.
 const MAX_CELL_DEPTH_SPAN: f32 = 0.01;
+/// Smallest fraction of a Gauss–Newton step taken in the refinement phase
+/// (see [`align`]'s loop: steps are halved while they grow).
+const MIN_DAMPING: f64 = 0.125;
 /// Floor of the point-to-plane residuals' scale for the photometric
 /// weight, metres: with exact depth the residuals vanish and would give
 /// colour no weight at all, also where depth sees nothing (a plane sliding
@@ -698,6 +704,42 @@ impl Aligner {
     }
 }
 
+/// Bilinear weights of the corners (u0, v0), (u0 + 1, v0), (u0, v0 + 1),
+/// (u0 + 1, v0 + 1) at fractional offsets `(ax, ay)`.
+#[inline]
+fn bilinear_weights(ax: f32, ay: f32) -> [f32; 4] {
+    [
+        (1.0 - ax) * (1.0 - ay),
+        ax * (1.0 - ay),
+        (1.0 - ax) * ay,
+        ax * ay,
+    ]
+}
+
+/// Central differences of the grey level at slot `q` (grey levels per
+/// pixel, along u and v), or `None` at the image border or next to an
+/// invalid slot.
+#[inline]
+fn central_difference(
+    colours: &[[u8; 3]],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    q: usize,
+) -> Option<Vec2> {
+    let (u, v) = (q % w, q / w);
+    if u < 1 || v < 1 || u + 1 >= w || v + 1 >= h {
+        return None;
+    }
+    if !(valid[q - 1] && valid[q + 1] && valid[q - w] && valid[q + w]) {
+        return None;
+    }
+    Some(Vec2::new(
+        0.5 * (grey(colours[q + 1]) - grey(colours[q - 1])),
+        0.5 * (grey(colours[q + w]) - grey(colours[q - w])),
+    ))
+}
+
 /// The four valid pixel slots around the projection of `p` (camera
 /// frame, `z > 0`), in the order (u0, v0), (u0 + 1, v0), (u0, v0 + 1),
 /// (u0 + 1, v0 + 1), with their bilinear weights; `None` outside the
@@ -722,16 +764,7 @@ fn bilinear_cell(
     if !cell.iter().all(|&c| valid[c]) {
         return None;
     }
-    let (ax, ay) = (x - x0, y - y0);
-    Some((
-        cell,
-        [
-            (1.0 - ax) * (1.0 - ay),
-            ax * (1.0 - ay),
-            (1.0 - ax) * ay,
-            ax * ay,
-        ],
-    ))
+    Some((cell, bilinear_weights(x - x0, y - y0)))
 }
 
 fn build_system(
@@ -824,9 +857,31 @@ fn build_system(
                 let [v00, v10, v01, v11] = cell.map(|c| grey(colours[c]));
                 let i =
                     (1.0 - ay) * ((1.0 - ax) * v00 + ax * v10) + ay * ((1.0 - ax) * v01 + ax * v11);
-                // Grey levels per pixel.
-                let gu = (1.0 - ay) * (v10 - v00) + ay * (v11 - v01);
-                let gv = (1.0 - ax) * (v01 - v00) + ax * (v11 - v10);
+                // The image gradient (grey levels per pixel): the four
+                // corners' central differences interpolated like the value,
+                // so that it is continuous everywhere (the interpolant's
+                // own derivative jumps at every pixel centre, where a still
+                // hand seen by a model made at the same pose sits); the
+                // cell's differences where a corner's neighbours are not
+                // all valid.
+                let corner_gradients: Option<[Vec2; 4]> = (|| {
+                    let mut out = [Vec2::ZERO; 4];
+                    for (o, &q) in out.iter_mut().zip(&cell) {
+                        *o = central_difference(colours, valid, w_img, h_img, q)?;
+                    }
+                    Some(out)
+                })();
+                let (gu, gv) = match corner_gradients {
+                    Some(g) => {
+                        let w = bilinear_weights(ax, ay);
+                        let sum: Vec2 = g.iter().zip(w).map(|(g, w)| *g * w).sum();
+                        (sum.x, sum.y)
+                    }
+                    None => (
+                        (1.0 - ay) * (v10 - v00) + ay * (v11 - v01),
+                        (1.0 - ax) * (v01 - v00) + ax * (v11 - v10),
+                    ),
+                };
                 // ∇I · ∂π/∂p.
                 let di_dp = Vec3::new(
                     gu * k.fx * inv_z,
@@ -1101,6 +1156,7 @@ fn align_with(
     // surfel falls in, so from farther away it would pull against depth.
     let colour_wanted = config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
     let mut colour = false;
+    let mut damping = 1.0f64;
     while iterations < config.max_iterations {
         iterations += 1;
         let current = coarse.as_ref().unwrap_or(model);
@@ -1129,6 +1185,7 @@ fn align_with(
         {
             // Depth alone does not see every motion: try with the colours.
             colour = true;
+            last_sigmas = f64::INFINITY;
             iterations -= 1;
             continue;
         }
@@ -1154,16 +1211,6 @@ fn align_with(
                 conditioning,
             });
         };
-        let omega = Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
-        let t = Vec3::new(x[3] as f32, x[4] as f32, x[5] as f32);
-        let c = sys.centroid;
-        let delta = Affine3A::from_translation(c + t)
-            * Affine3A::from_quat(Quat::from_scaled_axis(omega))
-            * Affine3A::from_translation(-c);
-        // Re-orthonormalised each iteration: f32 products drift from a
-        // rotation by ~1e-7 per step, which a tracker would accumulate
-        // over thousands of frames.
-        pose = rigid(delta * pose);
         // The step's length in standard deviations of the estimate: with
         // H = JᵀWJ and the residual RMS σ, the covariance is σ²H⁻¹, so the
         // Mahalanobis length of the step x is √(xᵀHx) / σ.
@@ -1172,6 +1219,27 @@ fn align_with(
         } else {
             f64::INFINITY
         };
+        // In the refinement phase a step longer than the last one means the
+        // iterates overshoot (the pairs and the lighting move with the
+        // pose, and can hold them in a two-cycle): halve the steps from
+        // then on.
+        let in_refinement = colour && coarse.is_none();
+        if in_refinement && sigmas > last_sigmas {
+            damping = (damping * 0.5).max(MIN_DAMPING);
+        }
+        let scale = if in_refinement { damping } else { 1.0 };
+        let omega = Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32) * scale as f32;
+        let t = Vec3::new(x[3] as f32, x[4] as f32, x[5] as f32) * scale as f32;
+        let c = sys.centroid;
+        let delta = Affine3A::from_translation(c + t)
+            * Affine3A::from_quat(Quat::from_scaled_axis(omega))
+            * Affine3A::from_translation(-c);
+        // Re-orthonormalised each iteration: f32 products drift from a
+        // rotation by ~1e-7 per step, which a tracker would accumulate
+        // over thousands of frames.
+        pose = rigid(delta * pose);
+        // On the step taken: once damped steps move the pose by less than
+        // the tolerances, the iterates have settled.
         let small = omega.length() <= rot_tol && t.length() <= config.translation_tolerance;
         if coarse.is_some() {
             // End the coarse phase when close, or when it stops making
@@ -1189,10 +1257,13 @@ fn align_with(
             // The same rule ends the depth-only phase.
             if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
                 colour = true;
+                last_sigmas = f64::INFINITY;
+            } else {
+                last_sigmas = sigmas;
             }
-            last_sigmas = sigmas;
             continue;
         }
+        last_sigmas = sigmas;
         if small || sigmas <= config.insignificant_step {
             status = Status::Converged;
             last = Some(sys);

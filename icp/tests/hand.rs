@@ -141,6 +141,69 @@ fn with_sensor_noise_the_three_degree_motion_is_measured_to_a_tenth_of_a_degree(
     assert!(worst.1 < 0.3, "worst translation error {} mm", worst.1);
 }
 
+/// Rotation standard deviation per camera axis (degrees) of 10
+/// measurements, with fresh noise, of the still hand moved by `shift`
+/// (metres, camera frame) from where the model was made, and whether every
+/// run converged.
+fn still_hand_rotation_std(config: &IcpConfig, seed: u64, shift: Vec3) -> (Vec3, bool) {
+    let (mut stage, pose_a, model, crop) = setup(DepthNoise::default(), seed);
+    let offset = Affine3A::from_translation(shift);
+    let crop = OrientedBox::new(offset * crop.camera_from_box(), crop.half_extents()).expect("box");
+    let mut aligner = Aligner::new();
+    let mut w = Vec::new();
+    let mut converged = true;
+    for seq in 1..=10 {
+        let frame = stage.render(offset * pose_a, seq).expect("render");
+        let cloud = OrganisedCloud::from_frame(&frame, &CloudConfig::default(), Some(&crop))
+            .expect("cloud");
+        let r = aligner
+            .align(&model, &cloud, offset, config)
+            .expect("align");
+        converged &= r.status == Status::Converged;
+        let m = r.camera_from_model.matrix3;
+        w.push(
+            Vec3::new(
+                m.y_axis.z - m.z_axis.y,
+                m.z_axis.x - m.x_axis.z,
+                m.x_axis.y - m.y_axis.x,
+            ) * 0.5,
+        );
+    }
+    let mean = w.iter().copied().sum::<Vec3>() / w.len() as f32;
+    let var = w.iter().map(|x| (*x - mean) * (*x - mean)).sum::<Vec3>() / (w.len() - 1) as f32;
+    (
+        Vec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt()) * 180.0 / std::f32::consts::PI,
+        converged,
+    )
+}
+
+#[test]
+fn the_colour_refinement_tightens_repeated_measurements() {
+    // Table 4.1's protocol at two positions away from where the model was
+    // made (at that pose itself depth alone locks onto the pixel grid).
+    let depth = IcpConfig::default();
+    let colour = IcpConfig {
+        photometric_weight: 1.0,
+        ..IcpConfig::default()
+    };
+    let (mut sum_depth, mut sum_colour) = (0.0, 0.0);
+    for (seed, shift) in [
+        (3, Vec3::new(0.0, 0.05, 0.0)),
+        (7, Vec3::new(0.1, -0.05, 0.1)),
+    ] {
+        let (d, _) = still_hand_rotation_std(&depth, seed, shift);
+        let (c, converged) = still_hand_rotation_std(&colour, seed, shift);
+        println!("seed {seed}, shift {shift}: rotation std depth {d}°, depth + colour {c}°");
+        assert!(converged, "seed {seed}: every refined run converges");
+        sum_depth += d.x + d.y + d.z;
+        sum_colour += c.x + c.y + c.z;
+    }
+    assert!(
+        sum_colour < 0.85 * sum_depth,
+        "colour {sum_colour}° against depth {sum_depth}° (sums of per-axis std)"
+    );
+}
+
 #[test]
 fn repeated_measurements_of_a_still_hand_are_precise() {
     // Table 4.1's protocol at one position: 10 frames of fresh noise.
