@@ -88,8 +88,9 @@
 //!
 //! On the simulated hand (docs/BENCHMARKS.md) the refinement phase lowers
 //! the rotation spread of repeated measurements of a still hand by about a
-//! third (0.033° against 0.050° per axis, mean of three noise seeds) and
-//! costs about 0.5 ms more per alignment, so it is off by default.
+//! third (0.035° against 0.050° per axis, mean of three noise seeds), and
+//! tracks a 180° turn without losing a frame, but costs 0.7–2 ms more per
+//! alignment, so it is off by default.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -276,8 +277,8 @@ pub struct IcpConfig {
     /// [`Metric::PointToPlane`] only, once depth alone has nearly
     /// converged, together with interpolated point-to-plane pairs (see the
     /// module docs). Default 0 (off): on the simulated hand, 1 lowers the
-    /// spread of repeated measurements by about a third and costs about
-    /// 0.5 ms more per alignment (docs/BENCHMARKS.md).
+    /// spread of repeated measurements by about a third and costs 0.7–2 ms
+    /// more per alignment (docs/BENCHMARKS.md).
     pub photometric_weight: f32,
 }
 
