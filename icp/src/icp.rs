@@ -52,13 +52,13 @@
 //! frame's grey level (BT.601 luma of its colour, 0–255) interpolated
 //! bilinearly at the surfel's sub-pixel projection, with its gradient the
 //! four corners' central differences interpolated alike (a per-pixel
-//! linearisation from the nearest pixel cycles and left the rotation
-//! spread on the simulated hand 15% higher; the bilinear interpolant's own
-//! derivative jumps at pixel centres, where a still hand seen by a model
-//! made at the same pose sits), and `ĉ` the surfel's grey level *relit*
-//! for this frame: a
-//! surfel's colour was taken in one view (the most head-on, 4.2.3.2) under
-//! the shading of that view, and the hand has turned since. With
+//! linearisation from the nearest pixel cycles, and left the rotation
+//! spread on the simulated hand a quarter higher; the bilinear
+//! interpolant's own derivative jumps at pixel centres, where a still hand
+//! seen by a model made at the same pose sits), and `ĉ` the surfel's grey
+//! level *relit* for this frame: a surfel's colour was taken in one view
+//! (the most head-on, 4.2.3.2) under the shading of that view, and the
+//! hand has turned since. With
 //! ambient-plus-Lambert light fixed relative to the camera,
 //! `ĉ = gain · c · S(n̂ · m) / S(n̂_then · m)`, `S(x) = 1 + max(0, x)`,
 //! where `n̂` is the surfel's normal in the camera now and `n̂_then` its

@@ -204,6 +204,12 @@ struct SceneDraw {
     textured: Vec<(Arc<PrintedObject>, DAffine3)>,
 }
 
+/// The texture seed the Sim draws visual `visual` of link `link` with (the
+/// hand stage draws the robot's visuals with the same).
+pub(crate) fn visual_texture_seed(link: usize, visual: usize) -> u32 {
+    (link * 16 + visual) as u32
+}
+
 /// The Sim's light direction (unit, towards the light) in the frame of a
 /// camera at `world_from_camera`: from above, behind and to the left of the
 /// robot (it lights the wall). The light is fixed in the world.
@@ -1059,7 +1065,7 @@ impl World {
                     v.mesh.clone(),
                     camera_from_world * self.poses[li] * v.link_from_mesh,
                     v.colour,
-                    (li * 16 + vi) as u32,
+                    visual_texture_seed(li, vi),
                 ));
             }
         }

@@ -41,11 +41,6 @@ struct StageVisual {
     texture_seed: u32,
 }
 
-/// The Sim's texture seed of visual `visual` of link `link`.
-fn texture_seed(link: usize, visual: usize) -> u32 {
-    (link * 16 + visual) as u32
-}
-
 /// The rig's hand mesh and a wall, rendered at chosen hand poses.
 #[derive(Clone, Debug)]
 pub struct HandStage {
@@ -106,7 +101,7 @@ impl HandStage {
                 mesh: (*v.mesh).clone(),
                 hand_from_mesh: affine_f32(&v.link_from_mesh),
                 albedo: v.colour,
-                texture_seed: texture_seed(hand_link, vi),
+                texture_seed: crate::sim::visual_texture_seed(hand_link, vi),
             })
             .collect();
         Ok(Self {
@@ -167,7 +162,7 @@ impl HandStage {
                         &(hand_from_world * world_from_link * v.link_from_mesh),
                     ),
                     albedo: v.colour,
-                    texture_seed: texture_seed(li, vi),
+                    texture_seed: crate::sim::visual_texture_seed(li, vi),
                 });
             }
         }
