@@ -705,18 +705,6 @@ impl Aligner {
     }
 }
 
-/// Bilinear weights of the corners (u0, v0), (u0 + 1, v0), (u0, v0 + 1),
-/// (u0 + 1, v0 + 1) at fractional offsets `(ax, ay)`.
-#[inline]
-fn bilinear_weights(ax: f32, ay: f32) -> [f32; 4] {
-    [
-        (1.0 - ax) * (1.0 - ay),
-        ax * (1.0 - ay),
-        (1.0 - ax) * ay,
-        ax * ay,
-    ]
-}
-
 /// Central differences of the grey level at slot `q` (grey levels per
 /// pixel, along u and v), or `None` at the image border or next to an
 /// invalid slot.
@@ -739,33 +727,6 @@ fn central_difference(
         0.5 * (grey(colours[q + 1]) - grey(colours[q - 1])),
         0.5 * (grey(colours[q + w]) - grey(colours[q - w])),
     ))
-}
-
-/// The four valid pixel slots around the projection of `p` (camera
-/// frame, `z > 0`), in the order (u0, v0), (u0 + 1, v0), (u0, v0 + 1),
-/// (u0 + 1, v0 + 1), with their bilinear weights; `None` outside the
-/// image or if one of them is invalid.
-#[inline]
-fn bilinear_cell(
-    k: &amb_hw::Intrinsics,
-    w: usize,
-    h: usize,
-    valid: &[bool],
-    p: Vec3,
-) -> Option<([usize; 4], [f32; 4])> {
-    let inv_z = 1.0 / p.z;
-    let x = k.fx * p.x * inv_z + k.cx;
-    let y = k.fy * p.y * inv_z + k.cy;
-    let (x0, y0) = (x.floor(), y.floor());
-    if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
-        return None;
-    }
-    let q00 = y0 as usize * w + x0 as usize;
-    let cell = [q00, q00 + 1, q00 + w, q00 + w + 1];
-    if !cell.iter().all(|&c| valid[c]) {
-        return None;
-    }
-    Some((cell, bilinear_weights(x - x0, y - y0)))
 }
 
 fn build_system(
@@ -811,7 +772,14 @@ fn build_system(
             }
         };
         let (mut q, mut n_q) = (points[point], normals[point]);
-        if photometric && let Some((cell, weights)) = bilinear_cell(&k, w_img, h_img, valid, p) {
+        // The refinement phase interpolates the frame at the surfel's
+        // sub-pixel projection: its surface here, its brightness below.
+        let cell = if photometric {
+            cloud.bilinear_cell(p)
+        } else {
+            None
+        };
+        if let Some((cell, weights)) = cell {
             // The refinement phase matches the surfel with the frame's
             // surface interpolated at its sub-pixel projection (unless the
             // cell spans a depth jump): continuous in the pose, where the
@@ -844,20 +812,21 @@ fn build_system(
         if photometric {
             let c = grey(surfel_colours[m.surfel]);
             // The frame's grey level at the surfel's sub-pixel projection,
-            // bilinear between the four pixel centres around it (pixel
-            // centres are at integers), and the derivative of that
-            // interpolant: continuous in the pose, so Gauss–Newton settles
-            // instead of cycling as a per-pixel linearisation does.
+            // bilinear between the four pixel centres around it:
+            // continuous in the pose, so Gauss–Newton settles instead of
+            // cycling as a per-pixel linearisation does.
             if c >= 1.0
-                && let Some((cell, _)) = bilinear_cell(&k, w_img, h_img, valid, p)
+                && let Some((cell, weights)) = cell
             {
                 let inv_z = 1.0 / p.z;
-                let x = k.fx * p.x * inv_z + k.cx;
-                let y = k.fy * p.y * inv_z + k.cy;
-                let (ax, ay) = (x - x.floor(), y - y.floor());
+                // Fractional offsets of the projection within the cell.
+                let (ax, ay) = (weights[1] + weights[3], weights[2] + weights[3]);
                 let [v00, v10, v01, v11] = cell.map(|c| grey(colours[c]));
-                let i =
-                    (1.0 - ay) * ((1.0 - ax) * v00 + ax * v10) + ay * ((1.0 - ax) * v01 + ax * v11);
+                let i: f32 = [v00, v10, v01, v11]
+                    .iter()
+                    .zip(weights)
+                    .map(|(v, w)| v * w)
+                    .sum();
                 // The image gradient (grey levels per pixel): the four
                 // corners' central differences interpolated like the value,
                 // so that it is continuous everywhere (the interpolant's
@@ -874,8 +843,7 @@ fn build_system(
                 })();
                 let (gu, gv) = match corner_gradients {
                     Some(g) => {
-                        let w = bilinear_weights(ax, ay);
-                        let sum: Vec2 = g.iter().zip(w).map(|(g, w)| *g * w).sum();
+                        let sum: Vec2 = g.iter().zip(weights).map(|(g, w)| *g * w).sum();
                         (sum.x, sum.y)
                     }
                     None => (
@@ -1242,22 +1210,17 @@ fn align_with(
         // On the step taken: once damped steps move the pose by less than
         // the tolerances, the iterates have settled.
         let small = omega.length() <= rot_tol && t.length() <= config.translation_tolerance;
-        if coarse.is_some() {
-            // End the coarse phase when close, or when it stops making
-            // progress (sparse surfels can cycle with steps of a few
-            // standard deviations).
+        if coarse.is_some() || (colour_wanted && !colour) {
+            // End the coarse phase, then the depth-only one before the
+            // refinement, when close or when it stops making progress
+            // (sparse surfels can cycle with steps of a few standard
+            // deviations).
             if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
-                coarse = None;
-                last_sigmas = f64::INFINITY;
-            } else {
-                last_sigmas = sigmas;
-            }
-            continue;
-        }
-        if colour_wanted && !colour {
-            // The same rule ends the depth-only phase.
-            if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
-                colour = true;
+                if coarse.is_some() {
+                    coarse = None;
+                } else {
+                    colour = true;
+                }
                 last_sigmas = f64::INFINITY;
             } else {
                 last_sigmas = sigmas;

@@ -51,6 +51,24 @@ fn error(truth: Affine3A, estimate: Affine3A) -> (f32, f32) {
     )
 }
 
+/// Small-angle rotation components (radians, about the camera axes) of
+/// `a`'s rotation.
+fn small_angles(a: Affine3A) -> Vec3 {
+    let m = a.matrix3;
+    Vec3::new(
+        m.y_axis.z - m.z_axis.y,
+        m.z_axis.x - m.x_axis.z,
+        m.x_axis.y - m.y_axis.x,
+    ) * 0.5
+}
+
+/// Per-component sample standard deviation.
+fn std_dev(v: &[Vec3]) -> Vec3 {
+    let mean = v.iter().copied().sum::<Vec3>() / v.len() as f32;
+    let var = v.iter().map(|x| (*x - mean) * (*x - mean)).sum::<Vec3>() / (v.len() - 1) as f32;
+    Vec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt())
+}
+
 fn track(
     stage: &mut HandStage,
     pose_a: Affine3A,
@@ -160,21 +178,9 @@ fn still_hand_rotation_std(config: &IcpConfig, seed: u64, shift: Vec3) -> (Vec3,
             .align(&model, &cloud, offset, config)
             .expect("align");
         converged &= r.status == Status::Converged;
-        let m = r.camera_from_model.matrix3;
-        w.push(
-            Vec3::new(
-                m.y_axis.z - m.z_axis.y,
-                m.z_axis.x - m.x_axis.z,
-                m.x_axis.y - m.y_axis.x,
-            ) * 0.5,
-        );
+        w.push(small_angles(r.camera_from_model));
     }
-    let mean = w.iter().copied().sum::<Vec3>() / w.len() as f32;
-    let var = w.iter().map(|x| (*x - mean) * (*x - mean)).sum::<Vec3>() / (w.len() - 1) as f32;
-    (
-        Vec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt()) * 180.0 / std::f32::consts::PI,
-        converged,
-    )
+    (std_dev(&w) * 180.0 / std::f32::consts::PI, converged)
 }
 
 #[test]
@@ -233,21 +239,9 @@ fn repeated_measurements_of_a_still_hand_are_precise() {
                 .transform_point3(Vec3::new(0.0, 0.0, HAND_Z))
                 * 1e3,
         );
-        let m = r.camera_from_model.matrix3;
-        w.push(
-            Vec3::new(
-                m.y_axis.z - m.z_axis.y,
-                m.z_axis.x - m.x_axis.z,
-                m.x_axis.y - m.y_axis.x,
-            ) * 0.5,
-        );
+        w.push(small_angles(r.camera_from_model));
     }
-    let sd = |v: &[Vec3]| {
-        let mean = v.iter().copied().sum::<Vec3>() / v.len() as f32;
-        let var = v.iter().map(|x| (*x - mean) * (*x - mean)).sum::<Vec3>() / (v.len() - 1) as f32;
-        Vec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt())
-    };
-    let (st, sw) = (sd(&t), sd(&w) * 180.0 / std::f32::consts::PI);
+    let (st, sw) = (std_dev(&t), std_dev(&w) * 180.0 / std::f32::consts::PI);
     // The thesis measured 1.14 / 1.68 / 0.31 mm and 0.13 / 0.10 / 0.18°.
     assert!(st.max_element() < 0.3, "translation std {st} mm");
     assert!(sw.max_element() < 0.1, "rotation std {sw}°");

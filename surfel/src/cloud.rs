@@ -989,6 +989,42 @@ impl OrganisedCloud {
         self.valid_count
     }
 
+    /// The four pixel slots around the projection of `p` (camera frame,
+    /// metres) and their bilinear weights, for interpolating the cloud at
+    /// a sub-pixel position; `None` if `p` is not in front of the camera,
+    /// projects outside the image's pixel centres, or one of the four is
+    /// invalid.
+    ///
+    /// The slots are `(u0, v0)`, `(u0 + 1, v0)`, `(u0, v0 + 1)`,
+    /// `(u0 + 1, v0 + 1)` with `(u0, v0)` the pixel centre at or left of
+    /// and above the projection (pixel centres are at integers); the
+    /// weights sum to 1, and `weights[1] + weights[3]` and
+    /// `weights[2] + weights[3]` are the fractional offsets along u and v.
+    #[inline]
+    pub fn bilinear_cell(&self, p: Vec3) -> Option<([usize; 4], [f32; 4])> {
+        let px = self.intrinsics.project(p)?;
+        let (w, h) = (self.width() as usize, self.height() as usize);
+        let (x0, y0) = (px.x.floor(), px.y.floor());
+        if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
+            return None;
+        }
+        let q00 = y0 as usize * w + x0 as usize;
+        let cell = [q00, q00 + 1, q00 + w, q00 + w + 1];
+        if !cell.iter().all(|&c| self.valid[c]) {
+            return None;
+        }
+        let (ax, ay) = (px.x - x0, px.y - y0);
+        Some((
+            cell,
+            [
+                (1.0 - ax) * (1.0 - ay),
+                ax * (1.0 - ay),
+                (1.0 - ax) * ay,
+                ax * ay,
+            ],
+        ))
+    }
+
     /// Slot indices of the valid points, in pixel order.
     pub fn valid_indices(&self) -> impl Iterator<Item = usize> + '_ {
         self.valid

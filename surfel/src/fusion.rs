@@ -12,7 +12,7 @@ use amb_hw::Intrinsics;
 use glam::{Affine3A, Quat, Vec2, Vec3};
 
 use crate::association::{Associator, Match, ray_direction};
-use crate::surfel::{Bookkeeping, camera_rotation, check_pose, point_surfel};
+use crate::surfel::{Bookkeeping, check_pose, point_surfel, unit_rotation};
 use crate::{OrganisedCloud, Surfel, SurfelError, SurfelModel};
 
 /// Parameters of [`fuse`]: the distance threshold and which update rules
@@ -493,7 +493,7 @@ fn fuse_thesis(
     assoc: &Assoc,
 ) -> FusionReport {
     let now = model.merge_count();
-    let view = camera_rotation(poses.camera_from_model);
+    let view = unit_rotation(poses.camera_from_model);
     let mut report = FusionReport::default();
     for m in &assoc.matches {
         if m.surfel >= model.len() {
@@ -553,7 +553,7 @@ fn fuse_confidence(
     mut assoc: Assoc,
 ) -> FusionReport {
     let now = model.advance_merge_count();
-    let view = camera_rotation(poses.camera_from_model);
+    let view = unit_rotation(poses.camera_from_model);
     let k = *cloud.intrinsics();
     let (w, h) = (k.width as usize, k.height as usize);
     let radial = RadialTable::new(&k, rules.sigma);
@@ -698,40 +698,18 @@ fn for_each_valid(valid: &[bool], mut f: impl FnMut(usize)) {
 /// that offset (several grey levels on the simulated hand), which a
 /// photometric alignment against the model would read as misalignment.
 fn colour_at(cloud: &OrganisedCloud, p: Vec3, fallback: usize) -> [u8; 3] {
-    let k = cloud.intrinsics();
-    let (w, h) = (cloud.width() as usize, cloud.height() as usize);
     let colours = cloud.colours();
-    let fallback_colour = colours[fallback];
-    let Some(px) = k.project(p) else {
-        return fallback_colour;
+    let Some((cell, weights)) = cloud.bilinear_cell(p) else {
+        return colours[fallback];
     };
-    let (x0, y0) = (px.x.floor(), px.y.floor());
-    if !(x0 >= 0.0 && y0 >= 0.0 && (x0 as usize) + 1 < w && (y0 as usize) + 1 < h) {
-        return fallback_colour;
-    }
-    let (ax, ay) = (px.x - x0, px.y - y0);
-    let i = y0 as usize * w + x0 as usize;
-    let corners = [i, i + 1, i + w, i + w + 1];
-    let valid = cloud.valid();
-    if !corners.iter().all(|&c| valid[c]) {
-        return fallback_colour;
-    }
-    let weights = [
-        (1.0 - ax) * (1.0 - ay),
-        ax * (1.0 - ay),
-        (1.0 - ax) * ay,
-        ax * ay,
-    ];
-    let mut out = [0u8; 3];
-    for (ch, o) in out.iter_mut().enumerate() {
-        let v: f32 = corners
+    std::array::from_fn(|ch| {
+        let v: f32 = cell
             .iter()
             .zip(weights)
             .map(|(&c, wt)| wt * f32::from(colours[c][ch]))
             .sum();
-        *o = v.round().clamp(0.0, 255.0) as u8;
-    }
-    out
+        v.round().clamp(0.0, 255.0) as u8
+    })
 }
 
 /// What a matched point contributes to its surfel, in the model frame.

@@ -103,7 +103,7 @@ impl SurfelModel {
     ) -> Result<Self, SurfelError> {
         check_pose(model_from_camera, "model_from_camera")?;
         let mut model = Self::new();
-        let view = camera_rotation(model_from_camera.inverse());
+        let view = unit_rotation(model_from_camera.inverse());
         for i in cloud.valid_indices() {
             model.push(point_surfel(cloud, i, model_from_camera), view);
         }
@@ -469,7 +469,7 @@ impl SurfelModel {
                 .unwrap_or(*n);
         }
         // camera_from_new = camera_from_model · model_from_new.
-        let model_from_new = camera_rotation(new_from_model).inverse();
+        let model_from_new = unit_rotation(new_from_model).inverse();
         for q in &mut self.colour_views {
             if *q != NO_VIEW {
                 *q = (*q * model_from_new).normalize();
@@ -484,7 +484,7 @@ impl SurfelModel {
 pub const NO_VIEW: Quat = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
 
 /// The rotation of a rigid `a_from_b` as a unit quaternion.
-pub(crate) fn camera_rotation(a_from_b: Affine3A) -> Quat {
+pub(crate) fn unit_rotation(a_from_b: Affine3A) -> Quat {
     Quat::from_mat3a(&a_from_b.matrix3).normalize()
 }
 

@@ -22,10 +22,11 @@
 
 use amb_hw::image::RgbImage;
 use amb_hw::{DepthImage, Intrinsics, RgbdFrame};
-use glam::{Affine3A, DMat4, Mat4, Vec3};
+use glam::{Affine3A, DAffine3, DMat4, Mat4, Vec3};
 
 use crate::kinect::KinectSensor;
 use crate::render::{DrawItem, Renderer};
+use crate::robot::Visual;
 use crate::{DepthNoise, Sim, SimError, TriMesh};
 
 /// One visual element drawn on the stage, as the [`Sim`] draws it.
@@ -142,30 +143,17 @@ impl HandStage {
                 Some(pj) => link = robot.joints[pj].parent,
             }
         };
-        let hand_link = &sim.rig().hand_link;
-        let hand_from_world = truth
-            .world_from_link(hand_link)
-            .map(|p| p.inverse())
-            .ok_or_else(|| SimError::InvalidArgument(format!("no link {hand_link:?}")))?;
         let mut drawn = Vec::new();
-        for (li, link) in robot.links.iter().enumerate() {
-            let Some(world_from_link) = truth.world_from_link(&link.name) else {
-                continue;
-            };
-            if !moved_by(li) {
-                continue;
-            }
-            for (vi, v) in link.visuals.iter().enumerate() {
+        for_each_visual_in_frame(sim, &sim.rig().hand_link, |li, vi, hand_from_mesh, v| {
+            if moved_by(li) {
                 drawn.push(StageVisual {
                     mesh: (*v.mesh).clone(),
-                    hand_from_mesh: affine_f32(
-                        &(hand_from_world * world_from_link * v.link_from_mesh),
-                    ),
+                    hand_from_mesh: affine_f32(&hand_from_mesh),
                     albedo: v.colour,
                     texture_seed: crate::sim::visual_texture_seed(li, vi),
                 });
             }
-        }
+        })?;
         self.drawn = drawn;
         Ok(self)
     }
@@ -261,28 +249,49 @@ pub struct PlacedVisual {
 /// # Errors
 /// [`SimError::InvalidArgument`] if the robot has no link `frame_link`.
 pub fn visuals_in_link_frame(sim: &Sim, frame_link: &str) -> Result<Vec<PlacedVisual>, SimError> {
+    let mut out = Vec::new();
+    for_each_visual_in_frame(sim, frame_link, |li, _, f, v| {
+        let mut mesh = TriMesh {
+            closed: v.mesh.closed,
+            ..Default::default()
+        };
+        mesh.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
+        out.push(PlacedVisual { link: li, mesh });
+    })?;
+    Ok(out)
+}
+
+/// Calls `f(link, visual, frame_from_mesh, visual)` for every visual
+/// element of `sim`'s robot at its current pose, with its mesh's pose in
+/// the frame of link `frame_link`.
+///
+/// # Errors
+/// [`SimError::InvalidArgument`] if the robot has no link `frame_link`.
+fn for_each_visual_in_frame(
+    sim: &Sim,
+    frame_link: &str,
+    mut f: impl FnMut(usize, usize, DAffine3, &Visual),
+) -> Result<(), SimError> {
     let truth = sim.ground_truth();
     let robot = truth.robot();
     let frame_from_world = truth
         .world_from_link(frame_link)
         .map(|p| p.inverse())
         .ok_or_else(|| SimError::InvalidArgument(format!("no link {frame_link:?}")))?;
-    let mut out = Vec::new();
     for (li, link) in robot.links.iter().enumerate() {
         let Some(world_from_link) = truth.world_from_link(&link.name) else {
             continue;
         };
-        for v in &link.visuals {
-            let f = frame_from_world * world_from_link * v.link_from_mesh;
-            let mut mesh = TriMesh {
-                closed: v.mesh.closed,
-                ..Default::default()
-            };
-            mesh.append_transformed(&v.mesh, |p| f.transform_point3(p.as_dvec3()).as_vec3());
-            out.push(PlacedVisual { link: li, mesh });
+        for (vi, v) in link.visuals.iter().enumerate() {
+            f(
+                li,
+                vi,
+                frame_from_world * world_from_link * v.link_from_mesh,
+                v,
+            );
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// `Affine3A` of a `DAffine3` (for callers mixing the ground truth's `f64`
