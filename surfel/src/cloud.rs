@@ -39,6 +39,15 @@ pub struct CloudConfig {
     /// dimensionless: keeps the radius finite at grazing angles (where the
     /// radius would otherwise grow without bound). Default 0.25 (≈ 75.5°).
     pub radius_cos_floor: f32,
+    /// Radius of the binomial smoothing of the colours, pixels (0 disables
+    /// it). Each kept point's colour is the average of the kept points'
+    /// colours within `r` pixels, weighted by the binomial kernel
+    /// `C(2r, r + k) / 4^r` along each axis (a Gaussian of σ = √(r/2) px):
+    /// only points that survive the erosion take part, so the background
+    /// never bleeds into an object's colours. See "Colours" in the type
+    /// docs of [`OrganisedCloud`] for why. At most 8. Default 1 (weights
+    /// 1-2-1).
+    pub colour_smoothing: u32,
 }
 
 impl Default for CloudConfig {
@@ -47,6 +56,7 @@ impl Default for CloudConfig {
             erosion_radius: 2,
             depth_jump: 0.02,
             radius_cos_floor: 0.25,
+            colour_smoothing: SMOOTH_DEFAULT,
         }
     }
 }
@@ -66,6 +76,13 @@ impl CloudConfig {
                 parameter: "radius_cos_floor",
                 value: f64::from(self.radius_cos_floor),
                 reason: "must be in (0, 1]",
+            });
+        }
+        if self.colour_smoothing > MAX_COLOUR_SMOOTHING {
+            return Err(SurfelError::InvalidConfig {
+                parameter: "colour_smoothing",
+                value: f64::from(self.colour_smoothing),
+                reason: "must be at most 8 pixels",
             });
         }
         Ok(())
@@ -324,6 +341,24 @@ pub fn surfel_radius(
 /// unit vector facing the camera (`normals[i] · points[i] < 0`) and
 /// `radii[i]` is the finite, positive radius of eq. 4.8 (metres). Where
 /// `valid[i]` is false the slot holds zeros.
+///
+/// # Colours
+///
+/// A valid slot's colour is the camera's RGB at that pixel, smoothed over
+/// the valid slots within [`CloudConfig::colour_smoothing`] pixels (default
+/// 1: weights 1-2-1 along each axis, a Gaussian of σ ≈ 0.7 px). The thesis
+/// keeps raw pixel colours; the smoothing is ours, for the photometric
+/// term of ICP (`amb-icp`), which reads a frame's colours bilinearly at
+/// each surfel's sub-pixel projection and differentiates them. Bilinear
+/// interpolation of an aliased image (texture edges one texel wide, as
+/// cameras without an optical low-pass filter and our simulator produce)
+/// has gradients that jump at pixel borders and residuals dominated by
+/// where an edge falls within a pixel; band-limiting the image first makes
+/// the interpolant close to the true shading. On the simulated hand it cut
+/// the robust spread of the grey residuals from 3.85 to 3.2 grey levels and
+/// the rotation spread of colour-aided tracking by about a fifth (see
+/// `docs/BENCHMARKS.md`). Only valid slots take part, so the background and
+/// the pixels beyond a depth edge never bleed into an object's colours.
 #[derive(Clone, Debug)]
 pub struct OrganisedCloud {
     intrinsics: Intrinsics,
@@ -365,6 +400,80 @@ struct Scratch {
     xf: Vec<f32>,
     /// Per column of a row: needs the general rule.
     flags: Vec<bool>,
+    /// Colour smoothing: weighted sums (r, g, b, weight) of the
+    /// horizontal pass, over the region.
+    smooth: Vec<[f32; 4]>,
+}
+
+/// Default of [`CloudConfig::colour_smoothing`], pixels.
+const SMOOTH_DEFAULT: u32 = 1;
+
+/// Largest accepted [`CloudConfig::colour_smoothing`], pixels.
+const MAX_COLOUR_SMOOTHING: u32 = 8;
+
+/// The masked binomial smoothing of [`CloudConfig::colour_smoothing`], in
+/// place: each valid slot of `roi` becomes the kernel-weighted mean of the
+/// valid slots' colours within `r` pixels of it (separable, rows then
+/// columns). Invalid slots are neither read nor written. `r` must be at most
+/// [`MAX_COLOUR_SMOOTHING`].
+fn smooth_colours(
+    colours: &mut [[u8; 3]],
+    valid: &[bool],
+    w: usize,
+    roi: Roi,
+    r: usize,
+    sums: &mut Vec<[f32; 4]>,
+) {
+    // Binomial weights C(2r, j), j = 0..=2r (exact in f32 for r <= 8).
+    let mut kernel = [1.0f32; 2 * MAX_COLOUR_SMOOTHING as usize + 1];
+    for j in 1..=2 * r {
+        kernel[j] = kernel[j - 1] * (2 * r + 1 - j) as f32 / j as f32;
+    }
+    let rw = roi.u1 - roi.u0;
+    sums.clear();
+    sums.resize(rw * (roi.v1 - roi.v0), [0.0; 4]);
+    // Rows: scatter each valid pixel into its row neighbours.
+    for v in roi.v0..roi.v1 {
+        let out = &mut sums[(v - roi.v0) * rw..(v - roi.v0 + 1) * rw];
+        for u in roi.u0..roi.u1 {
+            let i = v * w + u;
+            if !valid[i] {
+                continue;
+            }
+            let c = colours[i].map(f32::from);
+            let lo = u.saturating_sub(r).max(roi.u0);
+            let hi = (u + r + 1).min(roi.u1);
+            for t in lo..hi {
+                let k = kernel[t + r - u];
+                let s = &mut out[t - roi.u0];
+                s[0] += k * c[0];
+                s[1] += k * c[1];
+                s[2] += k * c[2];
+                s[3] += k;
+            }
+        }
+    }
+    // Columns: gather the row sums; the pixel itself has weight > 0, so the
+    // total weight of a valid slot is positive.
+    for v in roi.v0..roi.v1 {
+        let lo = v.saturating_sub(r).max(roi.v0);
+        let hi = (v + r + 1).min(roi.v1);
+        for u in roi.u0..roi.u1 {
+            let i = v * w + u;
+            if !valid[i] {
+                continue;
+            }
+            let mut acc = [0.0f32; 4];
+            for t in lo..hi {
+                let k = kernel[t + r - v];
+                let s = sums[(t - roi.v0) * rw + (u - roi.u0)];
+                for (a, b) in acc.iter_mut().zip(s) {
+                    *a += k * b;
+                }
+            }
+            colours[i] = [0, 1, 2].map(|ch| (acc[ch] / acc[3]).round().clamp(0.0, 255.0) as u8);
+        }
+    }
 }
 
 /// A pixel rectangle `[u0, u1) x [v0, v1)`.
@@ -925,6 +1034,16 @@ impl OrganisedCloud {
         if valid_count == 0 {
             return Err(SurfelError::NoPointsLeft { stage: "erosion" });
         }
+        if config.colour_smoothing > 0 {
+            smooth_colours(
+                &mut self.colours,
+                &self.valid,
+                wu,
+                roi,
+                config.colour_smoothing as usize,
+                &mut scratch.smooth,
+            );
+        }
         self.valid_count = valid_count;
         Ok(())
     }
@@ -969,7 +1088,8 @@ impl OrganisedCloud {
         &self.normals
     }
 
-    /// RGB colour of each point.
+    /// RGB colour of each point, 0–255 per channel, smoothed as described
+    /// under "Colours" in the type docs (zero where invalid).
     pub fn colours(&self) -> &[[u8; 3]] {
         &self.colours
     }

@@ -526,3 +526,138 @@ fn image_box_becomes_a_3d_box_that_keeps_the_object_and_drops_the_wall() {
         Err(SurfelError::NoValidDepth { .. })
     ));
 }
+
+/// Binomial coefficient C(n, k) as f64.
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |c, j| c * (n - j) as f64 / (j + 1) as f64)
+}
+
+#[test]
+fn colour_smoothing_is_the_masked_binomial_mean_of_valid_neighbours() {
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+    let k = amb_hw::Intrinsics {
+        width: 64,
+        height: 48,
+        fx: 60.0,
+        fy: 60.0,
+        cx: 31.5,
+        cy: 23.5,
+    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let sphere = sphere_depth(k, Vec3::new(0.05, -0.03, 0.9), 0.2);
+    let holes: Vec<bool> = (0..k.pixel_count())
+        .map(|_| rng.random_bool(0.05))
+        .collect();
+    let mut frame = frame_from(k, |u, v| {
+        let i = (v * k.width + u) as usize;
+        let s = sphere(u, v);
+        if holes[i] {
+            0.0
+        } else if s > 0.0 {
+            s
+        } else {
+            1.5
+        }
+    });
+    frame.colour = RgbImage::from_fn(k.width, k.height, |_, _| {
+        amb_hw::image::Rgb([rng.random(), rng.random(), rng.random()])
+    });
+    let raw = frame.colour.as_raw();
+    for r in 0..=3usize {
+        let config = CloudConfig {
+            erosion_radius: 1,
+            colour_smoothing: r as u32,
+            ..CloudConfig::default()
+        };
+        let cloud = OrganisedCloud::from_frame(&frame, &config, None).unwrap();
+        let valid = cloud.valid();
+        let (w, h) = (k.width as i64, k.height as i64);
+        let mut checked = 0;
+        for i in cloud.valid_indices() {
+            let (u, v) = ((i as i64) % w, (i as i64) / w);
+            let mut acc = [0.0f64; 4];
+            for dv in -(r as i64)..=r as i64 {
+                for du in -(r as i64)..=r as i64 {
+                    let (x, y) = (u + du, v + dv);
+                    if x < 0 || y < 0 || x >= w || y >= h || !valid[(y * w + x) as usize] {
+                        continue;
+                    }
+                    let j = (y * w + x) as usize;
+                    let kw = binomial(2 * r, (du + r as i64) as usize)
+                        * binomial(2 * r, (dv + r as i64) as usize);
+                    for ch in 0..3 {
+                        acc[ch] += kw * f64::from(raw[3 * j + ch]);
+                    }
+                    acc[3] += kw;
+                }
+            }
+            for ch in 0..3 {
+                let want = acc[ch] / acc[3];
+                let got = f64::from(cloud.colours()[i][ch]);
+                assert!(
+                    (got - want).abs() <= 0.5 + 1e-3,
+                    "r {r} pixel ({u}, {v}) channel {ch}: {got} vs {want}"
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked > 1000, "r {r}: only {checked} points checked");
+        if r == 0 {
+            for i in cloud.valid_indices() {
+                assert_eq!(
+                    cloud.colours()[i],
+                    [raw[3 * i], raw[3 * i + 1], raw[3 * i + 2]]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn smoothed_colours_never_take_the_background_in() {
+    // A black sphere before a white wall, cropped to the sphere with no
+    // erosion and no depth-jump rule: every kept point borders white
+    // pixels, which must not leak in.
+    let k = small_camera();
+    let c = Vec3::new(0.0, 0.0, 0.8);
+    let sphere = sphere_depth(k, c, 0.15);
+    let mut frame = frame_from(k, |u, v| {
+        let s = sphere(u, v);
+        if s > 0.0 { s } else { 1.2 }
+    });
+    frame.colour = RgbImage::from_fn(k.width, k.height, |u, v| {
+        let black = sphere(u, v) > 0.0;
+        amb_hw::image::Rgb(if black { [0, 0, 0] } else { [255, 255, 255] })
+    });
+    let crop = OrientedBox::new(Affine3A::from_translation(c), Vec3::splat(0.16)).unwrap();
+    let config = CloudConfig {
+        erosion_radius: 0,
+        depth_jump: f32::INFINITY,
+        colour_smoothing: 3,
+        ..CloudConfig::default()
+    };
+    let cloud = OrganisedCloud::from_frame(&frame, &config, Some(&crop)).unwrap();
+    assert!(cloud.valid_count() > 100, "{} points", cloud.valid_count());
+    for i in cloud.valid_indices() {
+        assert_eq!(cloud.colours()[i], [0, 0, 0], "pixel {:?}", cloud.pixel(i));
+    }
+    // The same frame without the crop keeps the wall, whose white does
+    // reach the sphere's rim: the crop, not luck, kept it out above.
+    let open = OrganisedCloud::from_frame(&frame, &config, None).unwrap();
+    assert!(open.valid_indices().any(|i| {
+        open.points()[i].z < 0.8 && open.colours()[i][0] > 0 && open.colours()[i][0] < 255
+    }));
+    // Too wide a kernel is a typed error.
+    let wide = CloudConfig {
+        colour_smoothing: 9,
+        ..CloudConfig::default()
+    };
+    assert!(matches!(
+        OrganisedCloud::from_frame(&frame, &wide, None),
+        Err(SurfelError::InvalidConfig {
+            parameter: "colour_smoothing",
+            ..
+        })
+    ));
+}
