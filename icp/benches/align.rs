@@ -138,11 +138,30 @@ fn benches(c: &mut Criterion) {
                 .expect("cloud")
         })
     });
+    // The default smooths the colours (`colour_smoothing` 1); its cost:
+    let unsmoothed = CloudConfig {
+        colour_smoothing: 0,
+        ..CloudConfig::default()
+    };
+    g.bench_function("full_frame_unsmoothed", |b| {
+        b.iter(|| {
+            cloud
+                .update(black_box(&s.frame_b), &unsmoothed, None)
+                .expect("cloud")
+        })
+    });
     let mut cloud = s.cropped.clone();
     g.bench_function("cropped_0.3m_box", |b| {
         b.iter(|| {
             cloud
                 .update(black_box(&s.frame_b), &config, Some(&s.crop))
+                .expect("cloud")
+        })
+    });
+    g.bench_function("cropped_0.3m_box_unsmoothed", |b| {
+        b.iter(|| {
+            cloud
+                .update(black_box(&s.frame_b), &unsmoothed, Some(&s.crop))
                 .expect("cloud")
         })
     });

@@ -400,9 +400,12 @@ struct Scratch {
     xf: Vec<f32>,
     /// Per column of a row: needs the general rule.
     flags: Vec<bool>,
-    /// Colour smoothing: weighted sums (r, g, b, weight) of the
-    /// horizontal pass, over the region.
-    smooth: Vec<[f32; 4]>,
+    /// Colour smoothing: one row of colours premultiplied by validity, as
+    /// planes (r, g, b, validity), padded by the radius on each side.
+    smooth_row: Vec<f32>,
+    /// Colour smoothing: planes of horizontal sums for a ring of `2r + 1`
+    /// rows, then those of the vertical sums.
+    smooth_ring: Vec<f32>,
 }
 
 /// Default of [`CloudConfig::colour_smoothing`], pixels.
@@ -413,65 +416,126 @@ const MAX_COLOUR_SMOOTHING: u32 = 8;
 
 /// The masked binomial smoothing of [`CloudConfig::colour_smoothing`], in
 /// place: each valid slot of `roi` becomes the kernel-weighted mean of the
-/// valid slots' colours within `r` pixels of it (separable, rows then
-/// columns). Invalid slots are neither read nor written. `r` must be at most
-/// [`MAX_COLOUR_SMOOTHING`].
+/// valid slots' colours within `r` pixels of it. Separable: each row's
+/// horizontal sums of `(r, g, b, 1)` premultiplied by validity go into a
+/// ring of `2r + 1` rows, and row `v` is written once rows up to `v + r`
+/// are summed (so it is never read again). Invalid slots are neither read
+/// nor written. `r` must be at most [`MAX_COLOUR_SMOOTHING`].
 fn smooth_colours(
     colours: &mut [[u8; 3]],
     valid: &[bool],
     w: usize,
     roi: Roi,
     r: usize,
-    sums: &mut Vec<[f32; 4]>,
+    row: &mut Vec<f32>,
+    ring: &mut Vec<f32>,
 ) {
+    // One copy per radius, so that the taps are unrolled.
+    let smooth = match r {
+        0 => return,
+        1 => smooth_taps::<3>,
+        2 => smooth_taps::<5>,
+        3 => smooth_taps::<7>,
+        4 => smooth_taps::<9>,
+        5 => smooth_taps::<11>,
+        6 => smooth_taps::<13>,
+        7 => smooth_taps::<15>,
+        _ => smooth_taps::<17>,
+    };
+    smooth(colours, valid, w, roi, row, ring);
+}
+
+/// [`smooth_colours`] with `T = 2r + 1` taps. The planes (red, green,
+/// blue, validity) are kept apart so that every loop over a row is a
+/// plain multiply-add over contiguous `f32`s, which the compiler
+/// vectorises.
+fn smooth_taps<const T: usize>(
+    colours: &mut [[u8; 3]],
+    valid: &[bool],
+    w: usize,
+    roi: Roi,
+    row: &mut Vec<f32>,
+    ring: &mut Vec<f32>,
+) {
+    let r = T / 2;
     // Binomial weights C(2r, j), j = 0..=2r (exact in f32 for r <= 8).
-    let mut kernel = [1.0f32; 2 * MAX_COLOUR_SMOOTHING as usize + 1];
-    for j in 1..=2 * r {
-        kernel[j] = kernel[j - 1] * (2 * r + 1 - j) as f32 / j as f32;
+    let mut kernel = [1.0f32; T];
+    for j in 1..T {
+        kernel[j] = kernel[j - 1] * (T - j) as f32 / j as f32;
     }
     let rw = roi.u1 - roi.u0;
-    sums.clear();
-    sums.resize(rw * (roi.v1 - roi.v0), [0.0; 4]);
-    // Rows: scatter each valid pixel into its row neighbours.
-    for v in roi.v0..roi.v1 {
-        let out = &mut sums[(v - roi.v0) * rw..(v - roi.v0 + 1) * rw];
-        for u in roi.u0..roi.u1 {
-            let i = v * w + u;
-            if !valid[i] {
-                continue;
-            }
-            let c = colours[i].map(f32::from);
-            let lo = u.saturating_sub(r).max(roi.u0);
-            let hi = (u + r + 1).min(roi.u1);
-            for t in lo..hi {
-                let k = kernel[t + r - u];
-                let s = &mut out[t - roi.u0];
-                s[0] += k * c[0];
-                s[1] += k * c[1];
-                s[2] += k * c[2];
-                s[3] += k;
-            }
+    // `row`: 4 planes of one padded row (r zeros each side); `ring`: 4
+    // planes of horizontal sums for each of T rows, then 4 planes of the
+    // vertical sums of the output row.
+    let pw = rw + 2 * r;
+    row.clear();
+    row.resize(4 * pw, 0.0);
+    ring.clear();
+    ring.resize((T + 1) * 4 * rw, 0.0);
+    // Horizontal sums of padded row `t` (image row `t - r`, zero outside
+    // the region) into its ring slot.
+    let sum_row = |t: usize, colours: &[[u8; 3]], row: &mut [f32], ring: &mut [f32]| {
+        let slot = &mut ring[(t % T) * 4 * rw..(t % T + 1) * 4 * rw];
+        if t < roi.v0 + r || t >= roi.v1 + r {
+            slot.fill(0.0);
+            return;
         }
-    }
-    // Columns: gather the row sums; the pixel itself has weight > 0, so the
-    // total weight of a valid slot is positive.
-    for v in roi.v0..roi.v1 {
-        let lo = v.saturating_sub(r).max(roi.v0);
-        let hi = (v + r + 1).min(roi.v1);
-        for u in roi.u0..roi.u1 {
-            let i = v * w + u;
-            if !valid[i] {
-                continue;
-            }
-            let mut acc = [0.0f32; 4];
-            for t in lo..hi {
-                let k = kernel[t + r - v];
-                let s = sums[(t - roi.v0) * rw + (u - roi.u0)];
-                for (a, b) in acc.iter_mut().zip(s) {
-                    *a += k * b;
+        let a = (t - r) * w + roi.u0;
+        let (red, rest) = row.split_at_mut(pw);
+        let (green, rest) = rest.split_at_mut(pw);
+        let (blue, mask) = rest.split_at_mut(pw);
+        for (j, (c, &ok)) in colours[a..a + rw].iter().zip(&valid[a..a + rw]).enumerate() {
+            let m = f32::from(u8::from(ok));
+            red[r + j] = m * f32::from(c[0]);
+            green[r + j] = m * f32::from(c[1]);
+            blue[r + j] = m * f32::from(c[2]);
+            mask[r + j] = m;
+        }
+        for (input, out) in row.chunks_exact(pw).zip(slot.chunks_exact_mut(rw)) {
+            out.fill(0.0);
+            for (d, k) in kernel.iter().enumerate() {
+                for (o, x) in out.iter_mut().zip(&input[d..d + rw]) {
+                    *o += k * x;
                 }
             }
-            colours[i] = [0, 1, 2].map(|ch| (acc[ch] / acc[3]).round().clamp(0.0, 255.0) as u8);
+        }
+    };
+    // Row `v` needs padded rows `v..=v + 2r`.
+    for t in roi.v0..roi.v0 + 2 * r {
+        sum_row(t, colours, row, ring);
+    }
+    for v in roi.v0..roi.v1 {
+        sum_row(v + 2 * r, colours, row, ring);
+        let (rows, sums) = ring.split_at_mut(T * 4 * rw);
+        sums.fill(0.0);
+        for (d, k) in kernel.iter().enumerate() {
+            let slot = ((v + d) % T) * 4 * rw;
+            for (o, x) in sums.iter_mut().zip(&rows[slot..slot + 4 * rw]) {
+                *o += k * x;
+            }
+        }
+        let (red, rest) = sums.split_at_mut(rw);
+        let (green, rest) = rest.split_at_mut(rw);
+        let (blue, weight) = rest.split_at_mut(rw);
+        let a = v * w + roi.u0;
+        // Branch-free: 1 / weight at valid slots (where the slot itself
+        // weighs > 0), 0 elsewhere, so invalid slots get the zero colour
+        // they must hold.
+        for (q, &ok) in weight.iter_mut().zip(&valid[a..a + rw]) {
+            *q = f32::from(u8::from(ok)) / q.max(1.0);
+        }
+        // The means are in [0, 255], so adding 0.5 and truncating rounds
+        // them (`f32::round` is a libm call without SSE4.1).
+        for ((c, q), ((x, y), z)) in colours[a..a + rw]
+            .iter_mut()
+            .zip(weight.iter())
+            .zip(red.iter().zip(green.iter()).zip(blue.iter()))
+        {
+            *c = [
+                (x * q + 0.5) as u8,
+                (y * q + 0.5) as u8,
+                (z * q + 0.5) as u8,
+            ];
         }
     }
 }
@@ -1041,7 +1105,8 @@ impl OrganisedCloud {
                 wu,
                 roi,
                 config.colour_smoothing as usize,
-                &mut scratch.smooth,
+                &mut scratch.smooth_row,
+                &mut scratch.smooth_ring,
             );
         }
         self.valid_count = valid_count;
