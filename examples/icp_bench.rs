@@ -85,6 +85,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "photometric-weight",
                 "weight of ICP's photometric term, 0 = depth only (default: IcpConfig's)",
             ),
+            (
+                "colour-smoothing",
+                "radius of the clouds' colour smoothing, px, for every cloud (default: CloudConfig's)",
+            ),
         ],
         &[
             (
@@ -119,9 +123,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     icp_config.insignificant_step = args.get("insignificant-step", icp_config.insignificant_step);
     icp_config.photometric_weight = args.get("photometric-weight", icp_config.photometric_weight);
-    let cloud_config = CloudConfig::default();
+    let mut cloud_config = CloudConfig::default();
+    cloud_config.colour_smoothing = args.get("colour-smoothing", cloud_config.colour_smoothing);
 
-    let scan_config = ScanConfig::default();
+    let mut scan_config = ScanConfig::default();
+    scan_config.cloud.colour_smoothing = cloud_config.colour_smoothing;
+    scan_config.fusion_cloud.colour_smoothing = cloud_config.colour_smoothing;
     // With --built, the model holds some of the forearm and wrist too, so
     // they are drawn.
     let rig_sim = Sim::default_rig()?;
@@ -306,6 +313,7 @@ fn pair(
         "cloud_ms_median": median(&cloud_ms),
         "track_ms_median": median(&track_ms),
         "rot_err_deg": rotation_error_deg(&gt, &motion(result.camera_from_model)),
+        "rot_err_vec_deg": rotation_error_vec_deg(&gt, &motion(result.camera_from_model)).to_array(),
         "rot_bound_deg": rotation_bound_deg(&result).length(),
         "trans_err_mm": translation_error_mm(&gt, &motion(result.camera_from_model), centre),
         "pose_a_rot_deg": rotation_error_deg(&Affine3A::IDENTITY, &pose_a.camera_from_model),
@@ -545,6 +553,13 @@ fn rotation_std_deg(v: &[DAffine3]) -> DVec3 {
 /// Angle of `truth⁻¹ · estimate`, degrees.
 fn rotation_error_deg(truth: &Affine3A, estimate: &Affine3A) -> f64 {
     rotation_angle_deg(&(affine_f64(truth).inverse() * affine_f64(estimate)))
+}
+
+/// Rotation vector (axis × angle, camera axes) of `truth⁻¹ · estimate`,
+/// degrees: the signed error, whose mean over noise seeds is the bias.
+fn rotation_error_vec_deg(truth: &Affine3A, estimate: &Affine3A) -> DVec3 {
+    let err = affine_f64(truth).inverse() * affine_f64(estimate);
+    glam::DQuat::from_mat3(&err.matrix3).to_scaled_axis() * 180.0 / std::f64::consts::PI
 }
 
 /// How far `truth⁻¹ · estimate` moves the point `at` (metres), millimetres.

@@ -138,15 +138,15 @@ fn benches(c: &mut Criterion) {
                 .expect("cloud")
         })
     });
-    // The default smooths the colours (`colour_smoothing` 1); its cost:
-    let unsmoothed = CloudConfig {
-        colour_smoothing: 0,
+    // The cost of smoothing the colours (off by default):
+    let smoothed = CloudConfig {
+        colour_smoothing: 1,
         ..CloudConfig::default()
     };
-    g.bench_function("full_frame_unsmoothed", |b| {
+    g.bench_function("full_frame_colour_smoothing_1", |b| {
         b.iter(|| {
             cloud
-                .update(black_box(&s.frame_b), &unsmoothed, None)
+                .update(black_box(&s.frame_b), &smoothed, None)
                 .expect("cloud")
         })
     });
@@ -158,10 +158,10 @@ fn benches(c: &mut Criterion) {
                 .expect("cloud")
         })
     });
-    g.bench_function("cropped_0.3m_box_unsmoothed", |b| {
+    g.bench_function("cropped_0.3m_box_colour_smoothing_1", |b| {
         b.iter(|| {
             cloud
-                .update(black_box(&s.frame_b), &unsmoothed, Some(&s.crop))
+                .update(black_box(&s.frame_b), &smoothed, Some(&s.crop))
                 .expect("cloud")
         })
     });

@@ -90,7 +90,14 @@
 //! the rotation spread of repeated measurements of a still hand by about a
 //! third (0.035° against 0.050° per axis, mean of three noise seeds), and
 //! tracks a 180° turn without losing a frame, but costs 0.7–2 ms more per
-//! alignment, so it is off by default.
+//! alignment, so it is off by default. It is not free of bias: after a 3°
+//! / 8 mm motion the error against the truth (RMS over ten noise seeds)
+//! is 0.055° at weight 1 against 0.064° with depth alone for a model made
+//! from one frame, and 0.063° against 0.062° for the model built by a 180°
+//! turn; at weight 4, which lowers the still-hand spread further, it grows
+//! to 0.084° and 0.124°, the mean error over the seeds (the bias) growing
+//! with it. Weights above 1 buy precision on a still object at the price
+//! of accuracy after motion.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -278,7 +285,8 @@ pub struct IcpConfig {
     /// converged, together with interpolated point-to-plane pairs (see the
     /// module docs). Default 0 (off): on the simulated hand, 1 lowers the
     /// spread of repeated measurements by about a third and costs 0.7–2 ms
-    /// more per alignment (docs/BENCHMARKS.md).
+    /// more per alignment (docs/BENCHMARKS.md); above 1 the spread falls
+    /// further but the error after a motion grows (module docs).
     pub photometric_weight: f32,
 }
 

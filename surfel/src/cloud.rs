@@ -22,6 +22,7 @@ use crate::SurfelError;
 /// assert_eq!(c.erosion_radius, 2);
 /// assert_eq!(c.depth_jump, 0.02);
 /// assert_eq!(c.radius_cos_floor, 0.25);
+/// assert_eq!(c.colour_smoothing, 0);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CloudConfig {
@@ -45,8 +46,9 @@ pub struct CloudConfig {
     /// `C(2r, r + k) / 4^r` along each axis (a Gaussian of σ = √(r/2) px):
     /// only points that survive the erosion take part, so the background
     /// never bleeds into an object's colours. See "Colours" in the type
-    /// docs of [`OrganisedCloud`] for why. At most 8. Default 1 (weights
-    /// 1-2-1).
+    /// docs of [`OrganisedCloud`] for when it helps. At most 8. Default 0:
+    /// radius 1 (weights 1-2-1) trades the bias of colour-aided ICP under
+    /// motion for a lower spread on a still object.
     pub colour_smoothing: u32,
 }
 
@@ -344,21 +346,24 @@ pub fn surfel_radius(
 ///
 /// # Colours
 ///
-/// A valid slot's colour is the camera's RGB at that pixel, smoothed over
-/// the valid slots within [`CloudConfig::colour_smoothing`] pixels (default
-/// 1: weights 1-2-1 along each axis, a Gaussian of σ ≈ 0.7 px). The thesis
-/// keeps raw pixel colours; the smoothing is ours, for the photometric
-/// term of ICP (`amb-icp`), which reads a frame's colours bilinearly at
-/// each surfel's sub-pixel projection and differentiates them. Bilinear
-/// interpolation of an aliased image (texture edges one texel wide, as
-/// cameras without an optical low-pass filter and our simulator produce)
-/// has gradients that jump at pixel borders and residuals dominated by
-/// where an edge falls within a pixel; band-limiting the image first makes
-/// the interpolant close to the true shading. On the simulated hand it cut
-/// the robust spread of the grey residuals from 3.85 to 3.2 grey levels and
-/// the rotation spread of colour-aided tracking by about a fifth (see
-/// `docs/BENCHMARKS.md`). Only valid slots take part, so the background and
-/// the pixels beyond a depth edge never bleed into an object's colours.
+/// A valid slot's colour is the camera's RGB at that pixel, as the thesis
+/// keeps it. Optionally ([`CloudConfig::colour_smoothing`], off by
+/// default) it is smoothed over the valid slots within a few pixels, for
+/// the photometric term of ICP (`amb-icp`), which reads a frame's colours
+/// bilinearly at each surfel's sub-pixel projection and differentiates
+/// them: bilinear interpolation of an aliased image (texture edges one
+/// texel wide, as cameras without an optical low-pass filter and our
+/// simulator produce) has gradients that jump at pixel borders. Only valid
+/// slots take part, so the background and the pixels beyond a depth edge
+/// never bleed into an object's colours.
+///
+/// Measured on the simulated hand (`docs/BENCHMARKS.md`), radius 1 is a
+/// trade: it lowers the spread of repeated measurements of a still hand
+/// (0.032° to 0.028° per axis with photometric weight 4 and a 1 mm Huber
+/// kernel) but raises the bias of colour-aided ICP after a 3° / 8 mm
+/// motion (at weight 1, RMS error over ten noise seeds 0.055° to 0.070°),
+/// so it is off by default. It costs about 2 ms on a full 640x480 frame
+/// and 0.6–0.8 ms on a hand-sized crop.
 #[derive(Clone, Debug)]
 pub struct OrganisedCloud {
     intrinsics: Intrinsics,
@@ -409,7 +414,7 @@ struct Scratch {
 }
 
 /// Default of [`CloudConfig::colour_smoothing`], pixels.
-const SMOOTH_DEFAULT: u32 = 1;
+const SMOOTH_DEFAULT: u32 = 0;
 
 /// Largest accepted [`CloudConfig::colour_smoothing`], pixels.
 const MAX_COLOUR_SMOOTHING: u32 = 8;
