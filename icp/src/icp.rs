@@ -22,9 +22,14 @@
 //!
 //! Beyond the thesis, for speed: while the steps are large the iterations
 //! use every [`IcpConfig::coarse_stride`]-th surfel (coarse-to-fine);
-//! convergence is only declared on the full model. Keep an [`Aligner`] to
+//! convergence is only declared on the full model. In that coarse phase a
+//! pair whose surfel lies well behind its point (more than 1 cm, or three
+//! times the last residual RMS if that is more) is dropped as occluded:
+//! at a quarter of the density the z-buffer has holes, which hidden
+//! surfels facing the camera would fill. Keep an [`Aligner`] to
 //! reuse the buffers between calls. On this machine a 19k-surfel hand model
-//! converges against a 640x480 frame in 1.85 ms (docs/BENCHMARKS.md).
+//! converges against a 640x480 frame in 1.5–1.9 ms, 5 iterations
+//! (docs/BENCHMARKS.md).
 //!
 //! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
 //! centroid and with its rotation block scaled by the points' RMS spread
@@ -464,6 +469,20 @@ const COARSE_MIN_SURFELS: usize = 1000;
 /// Step length, in standard deviations of the coarse estimate, below which
 /// the coarse phase ends.
 const COARSE_SWITCH: f64 = 2.0;
+/// Coarse phase only: a pair whose surfel lies more than
+/// `max(OCCLUDED_BEHIND, OCCLUDED_RMS · rms)` behind its point (camera
+/// depth, metres; `rms` the last iteration's residual RMS) is taken for a
+/// surfel hidden behind the surface the frame sees, and dropped. With a
+/// quarter of the surfels the z-buffer has holes, and occluded surfels that
+/// face the camera (a finger behind a finger) win them: on the fused bench
+/// model the coarse phase then converged 1.25° from the full model's
+/// optimum, and the full phase needed an extra iteration to undo it. The
+/// gate grows with the residuals, so it never bites while the pose is far
+/// off (the convergence basin is the full phase's), and 1 cm is less than
+/// a finger's thickness.
+const OCCLUDED_BEHIND: f32 = 0.01;
+/// See [`OCCLUDED_BEHIND`].
+const OCCLUDED_RMS: f32 = 3.0;
 
 /// The normal equations of one iteration, about the pairs' centroid.
 struct System {
@@ -744,6 +763,7 @@ fn build_system(
     camera_from_model: Affine3A,
     config: &IcpConfig,
     photometric: bool,
+    occlusion_gate: f32,
 ) -> Result<System, IcpError> {
     let photometric =
         photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
@@ -806,7 +826,7 @@ fn build_system(
             }
         }
         let d = p - q;
-        if d.length_squared() > max_d2 || n_s.dot(n_q) < cos_reject {
+        if d.length_squared() > max_d2 || n_s.dot(n_q) < cos_reject || d.z > occlusion_gate {
             continue;
         }
         let r = match config.metric {
@@ -1124,6 +1144,9 @@ fn align_with(
     // (of the coarse estimate) or fails; convergence is only declared on
     // the full model.
     let mut last_sigmas = f64::INFINITY;
+    // The residual RMS of the last iteration, metres (for the coarse
+    // phase's occlusion gate; none before the first).
+    let mut last_rms = f32::INFINITY;
     let mut coarse = (config.coarse_stride > 1
         && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS)
         .then(|| model.every_nth(config.coarse_stride));
@@ -1137,6 +1160,10 @@ fn align_with(
     while iterations < config.max_iterations {
         iterations += 1;
         let current = coarse.as_ref().unwrap_or(model);
+        let occlusion_gate = match coarse {
+            Some(_) => OCCLUDED_BEHIND.max(OCCLUDED_RMS * last_rms),
+            None => f32::INFINITY,
+        };
         let sys = build_system(
             work,
             current,
@@ -1144,7 +1171,9 @@ fn align_with(
             pose,
             config,
             coarse.is_none() && colour,
+            occlusion_gate,
         )?;
+        last_rms = sys.rms;
         // One 6x6 eigendecomposition per iteration.
         let conditioning = sys.conditioning();
         if coarse.is_some()
@@ -1247,7 +1276,7 @@ fn align_with(
     // returned pose.
     let fin = match last {
         Some(sys) => sys,
-        None => build_system(work, model, cloud, pose, config, true)?,
+        None => build_system(work, model, cloud, pose, config, true, f32::INFINITY)?,
     };
     Ok(IcpResult {
         camera_from_model: pose,
