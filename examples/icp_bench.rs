@@ -104,6 +104,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "render exact depth (for diagnosis; figures use the default noise)",
             ),
             (
+                "colour-noise-off",
+                "render colour without noise (for diagnosis, with --noise-off: every noise source off)",
+            ),
+            (
                 "precision",
                 "repeat measurements of a still hand on a grid of positions (Table 4.1)",
             ),
@@ -142,6 +146,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         stage = stage.with_links_from(&rig_sim, &scan_config.joint)?;
     }
     stage.set_wall_distance(HAND_Z + WALL_BEHIND);
+    if args.flag("colour-noise-off") {
+        stage.set_colour_sigma(0.0);
+    }
     let centre = Vec3::new(0.0, 0.0, HAND_Z);
     let camera_from_hand_a = stage.pose_with_centre_at(centre);
     let crop = OrientedBox::new(

@@ -163,6 +163,13 @@ impl HandStage {
         self.wall_distance = distance;
     }
 
+    /// Sets the standard deviation of the colour noise, 8-bit levels per
+    /// channel (default the rig's `noise.colour_sigma`; 0 turns it off,
+    /// for diagnosis: figures keep the default).
+    pub fn set_colour_sigma(&mut self, sigma: f32) {
+        self.sensor.colour_sigma = sigma.max(0.0);
+    }
+
     /// The camera's intrinsics.
     pub fn intrinsics(&self) -> Intrinsics {
         self.intrinsics
