@@ -22,11 +22,14 @@
 //!
 //! Beyond the thesis, for speed: while the steps are large the iterations
 //! use every [`IcpConfig::coarse_stride`]-th surfel (coarse-to-fine);
-//! convergence is only declared on the full model. In that coarse phase a
-//! pair whose surfel lies well behind its point (more than 1 cm, or three
-//! times the last residual RMS if that is more) is dropped as occluded:
-//! at a quarter of the density the z-buffer has holes, which hidden
-//! surfels facing the camera would fill. Keep an [`Aligner`] to
+//! convergence is only declared on the full model. A pair whose surfel
+//! lies well behind its point (more than 1 cm, or three times the last
+//! residual RMS if that is more) is dropped as occluded, in the coarse
+//! phase from its second iteration and in the others once a step has come
+//! within 2 standard deviations: wherever the visible surfels leave a
+//! pixel free (many at the coarse phase's quarter density, some at any
+//! new pose) hidden surfels that face the camera, such as a finger behind
+//! a finger in a fused hand, win the z-buffer. Keep an [`Aligner`] to
 //! reuse the buffers between calls. On this machine a 19k-surfel hand model
 //! converges against a 640x480 frame in 1.5–1.9 ms, 5 iterations
 //! (docs/BENCHMARKS.md).
@@ -469,17 +472,20 @@ const COARSE_MIN_SURFELS: usize = 1000;
 /// Step length, in standard deviations of the coarse estimate, below which
 /// the coarse phase ends.
 const COARSE_SWITCH: f64 = 2.0;
-/// Coarse phase only: a pair whose surfel lies more than
+/// The occlusion gate: a pair whose surfel lies more than
 /// `max(OCCLUDED_BEHIND, OCCLUDED_RMS · rms)` behind its point (camera
 /// depth, metres; `rms` the last iteration's residual RMS) is taken for a
-/// surfel hidden behind the surface the frame sees, and dropped. With a
-/// quarter of the surfels the z-buffer has holes, and occluded surfels that
-/// face the camera (a finger behind a finger) win them: on the fused bench
-/// model the coarse phase then converged 1.25° from the full model's
-/// optimum, and the full phase needed an extra iteration to undo it. The
-/// gate grows with the residuals, so it never bites while the pose is far
-/// off (the convergence basin is the full phase's), and 1 cm is less than
-/// a finger's thickness.
+/// surfel hidden behind the surface the frame sees, and dropped; in the
+/// coarse phase after its first iteration, elsewhere once a step has been
+/// within `COARSE_SWITCH` standard deviations. Where the visible surfels
+/// leave pixels free (with a quarter of the surfels, the z-buffer has many
+/// holes), occluded surfels that face the camera (a finger behind a
+/// finger) win them: on the fused bench model the coarse phase converged
+/// 1.25° from the full model's optimum without it, and the full phase
+/// needed 3 more iterations to undo it. The gate grows with the residuals
+/// and waits for a close pose, so it does not bite while the pose is far
+/// off (the convergence basin is unchanged), and 1 cm is less than a
+/// finger's thickness.
 const OCCLUDED_BEHIND: f32 = 0.01;
 /// See [`OCCLUDED_BEHIND`].
 const OCCLUDED_RMS: f32 = 3.0;
@@ -1147,6 +1153,8 @@ fn align_with(
     // The residual RMS of the last iteration, metres (for the coarse
     // phase's occlusion gate; none before the first).
     let mut last_rms = f32::INFINITY;
+    // Whether a step has come within `COARSE_SWITCH` standard deviations.
+    let mut close = false;
     let mut coarse = (config.coarse_stride > 1
         && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS)
         .then(|| model.every_nth(config.coarse_stride));
@@ -1160,9 +1168,14 @@ fn align_with(
     while iterations < config.max_iterations {
         iterations += 1;
         let current = coarse.as_ref().unwrap_or(model);
-        let occlusion_gate = match coarse {
-            Some(_) => OCCLUDED_BEHIND.max(OCCLUDED_RMS * last_rms),
-            None => f32::INFINITY,
+        // The occlusion gate: always in the coarse phase, and in the
+        // others once a step has been within `COARSE_SWITCH` standard
+        // deviations (before that, pairs far behind may be misaligned
+        // rather than hidden).
+        let occlusion_gate = if coarse.is_some() || close {
+            OCCLUDED_BEHIND.max(OCCLUDED_RMS * last_rms)
+        } else {
+            f32::INFINITY
         };
         let sys = build_system(
             work,
@@ -1229,6 +1242,7 @@ fn align_with(
         // iterates overshoot (the pairs and the lighting move with the
         // pose, and can hold them in a two-cycle): halve the steps from
         // then on.
+        close |= sigmas <= COARSE_SWITCH;
         let in_refinement = colour && coarse.is_none();
         if in_refinement && sigmas > last_sigmas {
             damping = (damping * 0.5).max(MIN_DAMPING);

@@ -315,3 +315,62 @@ fn point_to_point_recovers_a_known_motion() {
     let (rot2, t2) = report("point-to-plane, same data", &r2, truth);
     assert!(rot2 < rot && t2 < t);
 }
+
+#[test]
+fn hidden_surfels_behind_the_surface_are_dropped() {
+    // A model that also holds surfels the frame cannot see: a smaller
+    // sphere 2 cm inside each sphere, facing the camera (as a finger
+    // behind a finger is, in a fused hand). Wherever the visible surfels
+    // leave a pixel free (at a new pose, and many more at the coarse
+    // phase's quarter density) they win the z-buffer and would match
+    // points 2 cm in front of them: with the occlusion gate in the coarse
+    // phase only, this run ended 0.02° off with a 0.39 mm RMS after 10
+    // iterations.
+    let shapes = spheres_and_plane();
+    let visible = model_of(&shapes);
+    let mut with_hidden = visible.clone();
+    let mut hidden = 0;
+    for s in &shapes {
+        if let Shape::Sphere { c, r } = *s {
+            let inner = model_of(&[Shape::Sphere { c, r: r - 0.02 }]);
+            for i in 0..inner.len() {
+                with_hidden
+                    .try_push(inner.get(i).expect("surfel"))
+                    .expect("push");
+                hidden += 1;
+            }
+        }
+    }
+    assert!(hidden > 3_000, "{hidden} hidden surfels");
+    assert!(with_hidden.len() / IcpConfig::default().coarse_stride >= 1000);
+    let truth = motion(
+        Vec3::new(1.0, 2.0, -1.5),
+        3.0,
+        Vec3::new(0.005, -0.004, 0.005),
+        CENTRE,
+    );
+    let target = cloud(&render(camera(), &shapes, truth));
+    let config = IcpConfig::default();
+    let plain = align(&visible, &target, Affine3A::IDENTITY, &config).expect("align");
+    let r = align(&with_hidden, &target, Affine3A::IDENTITY, &config).expect("align");
+    let (rot, t) = report("hidden surfels", &r, truth);
+    report("visible surfels only", &plain, truth);
+    assert_eq!(r.status, Status::Converged);
+    assert!(rot < 0.01, "rotation error {rot} deg");
+    assert!(t < 1e-4, "translation error {t} m");
+    // Every hidden pair dropped at the end: the same pairs as without
+    // them (the iterations before the gate closes do see them: 9 here
+    // against 4).
+    assert!(
+        r.inliers.abs_diff(plain.inliers) * 1000 <= plain.inliers,
+        "{} pairs with hidden surfels, {} without",
+        r.inliers,
+        plain.inliers
+    );
+    assert!(
+        r.iterations <= plain.iterations + 6,
+        "{} iterations with hidden surfels, {} without",
+        r.iterations,
+        plain.iterations
+    );
+}

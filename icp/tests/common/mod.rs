@@ -194,8 +194,10 @@ pub fn report(name: &str, r: &IcpResult, truth: Affine3A) -> (f32, f32) {
 }
 
 /// Replaces about `fraction` of the valid pixels, in 6x6-pixel blocks, by
-/// points 1.0–1.8 cm in front of the surface (gross outliers that survive
-/// the cloud's depth-jump test); seeded xorshift, deterministic.
+/// points 1.0–1.8 cm behind the surface (gross outliers that survive the
+/// cloud's depth-jump test; behind, because points in front of a surfel by
+/// as much are dropped as occluding by ICP's occlusion gate once it is
+/// close); seeded xorshift, deterministic.
 pub fn inject_outliers(frame: &mut RgbdFrame, fraction: f32, seed: u64) -> usize {
     let (w, h) = (frame.depth.width() as usize, frame.depth.height() as usize);
     let mut state = seed.max(1);
@@ -220,7 +222,7 @@ pub fn inject_outliers(frame: &mut RgbdFrame, fraction: f32, seed: u64) -> usize
             for u in u0..u0 + 6 {
                 let i = v * w + u;
                 if !hit[i] && data[i] > 0.0 {
-                    data[i] -= offset;
+                    data[i] += offset;
                     hit[i] = true;
                     changed += 1;
                 }
