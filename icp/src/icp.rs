@@ -96,15 +96,15 @@
 //!
 //! On the simulated hand (docs/BENCHMARKS.md) the refinement phase lowers
 //! the rotation spread of repeated measurements of a still hand by about a
-//! third (0.035° against 0.050° per axis, mean of three noise seeds), and
+//! third (0.033° against 0.049° per axis, mean of three noise seeds), and
 //! tracks a 180° turn without losing a frame, but costs 0.7–2 ms more per
 //! alignment, so it is off by default. It is not free of bias: after a 3°
 //! / 8 mm motion the error against the truth (RMS over ten noise seeds)
 //! is 0.055° at weight 1 against 0.064° with depth alone for a model made
-//! from one frame, and 0.063° against 0.062° for the model built by a 180°
-//! turn; at weight 4, which lowers the still-hand spread further, it grows
-//! to 0.084° and 0.124°, the mean error over the seeds (the bias) growing
-//! with it. Weights above 1 buy precision on a still object at the price
+//! from one frame, and 0.051° against 0.060° for the model built by a 180°
+//! turn; at weight 4, which lowers the still-hand spread further, it grew
+//! to 0.084° and 0.124° (measured before the occlusion gate ran in every
+//! phase), the mean error over the seeds (the bias) growing with it. Weights above 1 buy precision on a still object at the price
 //! of accuracy after motion.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
