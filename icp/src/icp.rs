@@ -31,7 +31,7 @@
 //! new pose) hidden surfels that face the camera, such as a finger behind
 //! a finger in a fused hand, win the z-buffer. Keep an [`Aligner`] to
 //! reuse the buffers between calls. On this machine a 19k-surfel hand model
-//! converges against a 640x480 frame in 1.5–1.9 ms, 5 iterations
+//! converges against a 640x480 frame in 1.3–1.4 ms, 5 iterations
 //! (docs/BENCHMARKS.md).
 //!
 //! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
@@ -104,8 +104,9 @@
 //! from one frame, and 0.051° against 0.060° for the model built by a 180°
 //! turn; at weight 4, which lowers the still-hand spread further, it grew
 //! to 0.084° and 0.124° (measured before the occlusion gate ran in every
-//! phase), the mean error over the seeds (the bias) growing with it. Weights above 1 buy precision on a still object at the price
-//! of accuracy after motion.
+//! phase), the mean error over the seeds (the bias) growing with it.
+//! Weights above 1 buy precision on a still object at the price of
+//! accuracy after motion.
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -1150,8 +1151,8 @@ fn align_with(
     // (of the coarse estimate) or fails; convergence is only declared on
     // the full model.
     let mut last_sigmas = f64::INFINITY;
-    // The residual RMS of the last iteration, metres (for the coarse
-    // phase's occlusion gate; none before the first).
+    // The residual RMS of the last iteration, metres (for the occlusion
+    // gate; none before the first).
     let mut last_rms = f32::INFINITY;
     // Whether a step has come within `COARSE_SWITCH` standard deviations.
     let mut close = false;

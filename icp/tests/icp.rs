@@ -17,16 +17,21 @@ fn model_of(shapes: &[Shape]) -> SurfelModel {
     SurfelModel::from_cloud(&cloud(&f0), Affine3A::IDENTITY).expect("model")
 }
 
-#[test]
-fn point_to_plane_recovers_small_motion_exactly() {
-    let shapes = spheres_and_plane();
-    let model = model_of(&shapes);
-    let truth = motion(
+/// The 3° / 5–6 mm motion of the exact-recovery tests.
+fn small_motion() -> Affine3A {
+    motion(
         Vec3::new(1.0, 2.0, -1.5),
         3.0,
         Vec3::new(0.005, -0.004, 0.005),
         CENTRE,
-    );
+    )
+}
+
+#[test]
+fn point_to_plane_recovers_small_motion_exactly() {
+    let shapes = spheres_and_plane();
+    let model = model_of(&shapes);
+    let truth = small_motion();
     let target = cloud(&render(camera(), &shapes, truth));
     let r = align(&model, &target, Affine3A::IDENTITY, &IcpConfig::default()).expect("align");
     let (rot, t) = report("exact", &r, truth);
@@ -343,12 +348,7 @@ fn hidden_surfels_behind_the_surface_are_dropped() {
     }
     assert!(hidden > 3_000, "{hidden} hidden surfels");
     assert!(with_hidden.len() / IcpConfig::default().coarse_stride >= 1000);
-    let truth = motion(
-        Vec3::new(1.0, 2.0, -1.5),
-        3.0,
-        Vec3::new(0.005, -0.004, 0.005),
-        CENTRE,
-    );
+    let truth = small_motion();
     let target = cloud(&render(camera(), &shapes, truth));
     let config = IcpConfig::default();
     let plain = align(&visible, &target, Affine3A::IDENTITY, &config).expect("align");
@@ -359,8 +359,9 @@ fn hidden_surfels_behind_the_surface_are_dropped() {
     assert!(rot < 0.01, "rotation error {rot} deg");
     assert!(t < 1e-4, "translation error {t} m");
     // Every hidden pair dropped at the end: the same pairs as without
-    // them (the iterations before the gate closes do see them: 9 here
-    // against 4).
+    // them. The iterations before the gate closes do see them (9 here
+    // against 4); the bound leaves a little room and still catches a run
+    // that cycles on them to the 30-iteration cap.
     assert!(
         r.inliers.abs_diff(plain.inliers) * 1000 <= plain.inliers,
         "{} pairs with hidden surfels, {} without",

@@ -425,7 +425,8 @@ const MAX_COLOUR_SMOOTHING: u32 = 8;
 /// horizontal sums of `(r, g, b, 1)` premultiplied by validity go into a
 /// ring of `2r + 1` rows, and row `v` is written once rows up to `v + r`
 /// are summed (so it is never read again). Invalid slots are neither read
-/// nor written. `r` must be at most [`MAX_COLOUR_SMOOTHING`].
+/// nor written. `r` must be at most [`MAX_COLOUR_SMOOTHING`]; 0 leaves
+/// the colours as they are.
 fn smooth_colours(
     colours: &mut [[u8; 3]],
     valid: &[bool],
@@ -1103,17 +1104,15 @@ impl OrganisedCloud {
         if valid_count == 0 {
             return Err(SurfelError::NoPointsLeft { stage: "erosion" });
         }
-        if config.colour_smoothing > 0 {
-            smooth_colours(
-                &mut self.colours,
-                &self.valid,
-                wu,
-                roi,
-                config.colour_smoothing as usize,
-                &mut scratch.smooth_row,
-                &mut scratch.smooth_ring,
-            );
-        }
+        smooth_colours(
+            &mut self.colours,
+            &self.valid,
+            wu,
+            roi,
+            config.colour_smoothing as usize,
+            &mut scratch.smooth_row,
+            &mut scratch.smooth_ring,
+        );
         self.valid_count = valid_count;
         Ok(())
     }
