@@ -26,6 +26,20 @@ pub struct TriMesh {
 /// on a finger, well under the depth noise.
 const ROUND_SEGMENTS: u32 = 16;
 
+/// Crease angle of [`TriMesh::corner_normals`], degrees: neighbouring
+/// triangles closer than this are shaded as one smooth surface. Round
+/// primitives' facets are 22.5° apart (16 segments), so at most
+/// about 32° across a quad's diagonal; a box's faces meet at 90°.
+pub const SMOOTH_CREASE_DEG: f32 = 40.0;
+
+/// Reusable buffers of [`TriMesh::corner_normals`].
+#[derive(Clone, Debug, Default)]
+pub struct CornerScratch {
+    face: Vec<Vec3>,
+    start: Vec<u32>,
+    adj: Vec<u32>,
+}
+
 impl TriMesh {
     /// An axis-aligned box centred on the origin with full side lengths
     /// `size` (metres), as URDF `<box size>`.
@@ -104,7 +118,12 @@ impl TriMesh {
         // Latitudes from south pole (k = 0) to north pole (k = rings).
         for k in 0..=rings {
             let phi = -std::f32::consts::FRAC_PI_2 + std::f32::consts::PI * k as f32 / rings as f32;
-            let (sp, cp) = phi.sin_cos();
+            // The poles exactly, so that their copies weld into one vertex.
+            let (sp, cp) = match k {
+                0 => (-1.0, 0.0),
+                k if k == rings => (1.0, 0.0),
+                _ => phi.sin_cos(),
+            };
             let zc = if k * 2 < rings {
                 -hz
             } else if k * 2 > rings {
@@ -141,6 +160,7 @@ impl TriMesh {
                 m.triangles.push([a0, b1, b0]);
             }
         }
+        m.weld_exact();
         m.drop_degenerate();
         m
     }
@@ -182,11 +202,105 @@ impl TriMesh {
         if out.positions.iter().any(|p| !p.is_finite()) {
             return Err(err("non-finite vertex".into()));
         }
+        out.weld_exact();
         out.drop_degenerate();
         if out.triangles.is_empty() {
             return Err(err("mesh has no triangles".into()));
         }
         Ok(out)
+    }
+
+    /// Merges vertices at bit-identical positions (a sphere's pole copies,
+    /// an STL file's per-triangle corners), so that triangles which meet
+    /// there share the vertex and [`TriMesh::corner_normals`] can smooth
+    /// across them. Unused vertices are kept; geometry is unchanged.
+    fn weld_exact(&mut self) {
+        // `+ 0.0` makes −0 and +0 one key.
+        let key = |p: Vec3| {
+            let p = p + Vec3::ZERO;
+            [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+        };
+        let mut order: Vec<u32> = (0..self.positions.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| key(self.positions[i as usize]));
+        let mut remap: Vec<u32> = (0..self.positions.len() as u32).collect();
+        for w in order.windows(2) {
+            let (a, b) = (w[0] as usize, w[1] as usize);
+            if key(self.positions[a]) == key(self.positions[b]) {
+                remap[b] = remap[a];
+            }
+        }
+        for t in &mut self.triangles {
+            *t = t.map(|i| remap[i as usize]);
+        }
+    }
+
+    /// Unit shading normals at the corners of every triangle, in the mesh
+    /// frame, into `out` (one `[Vec3; 3]` per triangle, in triangle order):
+    /// at corner `k` of triangle `t`, the mean of the normals of the
+    /// triangles around vertex `t[k]` that lie within
+    /// [`SMOOTH_CREASE_DEG`] of `t`'s own, each weighted by its interior
+    /// angle at the vertex (crease-angle smoothing with angle weights,
+    /// Thürmer & Wüthrich 1998, which unlike area weights stays radial on
+    /// a latitude–longitude sphere). A tessellated cylinder, capsule or sphere is
+    /// then shaded as the round solid it stands for, while a box's edges,
+    /// a cylinder's rim and a folded flap stay sharp. The normals follow
+    /// each triangle's winding (counter-clockwise seen from the side they
+    /// point to); a zero-area triangle gets zero normals.
+    pub fn corner_normals(&self, out: &mut Vec<[Vec3; 3]>, scratch: &mut CornerScratch) {
+        let p = &self.positions;
+        let cos_crease = SMOOTH_CREASE_DEG.to_radians().cos();
+        let CornerScratch { face, start, adj } = scratch;
+        face.clear();
+        face.extend(self.triangles.iter().map(|t| {
+            let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+            (b - a).cross(c - a)
+        }));
+        // Triangles around each vertex, compressed rows.
+        start.clear();
+        start.resize(p.len() + 1, 0);
+        for t in &self.triangles {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..p.len() {
+            start[v + 1] += start[v];
+        }
+        adj.clear();
+        adj.resize(3 * self.triangles.len(), 0);
+        let mut fill = start.clone();
+        for (ti, t) in self.triangles.iter().enumerate() {
+            for &v in t {
+                adj[fill[v as usize] as usize] = ti as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        // The interior angle of triangle `g` at its vertex `v`.
+        let angle_at = |g: &[u32; 3], v: u32| {
+            let k = g.iter().position(|&x| x == v).unwrap_or(0);
+            let o = p[g[k] as usize];
+            let (a, b) = (
+                p[g[(k + 1) % 3] as usize] - o,
+                p[g[(k + 2) % 3] as usize] - o,
+            );
+            a.angle_between(b)
+        };
+        out.clear();
+        out.extend(self.triangles.iter().zip(face.iter()).map(|(t, &f)| {
+            let own = f.normalize_or_zero();
+            t.map(|v| {
+                let around = &adj[start[v as usize] as usize..start[v as usize + 1] as usize];
+                let sum: Vec3 = around
+                    .iter()
+                    .filter_map(|&g| {
+                        let n = face[g as usize].normalize_or_zero();
+                        let g = &self.triangles[g as usize];
+                        (n.dot(own) >= cos_crease).then(|| n * angle_at(g, v))
+                    })
+                    .sum();
+                sum.normalize_or(own)
+            })
+        }));
     }
 
     /// Removes triangles of zero area (poles of spheres, collapsed faces).
@@ -275,6 +389,62 @@ mod tests {
         );
         let zmax = cap.positions.iter().map(|p| p.z).fold(f32::MIN, f32::max);
         assert!((zmax - 0.07).abs() < 1e-6);
+    }
+
+    #[test]
+    fn corner_normals_are_smooth_on_round_solids_and_sharp_at_creases() {
+        let (mut out, mut scratch) = (Vec::new(), CornerScratch::default());
+        // A sphere: every corner within the facets' half-angle of radial,
+        // and its poles welded into one vertex each.
+        let s = TriMesh::sphere(0.1);
+        s.corner_normals(&mut out, &mut scratch);
+        assert_eq!(out.len(), s.triangles.len());
+        for (t, n) in s.triangles.iter().zip(&out) {
+            for (&v, n) in t.iter().zip(n) {
+                let radial = s.positions[v as usize].normalize();
+                let angle = radial.dot(*n).clamp(-1.0, 1.0).acos().to_degrees();
+                assert!(angle < 6.0, "corner {v}: {angle}° from radial");
+            }
+        }
+        let poles = s
+            .triangles
+            .iter()
+            .flatten()
+            .filter(|&&v| s.positions[v as usize].z.abs() > 0.0999);
+        let mut poles: Vec<u32> = poles.copied().collect();
+        poles.sort_unstable();
+        poles.dedup();
+        assert_eq!(poles.len(), 2, "one vertex per pole");
+        // A box: each corner takes its own face's normal.
+        let b = TriMesh::cuboid(Vec3::new(0.1, 0.2, 0.3));
+        b.corner_normals(&mut out, &mut scratch);
+        for (t, n) in b.triangles.iter().zip(&out) {
+            let p = |i: usize| b.positions[t[i] as usize];
+            let face = (p(1) - p(0)).cross(p(2) - p(0)).normalize();
+            assert!(
+                n.iter().all(|n| n.dot(face) > 0.99999),
+                "{n:?} against {face}"
+            );
+        }
+        // A cylinder: the rim is a crease; the side is smooth (horizontal,
+        // radial) and the caps flat.
+        let c = TriMesh::cylinder(0.05, 0.2);
+        c.corner_normals(&mut out, &mut scratch);
+        for (t, n) in c.triangles.iter().zip(&out) {
+            let p = |i: usize| c.positions[t[i] as usize];
+            let face = (p(1) - p(0)).cross(p(2) - p(0)).normalize();
+            for (k, n) in n.iter().enumerate() {
+                if face.z.abs() > 0.99 {
+                    assert!(n.dot(face) > 0.99999, "cap corner {n}");
+                } else {
+                    let radial = (p(k) * Vec3::new(1.0, 1.0, 0.0)).normalize();
+                    assert!(
+                        n.z.abs() < 1e-5 && n.dot(radial) > 0.99999,
+                        "side corner {n}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

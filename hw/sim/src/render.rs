@@ -13,9 +13,21 @@
 //!    colour is albedo × procedural texture × (ambient + Lambert) from a
 //!    light fixed in the world.
 //!
+//! The Lambert term is *smooth*: computed at each triangle corner from the
+//! mesh's crease-smoothed corner normals ([`TriMesh::corner_normals`]) and
+//! interpolated across the triangle (Gouraud), so a tessellated finger or
+//! sphere is lit as the round solid it stands for while a box's faces stay
+//! flat. Flat facets would put a brightness step every 22.5° of a capsule
+//! (every 2–3 px on a finger at 0.7 m) that no camera sees and that moves
+//! with the light, not with the surface: colour-aided tracking against a
+//! model with smooth normals was biased by them (docs/BENCHMARKS.md).
+//!
 //! The texture is a tileable value-noise image sampled by *planar projection*
 //! in the mesh's own frame along the triangle's dominant normal axis, so it
 //! moves rigidly with each object, as block matching and edge detection need.
+//! It is interpolated bilinearly between texel centres, as a camera's
+//! optics and pixel area smooth a printed pattern; nearest-texel lookup put
+//! steps in the image that jumped from pixel to pixel as the object moved.
 //!
 //! A *print* ([`Print`], drawn with [`Renderer::rasterise_printed`]) puts a
 //! black-and-white pattern (fiducial tags) on a mesh's `+z` face instead of
@@ -43,7 +55,7 @@
 use amb_hw::Intrinsics;
 use glam::{Affine3A, Vec3, Vec3A};
 
-use crate::mesh::TriMesh;
+use crate::mesh::{CornerScratch, TriMesh};
 use crate::texture::{Texture, TexturedMesh};
 
 /// Near clipping plane, metres along the optical axis. Closer geometry still
@@ -345,8 +357,15 @@ struct PrintPlane {
 struct TriInfo {
     /// Unit normal in the camera frame, facing the camera.
     normal: Vec3A,
-    /// Albedo × lighting as 8-bit levels.
+    /// Albedo × flat lighting (the face normal's) as 8-bit levels.
     base_rgb: [u16; 3],
+    /// Albedo × 255.
+    albedo255: Vec3A,
+    /// Smooth lighting `ambient + (1 − ambient)·max(0, n·l)` interpolated
+    /// from the corners, as `shade · p + shade0` at a camera-frame point
+    /// `p` of the triangle.
+    shade: Vec3A,
+    shade0: f32,
     /// Rows of mesh_from_camera that give texture u and v (metres).
     tex_u: Vec3A,
     tex_u0: f32,
@@ -388,13 +407,19 @@ pub struct Renderer {
     art_rays: Vec<ArtRay>,
     tex_planes: Vec<TexPlane>,
     textures: Vec<std::sync::Arc<Texture>>,
-    texture: Box<[u8; TEX_SIZE * TEX_SIZE]>,
+    /// The procedural texture, each entry the 2x2 block of texels whose
+    /// top-left is that texel (wrapping): `t00 | t01 << 8 | t10 << 16 |
+    /// t11 << 24`, so that a bilinear lookup is one load.
+    texture: Box<[u32; TEX_SIZE * TEX_SIZE]>,
     /// `(u − cx) / fx` for every column `u`.
     ray_x: Vec<f32>,
     /// Direction towards the light, camera frame (set per frame).
     light_in_camera: Vec3A,
     /// Ambient light fraction.
     pub ambient: f32,
+    /// Corner normals of the mesh being drawn, and their scratch buffers.
+    corner_n: Vec<[Vec3; 3]>,
+    corner_scratch: CornerScratch,
     /// Colour of pixels where nothing is hit (RGB8).
     pub background: [u8; 3],
 }
@@ -415,12 +440,14 @@ impl Renderer {
             art_rays: Vec::new(),
             tex_planes: Vec::new(),
             textures: Vec::new(),
-            texture: value_noise_texture(0x5eed_7e47),
+            texture: texel_quads(&value_noise_texture(0x5eed_7e47)),
             ray_x: (0..intrinsics.width)
                 .map(|u| (u as f32 - intrinsics.cx) / intrinsics.fx)
                 .collect(),
             light_in_camera: Vec3A::Z,
             ambient: 0.35,
+            corner_n: Vec::new(),
+            corner_scratch: CornerScratch::default(),
             background: [24, 24, 28],
         }
     }
@@ -623,7 +650,10 @@ impl Renderer {
             .art_planes
             .get(art as usize)
             .map_or(f32::NAN, |p| p.face_z);
-        for t in &m.triangles {
+        let mut corner_n = std::mem::take(&mut self.corner_n);
+        m.corner_normals(&mut corner_n, &mut self.corner_scratch);
+        let albedo255 = albedo.clamp(Vec3A::ZERO, Vec3A::ONE) * 255.0;
+        for (t, cn) in m.triangles.iter().zip(&corner_n) {
             let a = self.cam_verts[t[0] as usize];
             let b = self.cam_verts[t[1] as usize];
             let c = self.cam_verts[t[2] as usize];
@@ -652,14 +682,26 @@ impl Renderer {
                 }
                 normal = -normal;
             }
+            let flip = facing >= 0.0;
             let Some(normal) = normal.try_normalize() else {
                 continue;
             };
-            // Flat Lambert shading with the light fixed in the world.
-            let lambert = normal.dot(self.light_in_camera).max(0.0);
-            let base = (albedo * (self.ambient + (1.0 - self.ambient) * lambert) * 255.0)
+            // Lambert shading with the light fixed in the world: flat with
+            // the face normal for prints, smooth (Gouraud, from the corner
+            // normals) for the procedural texture.
+            let light = self.light_in_camera;
+            let (ambient, diffuse) = (self.ambient, 1.0 - self.ambient);
+            let lambert = normal.dot(light).max(0.0);
+            let base = (albedo * (ambient + diffuse * lambert) * 255.0)
                 .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
             let base_rgb = [base.x as u16, base.y as u16, base.z as u16];
+            let corner_shade = cn.map(|n| {
+                let n = item.camera_from_mesh.matrix3 * Vec3A::from(n);
+                let n = if flip { -n } else { n };
+                ambient + diffuse * n.dot(light).max(0.0)
+            });
+            let (shade, shade0) = linear_on_plane([a, b, c], corner_shade)
+                .unwrap_or((Vec3A::ZERO, ambient + diffuse * lambert));
             // Planar texture projection along the dominant mesh-frame normal axis.
             let n_mesh = mesh_from_camera.matrix3 * normal;
             let an = n_mesh.abs();
@@ -698,6 +740,9 @@ impl Renderer {
             self.tris.push(TriInfo {
                 normal,
                 base_rgb,
+                albedo255,
+                shade,
+                shade0,
                 tex_u: rows[iu] / TEXEL_M,
                 tex_u0: tr[iu] / TEXEL_M + seed_off * 37.0,
                 tex_v: rows[iv] / TEXEL_M,
@@ -738,6 +783,7 @@ impl Renderer {
                 }
             }
         }
+        self.corner_n = corner_n;
     }
 
     /// Precomputes a textured triangle's ray functions (see [`TexPlane`]);
@@ -913,40 +959,68 @@ impl Renderer {
             }
             let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
             let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-            let base =
-                t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
-            let (u0, v0) = (t.tex_u0, t.tex_v0);
+            let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
+            let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
+            let albedo = t.albedo255;
             // Chunks of up to 64 pixels: first the arithmetic, with no
-            // gathers so that it vectorises, then the texture lookups.
+            // gathers so that it vectorises, then the bilinear texture
+            // lookups (texel centres at integer coordinates).
             let mut x = u;
             while x < end {
                 let n = (end - x).min(64);
-                let mut texel = [0u16; 64];
-                let lanes = cos2[x..x + n]
-                    .iter_mut()
-                    .zip(&inv_depth[x..x + n])
-                    .zip(texel[..n].iter_mut())
-                    .enumerate();
-                for (j, ((c2, &iz), tex_index)) in lanes {
-                    let rx = ray_x[x + j];
+                let mut tu = [0i32; 64];
+                let mut tv = [0i32; 64];
+                let mut fu = [0f32; 64];
+                let mut fv = [0f32; 64];
+                let mut shade = [0f32; 64];
+                for j in 0..n {
+                    let (rx, iz) = (ray_x[x + j], inv_depth[x + j]);
                     // Ray r = (rx, ry, 1); point p = r / iz. One division
                     // gives both cos² = (n·r)²/|r|² and z = 1/iz.
                     let nr = na * rx + nb;
                     let rr = rx * rx + rr0;
                     let inv = 1.0 / (rr * iz);
-                    *c2 = nr * nr * iz * inv;
+                    cos2[x + j] = nr * nr * iz * inv;
                     let z = rr * inv;
-                    let tu = round_bits(z * (ua * rx + ub) + u0) & mask;
-                    let tv = round_bits(z * (va * rx + vb) + v0) & mask;
-                    *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
+                    let (cu, cv) = (z * (ua * rx + ub) + u0, z * (va * rx + vb) + v0);
+                    // floor(c) up to a tie, where either neighbour gives
+                    // the same interpolant.
+                    let (iu, iv) = (round_bits(cu - 0.5), round_bits(cv - 0.5));
+                    tu[j] = iu;
+                    tv[j] = iv;
+                    fu[j] = cu - iu as f32;
+                    fv[j] = cv - iv as f32;
+                    shade[j] = z * (sa * rx + sb) + s0;
                 }
-                for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
-                    // All three channels in one multiply: 16-bit lanes of a
-                    // u64 cannot carry into each other (255 · 255 < 2^16).
-                    let p = base * self.texture[ti as usize] as u64;
-                    px[0] = (p >> 8) as u8;
-                    px[1] = (p >> 24) as u8;
-                    px[2] = (p >> 40) as u8;
+                // The four texels of each pixel, then the blend and the
+                // rounding over whole chunks, structure-of-arrays, so that
+                // they vectorise (lanes past `n` are computed and dropped).
+                let mut quad = [0u32; 64];
+                let tex = &self.texture;
+                for j in 0..n {
+                    let i = ((tv[j] & mask) << 8) | (tu[j] & mask);
+                    quad[j] = tex[i as usize & (TEX_SIZE * TEX_SIZE - 1)];
+                }
+                let mut level = [0f32; 64];
+                for j in 0..64 {
+                    let q = quad[j];
+                    let t = |k: u32| ((q >> (8 * k)) & 0xff) as f32;
+                    let top = lerp_f(t(0), t(1), fu[j]);
+                    let bottom = lerp_f(t(2), t(3), fu[j]);
+                    // albedo ≤ 1 and shade ≤ 1: every channel ends ≤ 255.
+                    level[j] = lerp_f(top, bottom, fv[j]) * shade[j].clamp(0.0, 1.0);
+                }
+                let mut lit = [[0i32; 64]; 3];
+                for (c, a) in lit.iter_mut().zip([albedo.x, albedo.y, albedo.z]) {
+                    let a = a * (1.0 / 255.0);
+                    for (o, &l) in c.iter_mut().zip(&level) {
+                        *o = round_bits(a * l);
+                    }
+                }
+                for (j, px) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).enumerate() {
+                    px[0] = lit[0][j] as u8;
+                    px[1] = lit[1][j] as u8;
+                    px[2] = lit[2][j] as u8;
                 }
                 x += n;
             }
@@ -1193,6 +1267,38 @@ fn value_noise_texture(seed: u64) -> Box<[u8; TEX_SIZE * TEX_SIZE]> {
     out
 }
 
+/// The function `g·p + h` of a camera-frame point `p` on the plane of
+/// triangle `v` that takes the values `f` at its vertices (barycentric
+/// interpolation); `None` for a degenerate triangle.
+fn linear_on_plane(v: [Vec3A; 3], f: [f32; 3]) -> Option<(Vec3A, f32)> {
+    let [a, b, c] = v;
+    let (e1, e2) = (b - a, c - a);
+    let cross = e1.cross(e2);
+    let nn = cross.length_squared();
+    if !(nn > 0.0) || !nn.is_finite() {
+        return None;
+    }
+    // Barycentric coordinates s, t of p: s = sv·(p − a), t = tv·(p − a).
+    let sv = e2.cross(cross) / nn;
+    let tv = cross.cross(e1) / nn;
+    let g = sv * (f[1] - f[0]) + tv * (f[2] - f[0]);
+    Some((g, f[0] - g.dot(a)))
+}
+
+/// Packs each texel's 2x2 block (itself, right, below, below-right,
+/// wrapping) into one `u32`, low byte first.
+fn texel_quads(tex: &[u8; TEX_SIZE * TEX_SIZE]) -> Box<[u32; TEX_SIZE * TEX_SIZE]> {
+    let mut out = Box::new([0u32; TEX_SIZE * TEX_SIZE]);
+    let m = TEX_SIZE - 1;
+    for y in 0..TEX_SIZE {
+        for x in 0..TEX_SIZE {
+            let at = |dx: usize, dy: usize| tex[((y + dy) & m) * TEX_SIZE + ((x + dx) & m)] as u32;
+            out[y * TEX_SIZE + x] = at(0, 0) | at(1, 0) << 8 | at(0, 1) << 16 | at(1, 1) << 24;
+        }
+    }
+    out
+}
+
 /// `round(x)` for `|x| < 2^22` without a float-to-int conversion (which
 /// Rust saturates, at the cost of compares and moves in the hottest loop):
 /// adding 1.5·2^23 leaves the rounded value in the low mantissa bits.
@@ -1225,6 +1331,11 @@ fn overlap(x: f32, s: f32, lo: f32, hi: f32) -> f32 {
     }
     let (a, b) = (x - 0.5 * s, x + 0.5 * s);
     ((b.min(hi) - a.max(lo)) / s).clamp(0.0, 1.0)
+}
+
+#[inline(always)]
+fn lerp_f(a: f32, b: f32, f: f32) -> f32 {
+    a + f * (b - a)
 }
 
 fn smooth(t: f32) -> f32 {
@@ -1289,6 +1400,117 @@ mod tests {
         let c2 = out.cos2_incidence[0];
         let p = Vec3::new(-319.5 / 525.0, -239.5 / 525.0, 1.0);
         assert!((c2 - 1.0 / p.length_squared()).abs() < 1e-5);
+    }
+
+    /// Renders `items` under light direction `light`, colour only.
+    fn colour_of(r: &mut Renderer, items: &[DrawItem<'_>], light: Vec3) -> Vec<u8> {
+        let mut out = IdealFrame::new();
+        r.render(items, light, &mut out);
+        out.colour
+    }
+
+    #[test]
+    fn round_meshes_are_shaded_smoothly_and_box_faces_flat() {
+        // The ratio of two renders under different lights cancels albedo and
+        // texture and leaves the shading: smooth over a sphere (its facets
+        // are 22.5° apart, which flat shading would show as steps of about
+        // 0.1), constant on a face of a box.
+        let sphere = TriMesh::sphere(0.1);
+        let cube = TriMesh::cuboid(Vec3::splat(0.12));
+        let items = [
+            DrawItem {
+                mesh: &sphere,
+                camera_from_mesh: Affine3A::from_translation(Vec3::new(-0.12, 0.0, 0.6)),
+                albedo: Vec3::splat(0.9),
+                texture_seed: 0,
+            },
+            DrawItem {
+                mesh: &cube,
+                camera_from_mesh: Affine3A::from_translation(Vec3::new(0.12, 0.0, 0.6)),
+                albedo: Vec3::splat(0.9),
+                texture_seed: 1,
+            },
+        ];
+        let mut r = Renderer::new(Intrinsics::kinect_v1());
+        let a = colour_of(&mut r, &items, Vec3::NEG_Z);
+        let b = colour_of(&mut r, &items, Vec3::new(0.5, 0.3, -1.0));
+        let ratio = |u: usize, v: usize| {
+            let i = 3 * (v * 640 + u) + 1;
+            f32::from(b[i]) / f32::from(a[i])
+        };
+        // The sphere's centre projects to u = 320 − 0.12 / 0.6 · 525 = 215,
+        // its radius to about 88 px: look inside 60 px.
+        let mut worst = 0.0f32;
+        for v in 180..300 {
+            for u in 155..275 {
+                let (du, dv) = (u as f32 - 215.0, v as f32 - 239.5);
+                if du * du + dv * dv < 60.0 * 60.0 {
+                    worst = worst.max((ratio(u + 1, v) - ratio(u, v)).abs());
+                }
+            }
+        }
+        assert!(
+            worst < 0.03,
+            "shading steps of {worst} between neighbours on the sphere"
+        );
+        // The cube's front face spans u = 320 + (0.06..0.18) / 0.54 · 525.
+        let face: Vec<f32> = (200..280)
+            .flat_map(|v| (390..480).map(move |u| (u, v)))
+            .map(|(u, v)| ratio(u, v))
+            .collect();
+        // Ambient 0.35 plus Lambert: 1 under the first light, 0.35 + 0.65 ·
+        // n·l = 0.9115 under the second; 8-bit rounding of levels of
+        // 126–230 moves each ratio by less than 0.008.
+        let expected = 0.35 + 0.65 / Vec3::new(0.5, 0.3, -1.0).length();
+        for x in face {
+            assert!(
+                (x - expected).abs() < 0.008,
+                "a flat face's shading ratio {x}, not {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn procedural_texture_is_interpolated_between_texels() {
+        // At 0.5 m a pixel spans 0.95 mm of a plane and a texel 2.5 mm:
+        // nearest-texel lookup would step by whole texel differences
+        // between neighbouring pixels, bilinear by about 0.4 of them.
+        let mesh = plane_at(0.5);
+        let mut r = Renderer::new(Intrinsics::kinect_v1());
+        r.ambient = 1.0; // texture only
+        let item = DrawItem {
+            mesh: &mesh,
+            camera_from_mesh: Affine3A::IDENTITY,
+            albedo: Vec3::ONE,
+            texture_seed: 0,
+        };
+        let c = colour_of(&mut r, &[item], Vec3::NEG_Z);
+        let tex = value_noise_texture(0x5eed_7e47);
+        let texel_step = (0..TEX_SIZE * TEX_SIZE)
+            .map(|i| {
+                let right = (i / TEX_SIZE) * TEX_SIZE + (i + 1) % TEX_SIZE;
+                let below = (i + TEX_SIZE) % (TEX_SIZE * TEX_SIZE);
+                tex[i].abs_diff(tex[right]).max(tex[i].abs_diff(tex[below]))
+            })
+            .max()
+            .unwrap();
+        let mut pixel_step = 0u8;
+        for v in 100..380 {
+            for u in 100..540 {
+                let i = 3 * (v * 640 + u);
+                pixel_step = pixel_step
+                    .max(c[i].abs_diff(c[i + 3]))
+                    .max(c[i].abs_diff(c[i + 3 * 640]));
+            }
+        }
+        assert!(
+            texel_step >= 8,
+            "texture too flat for the test: {texel_step}"
+        );
+        assert!(
+            f32::from(pixel_step) <= 0.5 * f32::from(texel_step) + 1.0,
+            "neighbouring pixels differ by up to {pixel_step} levels, texels by {texel_step}"
+        );
     }
 
     #[test]
