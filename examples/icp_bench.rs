@@ -89,6 +89,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "colour-smoothing",
                 "radius of the clouds' colour smoothing, px, for every cloud (default: CloudConfig's)",
             ),
+            (
+                "erosion",
+                "erosion radius of the tracked frames' clouds, px (default: CloudConfig's)",
+            ),
+            (
+                "scan-erosion",
+                "with --built, erosion radius of the model scan's tracking clouds, px (default: ScanConfig's)",
+            ),
         ],
         &[
             (
@@ -129,10 +137,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     icp_config.photometric_weight = args.get("photometric-weight", icp_config.photometric_weight);
     let mut cloud_config = CloudConfig::default();
     cloud_config.colour_smoothing = args.get("colour-smoothing", cloud_config.colour_smoothing);
+    cloud_config.erosion_radius = args.get("erosion", cloud_config.erosion_radius);
 
     let mut scan_config = ScanConfig::default();
     scan_config.cloud.colour_smoothing = cloud_config.colour_smoothing;
     scan_config.fusion_cloud.colour_smoothing = cloud_config.colour_smoothing;
+    scan_config.cloud.erosion_radius = args.get("scan-erosion", scan_config.cloud.erosion_radius);
     // With --built, the model holds some of the forearm and wrist too, so
     // they are drawn.
     let rig_sim = Sim::default_rig()?;

@@ -29,6 +29,25 @@ pub struct CloudConfig {
     /// Radius of the square structuring element of the erosion of the
     /// validity mask, pixels (a `(2r + 1) x (2r + 1)` window; 0 disables
     /// erosion). Default 2 px.
+    ///
+    /// Radius 1 is the least that leaves every kept point its complete
+    /// 8-neighbourhood, so that its normal (the mean of its four
+    /// polygons', 4.2.3) never straddles a discontinuity, the thesis's
+    /// reason for the erosion. Measuring against a model that is complete
+    /// in the view, the ring of points that radius 2 also drops carries
+    /// much of the silhouette's information: on `icp_bench --built
+    /// --precision`, radius 1 lowers the rotation spread from 0.044 /
+    /// 0.051 / 0.052° to 0.034 / 0.037 / 0.046° per axis with depth alone,
+    /// and to 0.023 / 0.025 / 0.024° with the photometric term
+    /// (docs/BENCHMARKS.md). Tracking against a model whose silhouette is
+    /// incomplete in the view (while a scan builds it, or a joint sweep
+    /// shows the hand from a side the scan did not see), those points
+    /// pair with the wrong surfels and bias the poses: with radius 1, the
+    /// built hand model's single-frame error grew from 0.058° to 0.078°
+    /// when its scan tracked with it, and `bootstrap` lost the tracking
+    /// of a neck sweep. So the default stays 2; choose 1 for measurements
+    /// against a complete model. A sensor whose edges are worse than a
+    /// Kinect v1's (flying pixels of a time-of-flight camera) needs more.
     pub erosion_radius: u32,
     /// Depth step between 4-neighbours above which they are on different
     /// surfaces, metres: such a pair marks a depth discontinuity (both pixels
