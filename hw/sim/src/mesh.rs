@@ -36,6 +36,7 @@ pub const SMOOTH_CREASE_DEG: f32 = 40.0;
 #[derive(Clone, Debug, Default)]
 pub struct CornerScratch {
     face: Vec<Vec3>,
+    weighted: Vec<Vec3>,
     start: Vec<u32>,
     adj: Vec<u32>,
 }
@@ -249,13 +250,31 @@ impl TriMesh {
     pub fn corner_normals(&self, out: &mut Vec<[Vec3; 3]>, scratch: &mut CornerScratch) {
         let p = &self.positions;
         let cos_crease = SMOOTH_CREASE_DEG.to_radians().cos();
-        let CornerScratch { face, start, adj } = scratch;
+        let CornerScratch {
+            face,
+            weighted,
+            start,
+            adj,
+        } = scratch;
+        // Unit face normals, and at each corner (index 3t + k) the face
+        // normal times the corner's interior angle.
         face.clear();
-        face.extend(self.triangles.iter().map(|t| {
-            let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-            (b - a).cross(c - a)
-        }));
-        // Triangles around each vertex, compressed rows.
+        weighted.clear();
+        for t in &self.triangles {
+            let v = t.map(|i| p[i as usize]);
+            let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize_or_zero();
+            face.push(n);
+            for k in 0..3 {
+                let o = v[k];
+                let angle = (v[(k + 1) % 3] - o).angle_between(v[(k + 2) % 3] - o);
+                weighted.push(if angle.is_finite() {
+                    n * angle
+                } else {
+                    Vec3::ZERO
+                });
+            }
+        }
+        // The corners at each vertex, compressed rows.
         start.clear();
         start.resize(p.len() + 1, 0);
         for t in &self.triangles {
@@ -269,38 +288,40 @@ impl TriMesh {
         adj.clear();
         adj.resize(3 * self.triangles.len(), 0);
         let mut fill = start.clone();
-        for (ti, t) in self.triangles.iter().enumerate() {
-            for &v in t {
-                adj[fill[v as usize] as usize] = ti as u32;
-                fill[v as usize] += 1;
-            }
+        for (corner, &v) in self.triangles.iter().flatten().enumerate() {
+            adj[fill[v as usize] as usize] = corner as u32;
+            fill[v as usize] += 1;
         }
-        // The interior angle of triangle `g` at its vertex `v`.
-        let angle_at = |g: &[u32; 3], v: u32| {
-            let k = g.iter().position(|&x| x == v).unwrap_or(0);
-            let o = p[g[k] as usize];
-            let (a, b) = (
-                p[g[(k + 1) % 3] as usize] - o,
-                p[g[(k + 2) % 3] as usize] - o,
-            );
-            a.angle_between(b)
-        };
         out.clear();
-        out.extend(self.triangles.iter().zip(face.iter()).map(|(t, &f)| {
-            let own = f.normalize_or_zero();
+        out.extend(self.triangles.iter().zip(face.iter()).map(|(t, &own)| {
             t.map(|v| {
                 let around = &adj[start[v as usize] as usize..start[v as usize + 1] as usize];
                 let sum: Vec3 = around
                     .iter()
-                    .filter_map(|&g| {
-                        let n = face[g as usize].normalize_or_zero();
-                        let g = &self.triangles[g as usize];
-                        (n.dot(own) >= cos_crease).then(|| n * angle_at(g, v))
-                    })
+                    .filter(|&&c| face[c as usize / 3].dot(own) >= cos_crease)
+                    .map(|&c| weighted[c as usize])
                     .sum();
                 sum.normalize_or(own)
             })
         }));
+    }
+
+    /// A 64-bit fingerprint of the positions, triangles and closedness
+    /// (FxHash-style), with which a renderer caches what it derives from
+    /// a mesh ([`TriMesh::corner_normals`]) across frames.
+    pub fn fingerprint(&self) -> u64 {
+        let mut h = (self.positions.len() as u64) << 32 | self.triangles.len() as u64;
+        let mut mix = |x: u64| h = (h.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
+        mix(self.closed as u64);
+        for q in &self.positions {
+            mix(u64::from(q.x.to_bits()) | u64::from(q.y.to_bits()) << 32);
+            mix(u64::from(q.z.to_bits()));
+        }
+        for t in &self.triangles {
+            mix(u64::from(t[0]) | u64::from(t[1]) << 32);
+            mix(u64::from(t[2]));
+        }
+        h
     }
 
     /// Removes triangles of zero area (poles of spheres, collapsed faces).

@@ -25,9 +25,15 @@
 //! The texture is a tileable value-noise image sampled by *planar projection*
 //! in the mesh's own frame along the triangle's dominant normal axis, so it
 //! moves rigidly with each object, as block matching and edge detection need.
-//! It is interpolated bilinearly between texel centres, as a camera's
-//! optics and pixel area smooth a printed pattern; nearest-texel lookup put
-//! steps in the image that jumped from pixel to pixel as the object moved.
+//! Where a texel spans a pixel or more somewhere on the triangle (the
+//! texture is magnified: a hand at 0.7 m sees 1.9 px per texel), it is
+//! interpolated bilinearly between texel centres, as a camera's optics and
+//! pixel area smooth a printed pattern; nearest-texel lookup put steps in
+//! the image that jumped from pixel to pixel as the object moved. Flat
+//! faces whose texels are all smaller than a pixel (a wall at 1.5 m) take
+//! the nearest texel, which costs half as much and, the texture being
+//! minified there, aliases no worse (the magnification and minification
+//! filters of a GPU's texture unit, without mipmaps).
 //!
 //! A *print* ([`Print`], drawn with [`Renderer::rasterise_printed`]) puts a
 //! black-and-white pattern (fiducial tags) on a mesh's `+z` face instead of
@@ -62,6 +68,10 @@ use crate::texture::{Texture, TexturedMesh};
 /// occludes in colour down to this distance; the depth sensor's own minimum
 /// range is applied later.
 pub const NEAR_PLANE: f32 = 0.02;
+
+/// Meshes whose corner normals a [`Renderer`] keeps between frames (a
+/// scene's static meshes hit; a folding box's changing ones miss).
+const NORMAL_CACHE_SIZE: usize = 64;
 
 /// Side of the square texture tile, texels (a power of two).
 const TEX_SIZE: usize = 256;
@@ -359,13 +369,17 @@ struct TriInfo {
     normal: Vec3A,
     /// Albedo × flat lighting (the face normal's) as 8-bit levels.
     base_rgb: [u16; 3],
-    /// Albedo × 255.
-    albedo255: Vec3A,
+    /// Albedo × 256 per channel (0–256).
+    albedo_rgb: [u32; 3],
     /// Smooth lighting `ambient + (1 − ambient)·max(0, n·l)` interpolated
     /// from the corners, as `shade · p + shade0` at a camera-frame point
     /// `p` of the triangle.
     shade: Vec3A,
     shade0: f32,
+    /// Flat shading and texels smaller than a pixel everywhere on the
+    /// triangle: shaded by the nearest texel and the face's constant
+    /// colour (see [`Renderer::shade_row`]).
+    point_sampled: bool,
     /// Rows of mesh_from_camera that give texture u and v (metres).
     tex_u: Vec3A,
     tex_u0: f32,
@@ -417,8 +431,10 @@ pub struct Renderer {
     light_in_camera: Vec3A,
     /// Ambient light fraction.
     pub ambient: f32,
-    /// Corner normals of the mesh being drawn, and their scratch buffers.
-    corner_n: Vec<[Vec3; 3]>,
+    /// Corner normals of recently drawn meshes: (fingerprint, last use,
+    /// normals), at most `NORMAL_CACHE_SIZE`; and their scratch buffers.
+    normal_cache: Vec<(u64, u64, Vec<[Vec3; 3]>)>,
+    draws: u64,
     corner_scratch: CornerScratch,
     /// Colour of pixels where nothing is hit (RGB8).
     pub background: [u8; 3],
@@ -446,7 +462,8 @@ impl Renderer {
                 .collect(),
             light_in_camera: Vec3A::Z,
             ambient: 0.35,
-            corner_n: Vec::new(),
+            normal_cache: Vec::new(),
+            draws: 0,
             corner_scratch: CornerScratch::default(),
             background: [24, 24, 28],
         }
@@ -650,9 +667,11 @@ impl Renderer {
             .art_planes
             .get(art as usize)
             .map_or(f32::NAN, |p| p.face_z);
-        let mut corner_n = std::mem::take(&mut self.corner_n);
-        m.corner_normals(&mut corner_n, &mut self.corner_scratch);
-        let albedo255 = albedo.clamp(Vec3A::ZERO, Vec3A::ONE) * 255.0;
+        let slot = self.corner_normals_of(m);
+        let corner_n = std::mem::take(&mut self.normal_cache[slot].2);
+        let albedo_rgb = (albedo.clamp(Vec3A::ZERO, Vec3A::ONE) * 256.0 + Vec3A::splat(0.5))
+            .as_uvec3()
+            .to_array();
         for (t, cn) in m.triangles.iter().zip(&corner_n) {
             let a = self.cam_verts[t[0] as usize];
             let b = self.cam_verts[t[1] as usize];
@@ -700,8 +719,15 @@ impl Renderer {
                 let n = if flip { -n } else { n };
                 ambient + diffuse * n.dot(light).max(0.0)
             });
-            let (shade, shade0) = linear_on_plane([a, b, c], corner_shade)
-                .unwrap_or((Vec3A::ZERO, ambient + diffuse * lambert));
+            let flat = ambient + diffuse * lambert;
+            let (lo, hi) = corner_shade
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            let (shade, shade0) = if hi - lo < 1e-4 {
+                (Vec3A::ZERO, flat) // a flat face: its corners agree
+            } else {
+                linear_on_plane([a, b, c], corner_shade).unwrap_or((Vec3A::ZERO, flat))
+            };
             // Planar texture projection along the dominant mesh-frame normal axis.
             let n_mesh = mesh_from_camera.matrix3 * normal;
             let an = n_mesh.abs();
@@ -736,13 +762,17 @@ impl Renderer {
                 Some(src) => self.add_tex_plane(src, item, t, [a, b, c], normal),
                 None => NO_TEX,
             };
+            // A texel's width in pixels where the triangle is nearest
+            // (the magnification of the texture).
+            let texel_px = k.fx * TEXEL_M / a.z.min(b.z).min(c.z).max(NEAR_PLANE);
             let tri_index = self.tris.len() as u32;
             self.tris.push(TriInfo {
                 normal,
                 base_rgb,
-                albedo255,
+                albedo_rgb,
                 shade,
                 shade0,
+                point_sampled: shade == Vec3A::ZERO && texel_px < 1.0,
                 tex_u: rows[iu] / TEXEL_M,
                 tex_u0: tr[iu] / TEXEL_M + seed_off * 37.0,
                 tex_v: rows[iv] / TEXEL_M,
@@ -783,7 +813,31 @@ impl Renderer {
                 }
             }
         }
-        self.corner_n = corner_n;
+        self.normal_cache[slot].2 = corner_n;
+    }
+
+    /// Index into `normal_cache` of `m`'s corner normals, computed on a
+    /// miss; the least recently used entry makes room.
+    fn corner_normals_of(&mut self, m: &TriMesh) -> usize {
+        let key = m.fingerprint();
+        self.draws += 1;
+        let now = self.draws;
+        if let Some(i) = self.normal_cache.iter().position(|e| e.0 == key) {
+            self.normal_cache[i].1 = now;
+            return i;
+        }
+        let mut normals = Vec::new();
+        m.corner_normals(&mut normals, &mut self.corner_scratch);
+        if self.normal_cache.len() < NORMAL_CACHE_SIZE {
+            self.normal_cache.push((key, now, normals));
+            self.normal_cache.len() - 1
+        } else {
+            let i = (0..self.normal_cache.len())
+                .min_by_key(|&i| self.normal_cache[i].1)
+                .unwrap_or(0);
+            self.normal_cache[i] = (key, now, normals);
+            i
+        }
     }
 
     /// Precomputes a textured triangle's ray functions (see [`TexPlane`]);
@@ -929,6 +983,7 @@ impl Renderer {
         let mask = (TEX_SIZE - 1) as i32;
         let ray_x = &self.ray_x[..width];
         let ry = (v as f32 - k.cy) / k.fy;
+        let mut lanes_buf = Lanes::default();
         let mut u = 0;
         while u < width {
             // A run of pixels showing the same triangle: its data are loaded
@@ -957,72 +1012,121 @@ impl Renderer {
                 u = end;
                 continue;
             }
-            let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
-            let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-            let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
-            let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
-            let albedo = t.albedo255;
-            // Chunks of up to 64 pixels: first the arithmetic, with no
-            // gathers so that it vectorises, then the bilinear texture
-            // lookups (texel centres at integer coordinates).
-            let mut x = u;
-            while x < end {
-                let n = (end - x).min(64);
-                let mut tu = [0i32; 64];
-                let mut tv = [0i32; 64];
-                let mut fu = [0f32; 64];
-                let mut fv = [0f32; 64];
-                let mut shade = [0f32; 64];
-                for j in 0..n {
-                    let (rx, iz) = (ray_x[x + j], inv_depth[x + j]);
-                    // Ray r = (rx, ry, 1); point p = r / iz. One division
-                    // gives both cos² = (n·r)²/|r|² and z = 1/iz.
-                    let nr = na * rx + nb;
-                    let rr = rx * rx + rr0;
-                    let inv = 1.0 / (rr * iz);
-                    cos2[x + j] = nr * nr * iz * inv;
-                    let z = rr * inv;
-                    let (cu, cv) = (z * (ua * rx + ub) + u0, z * (va * rx + vb) + v0);
-                    // floor(c) up to a tie, where either neighbour gives
-                    // the same interpolant.
-                    let (iu, iv) = (round_bits(cu - 0.5), round_bits(cv - 0.5));
-                    tu[j] = iu;
-                    tv[j] = iv;
-                    fu[j] = cu - iu as f32;
-                    fv[j] = cv - iv as f32;
-                    shade[j] = z * (sa * rx + sb) + s0;
-                }
-                // The four texels of each pixel, then the blend and the
-                // rounding over whole chunks, structure-of-arrays, so that
-                // they vectorise (lanes past `n` are computed and dropped).
-                let mut quad = [0u32; 64];
-                let tex = &self.texture;
-                for j in 0..n {
-                    let i = ((tv[j] & mask) << 8) | (tu[j] & mask);
-                    quad[j] = tex[i as usize & (TEX_SIZE * TEX_SIZE - 1)];
-                }
-                let mut level = [0f32; 64];
-                for j in 0..64 {
-                    let q = quad[j];
-                    let t = |k: u32| ((q >> (8 * k)) & 0xff) as f32;
-                    let top = lerp_f(t(0), t(1), fu[j]);
-                    let bottom = lerp_f(t(2), t(3), fu[j]);
-                    // albedo ≤ 1 and shade ≤ 1: every channel ends ≤ 255.
-                    level[j] = lerp_f(top, bottom, fv[j]) * shade[j].clamp(0.0, 1.0);
-                }
-                let mut lit = [[0i32; 64]; 3];
-                for (c, a) in lit.iter_mut().zip([albedo.x, albedo.y, albedo.z]) {
-                    let a = a * (1.0 / 255.0);
-                    for (o, &l) in c.iter_mut().zip(&level) {
-                        *o = round_bits(a * l);
+            if t.point_sampled {
+                // Flat shading and a texture smaller than a pixel: the
+                // face's constant colour times the nearest texel.
+                let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
+                let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+                let base = t.base_rgb[0] as u64
+                    | (t.base_rgb[1] as u64) << 16
+                    | (t.base_rgb[2] as u64) << 32;
+                let (u0, v0) = (t.tex_u0, t.tex_v0);
+                // Chunks of up to 64 pixels: first the arithmetic, with no
+                // gathers so that it vectorises, then the texture lookups.
+                let mut x = u;
+                while x < end {
+                    let n = (end - x).min(64);
+                    let mut texel = [0u16; 64];
+                    let lanes = cos2[x..x + n]
+                        .iter_mut()
+                        .zip(&inv_depth[x..x + n])
+                        .zip(texel[..n].iter_mut())
+                        .enumerate();
+                    for (j, ((c2, &iz), tex_index)) in lanes {
+                        let rx = ray_x[x + j];
+                        // Ray r = (rx, ry, 1); point p = r / iz. One division
+                        // gives both cos² = (n·r)²/|r|² and z = 1/iz.
+                        let nr = na * rx + nb;
+                        let rr = rx * rx + rr0;
+                        let inv = 1.0 / (rr * iz);
+                        *c2 = nr * nr * iz * inv;
+                        let z = rr * inv;
+                        let tu = round_bits(z * (ua * rx + ub) + u0) & mask;
+                        let tv = round_bits(z * (va * rx + vb) + v0) & mask;
+                        *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
                     }
+                    for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
+                        // All three channels in one multiply: 16-bit lanes of a
+                        // u64 cannot carry into each other (255 · 255 < 2^16).
+                        let p = base * (self.texture[ti as usize] & 0xff) as u64;
+                        px[0] = (p >> 8) as u8;
+                        px[1] = (p >> 24) as u8;
+                        px[2] = (p >> 40) as u8;
+                    }
+                    x += n;
                 }
-                for (j, px) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).enumerate() {
-                    px[0] = lit[0][j] as u8;
-                    px[1] = lit[1][j] as u8;
-                    px[2] = lit[2][j] as u8;
+            } else {
+                let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
+                let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+                let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
+                let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
+                let albedo = t.albedo_rgb;
+                // Chunks of up to 64 pixels: first the arithmetic, with no
+                // gathers so that it vectorises, then the bilinear texture
+                // lookups (texel centres at integer coordinates).
+                let mut x = u;
+                while x < end {
+                    let n = (end - x).min(64);
+                    // 64-lane arrays, processed in whole groups of 8 lanes
+                    // (lanes past `n` are computed and dropped), so that the
+                    // loop vectorises; runs are often a few pixels long.
+                    let lanes = ((n + 7) & !7).min(64);
+                    // (The lanes hold what an earlier run left, or zeros.)
+                    let Lanes {
+                        rx,
+                        iz,
+                        c2,
+                        index,
+                        wu,
+                        wv,
+                        shade,
+                    } = &mut lanes_buf;
+                    rx[..n].copy_from_slice(&ray_x[x..x + n]);
+                    iz[..n].copy_from_slice(&inv_depth[x..x + n]);
+                    for j in 0..lanes {
+                        let (rx, iz) = (rx[j], iz[j]);
+                        // Ray r = (rx, ry, 1); point p = r / iz. One division
+                        // gives both cos² = (n·r)²/|r|² and z = 1/iz.
+                        let nr = na * rx + nb;
+                        let rr = rx * rx + rr0;
+                        let inv = 1.0 / (rr * iz);
+                        c2[j] = nr * nr * iz * inv;
+                        let z = rr * inv;
+                        let (cu, cv) = (z * (ua * rx + ub) + u0, z * (va * rx + vb) + v0);
+                        // floor(c) up to a tie, where either neighbour gives
+                        // the same interpolant; the fractions in 1/256.
+                        let (iu, iv) = (round_bits(cu - 0.5), round_bits(cv - 0.5));
+                        index[j] = ((iv & mask) << 8) | (iu & mask);
+                        // (Clamped as floats: baseline x86-64 has no packed
+                        // 32-bit integer min and max.)
+                        wu[j] = round_bits(((cu - iu as f32) * 256.0).clamp(0.0, 256.0));
+                        wv[j] = round_bits(((cv - iv as f32) * 256.0).clamp(0.0, 256.0));
+                        // albedo ≤ 1 and shade ≤ 1: every channel ends ≤ 255.
+                        shade[j] =
+                            round_bits(((z * (sa * rx + sb) + s0) * 256.0).clamp(0.0, 256.0));
+                    }
+                    cos2[x..x + n].copy_from_slice(&c2[..n]);
+                    // The four texels of each pixel in one load (a packed quad),
+                    // blended in the 16-bit lanes of one integer: t00 and t10 in
+                    // `a`, t01 and t11 in `b`, each lane ≤ 255 · 256.
+                    let tex = &self.texture;
+                    let out = rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).enumerate();
+                    for (j, px) in out {
+                        let q = tex[index[j] as usize & (TEX_SIZE * TEX_SIZE - 1)];
+                        let (a, b) = (q & 0x00ff_00ff, (q >> 8) & 0x00ff_00ff);
+                        let (u1, v1) = (wu[j] as u32, wv[j] as u32);
+                        let rows = a * (256 - u1) + b * u1;
+                        let level = (rows & 0xffff) * (256 - v1) + (rows >> 16) * v1; // ≤ 255 · 2^16
+                        // Texture × shade in 1/256 levels (≤ 255 · 256), then
+                        // × albedo (≤ 255) rounded to a level.
+                        // (255 · 2^16 · 256 < 2^32.)
+                        let lit = (level * shade[j] as u32) >> 16;
+                        px[0] = ((albedo[0] * lit + (1 << 15)) >> 16) as u8;
+                        px[1] = ((albedo[1] * lit + (1 << 15)) >> 16) as u8;
+                        px[2] = ((albedo[2] * lit + (1 << 15)) >> 16) as u8;
+                    }
+                    x += n;
                 }
-                x += n;
             }
             if t.print != NO_PRINT {
                 self.shade_printed(t, v, u..end, rgb);
@@ -1267,6 +1371,32 @@ fn value_noise_texture(seed: u64) -> Box<[u8; TEX_SIZE * TEX_SIZE]> {
     out
 }
 
+/// Per-pixel working arrays of [`Renderer::shade_row`]'s smooth path, one
+/// chunk of up to 64 pixels, allocated once per row.
+struct Lanes {
+    rx: [f32; 64],
+    iz: [f32; 64],
+    c2: [f32; 64],
+    index: [i32; 64],
+    wu: [i32; 64],
+    wv: [i32; 64],
+    shade: [i32; 64],
+}
+
+impl Default for Lanes {
+    fn default() -> Self {
+        Self {
+            rx: [0.0; 64],
+            iz: [1.0; 64],
+            c2: [0.0; 64],
+            index: [0; 64],
+            wu: [0; 64],
+            wv: [0; 64],
+            shade: [0; 64],
+        }
+    }
+}
+
 /// The function `g·p + h` of a camera-frame point `p` on the plane of
 /// triangle `v` that takes the values `f` at its vertices (barycentric
 /// interpolation); `None` for a degenerate triangle.
@@ -1331,11 +1461,6 @@ fn overlap(x: f32, s: f32, lo: f32, hi: f32) -> f32 {
     }
     let (a, b) = (x - 0.5 * s, x + 0.5 * s);
     ((b.min(hi) - a.max(lo)) / s).clamp(0.0, 1.0)
-}
-
-#[inline(always)]
-fn lerp_f(a: f32, b: f32, f: f32) -> f32 {
-    a + f * (b - a)
 }
 
 fn smooth(t: f32) -> f32 {
