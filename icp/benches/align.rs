@@ -23,6 +23,8 @@ struct Scene {
     fused: SurfelModel,
     frame: OrganisedCloud,
     cropped: OrganisedCloud,
+    /// The frame with erosion radius 1, for the measurement setting.
+    frame_eroded_1: OrganisedCloud,
     crop: OrientedBox,
     frame_b: amb_hw::RgbdFrame,
 }
@@ -60,11 +62,17 @@ fn scene() -> Scene {
     let frame_b = stage.render(motion * pose_a, 100).expect("render");
     let frame = OrganisedCloud::from_frame(&frame_b, &config, None).expect("cloud");
     let cropped = OrganisedCloud::from_frame(&frame_b, &config, Some(&crop)).expect("cloud");
+    let eroded_1 = CloudConfig {
+        erosion_radius: 1,
+        ..config
+    };
+    let frame_eroded_1 = OrganisedCloud::from_frame(&frame_b, &eroded_1, None).expect("cloud");
     Scene {
         single,
         fused,
         frame,
         cropped,
+        frame_eroded_1,
         crop,
         frame_b,
     }
@@ -116,6 +124,33 @@ fn benches(c: &mut Criterion) {
                     .expect("align")
             })
         });
+        if name == "fused" {
+            // The measurement setting of docs/BENCHMARKS.md: erosion 1 and
+            // photometric weight 0.5.
+            let precise = IcpConfig {
+                photometric_weight: 0.5,
+                ..config
+            };
+            let r = aligner
+                .align(model, &s.frame_eroded_1, Affine3A::IDENTITY, &precise)
+                .expect("align");
+            eprintln!(
+                "{name}, precise: {:?} after {} iterations",
+                r.status, r.iterations
+            );
+            g.bench_function(format!("{name}_full_frame_precise"), |b| {
+                b.iter(|| {
+                    aligner
+                        .align(
+                            black_box(model),
+                            &s.frame_eroded_1,
+                            Affine3A::IDENTITY,
+                            &precise,
+                        )
+                        .expect("align")
+                })
+            });
+        }
         let mut associator = Associator::new();
         let mut matches = Vec::new();
         g.bench_function(format!("{name}_associate"), |b| {

@@ -94,19 +94,20 @@
 //! [`IcpResult::information`] includes the term, in the point-to-plane
 //! units.
 //!
-//! On the simulated hand (docs/BENCHMARKS.md) the refinement phase lowers
-//! the rotation spread of repeated measurements of a still hand by about a
-//! third (0.033° against 0.049° per axis, mean of three noise seeds), and
-//! tracks a 180° turn without losing a frame, but costs 0.7–2 ms more per
-//! alignment, so it is off by default. It is not free of bias: after a 3°
-//! / 8 mm motion the error against the truth (RMS over ten noise seeds)
-//! is 0.055° at weight 1 against 0.064° with depth alone for a model made
-//! from one frame, and 0.051° against 0.060° for the model built by a 180°
-//! turn; at weight 4, which lowers the still-hand spread further, it grew
-//! to 0.084° and 0.124° (measured before the occlusion gate ran in every
-//! phase), the mean error over the seeds (the bias) growing with it.
-//! Weights above 1 buy precision on a still object at the price of
-//! accuracy after motion.
+//! On the simulated hand (docs/BENCHMARKS.md, measured 2026-12-22 after
+//! the simulator's smooth shading) the refinement phase lowers the
+//! rotation spread of repeated measurements of a still hand by about a
+//! third (0.034–0.036° against 0.044–0.052° per axis, mean of three
+//! noise seeds), and tracks a 180° turn without losing a frame, but costs
+//! 0.7–2 ms more per alignment, so it is off by default. Measuring
+//! against a complete model with frames eroded by one pixel instead of
+//! two (`amb_surfel::CloudConfig::erosion_radius`, whose docs say when)
+//! and weight 0.5, the spread is 0.025–0.027° per axis and the error
+//! after a 3° / 8 mm motion 0.046° (RMS over 30 noise seeds, model made
+//! from one frame; 0.051° for the model built by a 180° turn), at
+//! 2.97 ms an alignment on the 19k-surfel model. Heavier weights lower
+//! the still-hand spread further but grow the error after motion (the
+//! mean error over the seeds, the bias, grows with them).
 
 use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
