@@ -91,39 +91,29 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("align");
     for (name, model) in [("single", &s.single), ("fused", &s.fused)] {
         let mut aligner = Aligner::new();
-        let r = aligner
-            .align(model, &s.frame, Affine3A::IDENTITY, &config)
-            .expect("align");
-        eprintln!(
-            "{name}: {:?} after {} iterations, {} inliers",
-            r.status, r.iterations, r.inliers
-        );
-        g.bench_function(format!("{name}_full_frame"), |b| {
-            b.iter(|| {
-                aligner
-                    .align(black_box(model), &s.frame, Affine3A::IDENTITY, &config)
-                    .expect("align")
-            })
-        });
+        let mut run = |id: String, frame: &OrganisedCloud, config: &IcpConfig| {
+            let r = aligner
+                .align(model, frame, Affine3A::IDENTITY, config)
+                .expect("align");
+            eprintln!(
+                "{id}: {:?} after {} iterations, {} inliers",
+                r.status, r.iterations, r.inliers
+            );
+            g.bench_function(id, |b| {
+                b.iter(|| {
+                    aligner
+                        .align(black_box(model), frame, Affine3A::IDENTITY, config)
+                        .expect("align")
+                })
+            });
+        };
+        run(format!("{name}_full_frame"), &s.frame, &config);
         // With the photometric term (off by default).
         let colour = IcpConfig {
             photometric_weight: 1.0,
             ..config
         };
-        let r = aligner
-            .align(model, &s.frame, Affine3A::IDENTITY, &colour)
-            .expect("align");
-        eprintln!(
-            "{name}, photometric: {:?} after {} iterations",
-            r.status, r.iterations
-        );
-        g.bench_function(format!("{name}_full_frame_photometric"), |b| {
-            b.iter(|| {
-                aligner
-                    .align(black_box(model), &s.frame, Affine3A::IDENTITY, &colour)
-                    .expect("align")
-            })
-        });
+        run(format!("{name}_full_frame_photometric"), &s.frame, &colour);
         if name == "fused" {
             // The measurement setting of docs/BENCHMARKS.md: erosion 1 and
             // photometric weight 0.5.
@@ -131,25 +121,11 @@ fn benches(c: &mut Criterion) {
                 photometric_weight: 0.5,
                 ..config
             };
-            let r = aligner
-                .align(model, &s.frame_eroded_1, Affine3A::IDENTITY, &precise)
-                .expect("align");
-            eprintln!(
-                "{name}, precise: {:?} after {} iterations",
-                r.status, r.iterations
+            run(
+                format!("{name}_full_frame_precise"),
+                &s.frame_eroded_1,
+                &precise,
             );
-            g.bench_function(format!("{name}_full_frame_precise"), |b| {
-                b.iter(|| {
-                    aligner
-                        .align(
-                            black_box(model),
-                            &s.frame_eroded_1,
-                            Affine3A::IDENTITY,
-                            &precise,
-                        )
-                        .expect("align")
-                })
-            });
         }
         let mut associator = Associator::new();
         let mut matches = Vec::new();

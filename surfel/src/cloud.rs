@@ -38,7 +38,7 @@ pub struct CloudConfig {
     /// much of the silhouette's information: on `icp_bench --built
     /// --precision`, radius 1 lowers the rotation spread from 0.044 /
     /// 0.051 / 0.052° to 0.034 / 0.037 / 0.046° per axis with depth alone,
-    /// and to 0.023 / 0.025 / 0.024° with the photometric term
+    /// and to 0.023 / 0.025 / 0.024° with the photometric term at weight 1
     /// (docs/BENCHMARKS.md). Tracking against a model whose silhouette is
     /// incomplete in the view (while a scan builds it, or a joint sweep
     /// shows the hand from a side the scan did not see), those points

@@ -723,10 +723,12 @@ impl Renderer {
             let (lo, hi) = corner_shade
                 .iter()
                 .fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
-            let (shade, shade0) = if hi - lo < 1e-4 {
-                (Vec3A::ZERO, flat) // a flat face: its corners agree
-            } else {
-                linear_on_plane([a, b, c], corner_shade).unwrap_or((Vec3A::ZERO, flat))
+            let smooth = (hi - lo >= 1e-4)
+                .then(|| Barycentric::of([a, b, c]))
+                .flatten();
+            let (shade, shade0) = match smooth {
+                Some(plane) => plane.linear(corner_shade),
+                None => (Vec3A::ZERO, flat), // a flat face: its corners agree
             };
             // Planar texture projection along the dominant mesh-frame normal axis.
             let n_mesh = mesh_from_camera.matrix3 * normal;
@@ -851,23 +853,15 @@ impl Renderer {
         v: [Vec3A; 3],
         normal: Vec3A,
     ) -> u32 {
-        let [a, b, c] = v;
         // n·r > 0 for the rays that see the face; p = r·d / (n·r) on it.
         let n = -normal;
-        let d = n.dot(a);
-        let (e1, e2) = (b - a, c - a);
-        let cross = e1.cross(e2);
-        let nn = cross.length_squared();
-        if !(nn > 0.0) {
+        let d = n.dot(v[0]);
+        let Some(plane) = Barycentric::of(v) else {
             return NO_TEX;
-        }
-        // Barycentric coordinates s, t of p: s = sv·(p − a), t = tv·(p − a).
-        let sv = e2.cross(cross) / nn;
-        let tv = cross.cross(e1) / nn;
+        };
         // A vertex attribute f, linear on the plane (g·p + h), as a ratio.
         let row = |f: [f32; 3]| {
-            let g = sv * (f[1] - f[0]) + tv * (f[2] - f[0]);
-            let h = f[0] - g.dot(a);
+            let (g, h) = plane.linear(f);
             g * d + n * h
         };
         let idx = t.map(|i| i as usize);
@@ -980,7 +974,6 @@ impl Renderer {
         let row = v * width;
         let ids = &self.tri_id[row..row + width];
         inv_depth.copy_from_slice(&self.inv_z[row..row + width]);
-        let mask = (TEX_SIZE - 1) as i32;
         let ray_x = &self.ray_x[..width];
         let ry = (v as f32 - k.cy) / k.fy;
         let mut lanes_buf = Lanes::default();
@@ -1013,120 +1006,9 @@ impl Renderer {
                 continue;
             }
             if t.point_sampled {
-                // Flat shading and a texture smaller than a pixel: the
-                // face's constant colour times the nearest texel.
-                let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
-                let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-                let base = t.base_rgb[0] as u64
-                    | (t.base_rgb[1] as u64) << 16
-                    | (t.base_rgb[2] as u64) << 32;
-                let (u0, v0) = (t.tex_u0, t.tex_v0);
-                // Chunks of up to 64 pixels: first the arithmetic, with no
-                // gathers so that it vectorises, then the texture lookups.
-                let mut x = u;
-                while x < end {
-                    let n = (end - x).min(64);
-                    let mut texel = [0u16; 64];
-                    let lanes = cos2[x..x + n]
-                        .iter_mut()
-                        .zip(&inv_depth[x..x + n])
-                        .zip(texel[..n].iter_mut())
-                        .enumerate();
-                    for (j, ((c2, &iz), tex_index)) in lanes {
-                        let rx = ray_x[x + j];
-                        // Ray r = (rx, ry, 1); point p = r / iz. One division
-                        // gives both cos² = (n·r)²/|r|² and z = 1/iz.
-                        let nr = na * rx + nb;
-                        let rr = rx * rx + rr0;
-                        let inv = 1.0 / (rr * iz);
-                        *c2 = nr * nr * iz * inv;
-                        let z = rr * inv;
-                        let tu = round_bits(z * (ua * rx + ub) + u0) & mask;
-                        let tv = round_bits(z * (va * rx + vb) + v0) & mask;
-                        *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
-                    }
-                    for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
-                        // All three channels in one multiply: 16-bit lanes of a
-                        // u64 cannot carry into each other (255 · 255 < 2^16).
-                        let p = base * (self.texture[ti as usize] & 0xff) as u64;
-                        px[0] = (p >> 8) as u8;
-                        px[1] = (p >> 24) as u8;
-                        px[2] = (p >> 40) as u8;
-                    }
-                    x += n;
-                }
+                self.shade_point_sampled(t, ry, u..end, inv_depth, cos2, rgb);
             } else {
-                let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
-                let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-                let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
-                let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
-                let albedo = t.albedo_rgb;
-                // Chunks of up to 64 pixels: first the arithmetic, with no
-                // gathers so that it vectorises, then the bilinear texture
-                // lookups (texel centres at integer coordinates).
-                let mut x = u;
-                while x < end {
-                    let n = (end - x).min(64);
-                    // 64-lane arrays, processed in whole groups of 8 lanes
-                    // (lanes past `n` are computed and dropped), so that the
-                    // loop vectorises; runs are often a few pixels long.
-                    let lanes = ((n + 7) & !7).min(64);
-                    // (The lanes hold what an earlier run left, or zeros.)
-                    let Lanes {
-                        rx,
-                        iz,
-                        c2,
-                        index,
-                        wu,
-                        wv,
-                        shade,
-                    } = &mut lanes_buf;
-                    rx[..n].copy_from_slice(&ray_x[x..x + n]);
-                    iz[..n].copy_from_slice(&inv_depth[x..x + n]);
-                    for j in 0..lanes {
-                        let (rx, iz) = (rx[j], iz[j]);
-                        // Ray r = (rx, ry, 1); point p = r / iz. One division
-                        // gives both cos² = (n·r)²/|r|² and z = 1/iz.
-                        let nr = na * rx + nb;
-                        let rr = rx * rx + rr0;
-                        let inv = 1.0 / (rr * iz);
-                        c2[j] = nr * nr * iz * inv;
-                        let z = rr * inv;
-                        let (cu, cv) = (z * (ua * rx + ub) + u0, z * (va * rx + vb) + v0);
-                        // floor(c) up to a tie, where either neighbour gives
-                        // the same interpolant; the fractions in 1/256.
-                        let (iu, iv) = (round_bits(cu - 0.5), round_bits(cv - 0.5));
-                        index[j] = ((iv & mask) << 8) | (iu & mask);
-                        // (Clamped as floats: baseline x86-64 has no packed
-                        // 32-bit integer min and max.)
-                        wu[j] = round_bits(((cu - iu as f32) * 256.0).clamp(0.0, 256.0));
-                        wv[j] = round_bits(((cv - iv as f32) * 256.0).clamp(0.0, 256.0));
-                        // albedo ≤ 1 and shade ≤ 1: every channel ends ≤ 255.
-                        shade[j] =
-                            round_bits(((z * (sa * rx + sb) + s0) * 256.0).clamp(0.0, 256.0));
-                    }
-                    cos2[x..x + n].copy_from_slice(&c2[..n]);
-                    // The four texels of each pixel in one load (a packed quad),
-                    // blended in the 16-bit lanes of one integer: t00 and t10 in
-                    // `a`, t01 and t11 in `b`, each lane ≤ 255 · 256.
-                    let tex = &self.texture;
-                    let out = rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).enumerate();
-                    for (j, px) in out {
-                        let q = tex[index[j] as usize & (TEX_SIZE * TEX_SIZE - 1)];
-                        let (a, b) = (q & 0x00ff_00ff, (q >> 8) & 0x00ff_00ff);
-                        let (u1, v1) = (wu[j] as u32, wv[j] as u32);
-                        let rows = a * (256 - u1) + b * u1;
-                        let level = (rows & 0xffff) * (256 - v1) + (rows >> 16) * v1; // ≤ 255 · 2^16
-                        // Texture × shade in 1/256 levels (≤ 255 · 256), then
-                        // × albedo (≤ 255) rounded to a level.
-                        // (255 · 2^16 · 256 < 2^32.)
-                        let lit = (level * shade[j] as u32) >> 16;
-                        px[0] = ((albedo[0] * lit + (1 << 15)) >> 16) as u8;
-                        px[1] = ((albedo[1] * lit + (1 << 15)) >> 16) as u8;
-                        px[2] = ((albedo[2] * lit + (1 << 15)) >> 16) as u8;
-                    }
-                    x += n;
-                }
+                self.shade_smooth(t, ry, u..end, inv_depth, cos2, rgb, &mut lanes_buf);
             }
             if t.print != NO_PRINT {
                 self.shade_printed(t, v, u..end, rgb);
@@ -1135,6 +1017,155 @@ impl Renderer {
                 self.shade_art(t.art, v, u..end, rgb);
             }
             u = end;
+        }
+    }
+
+    /// Colour and cos² of the pixels `us` of the row at `ry` that show the
+    /// procedural triangle `t` when it is [`TriInfo::point_sampled`]: the
+    /// face's constant colour times the nearest texel.
+    fn shade_point_sampled(
+        &self,
+        t: &TriInfo,
+        ry: f32,
+        us: std::ops::Range<usize>,
+        inv_depth: &[f32],
+        cos2: &mut [f32],
+        rgb: &mut [u8],
+    ) {
+        let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+        let rr0 = ry * ry + 1.0;
+        let mask = (TEX_SIZE - 1) as i32;
+        let ray_x = &self.ray_x;
+        let (u, end) = (us.start, us.end);
+        let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
+        let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+        let base =
+            t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
+        let (u0, v0) = (t.tex_u0, t.tex_v0);
+        // Chunks of up to 64 pixels: first the arithmetic, with no
+        // gathers so that it vectorises, then the texture lookups.
+        let mut x = u;
+        while x < end {
+            let n = (end - x).min(64);
+            let mut texel = [0u16; 64];
+            let lanes = cos2[x..x + n]
+                .iter_mut()
+                .zip(&inv_depth[x..x + n])
+                .zip(texel[..n].iter_mut())
+                .enumerate();
+            for (j, ((c2, &iz), tex_index)) in lanes {
+                let rx = ray_x[x + j];
+                // Ray r = (rx, ry, 1); point p = r / iz. One division
+                // gives both cos² = (n·r)²/|r|² and z = 1/iz.
+                let nr = na * rx + nb;
+                let rr = rx * rx + rr0;
+                let inv = 1.0 / (rr * iz);
+                *c2 = nr * nr * iz * inv;
+                let z = rr * inv;
+                let tu = round_bits(z * (ua * rx + ub) + u0) & mask;
+                let tv = round_bits(z * (va * rx + vb) + v0) & mask;
+                *tex_index = (tv * TEX_SIZE as i32 + tu) as u16;
+            }
+            for (px, &ti) in rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).zip(&texel[..n]) {
+                // All three channels in one multiply: 16-bit lanes of a
+                // u64 cannot carry into each other (255 · 255 < 2^16).
+                let p = base * (self.texture[ti as usize] & 0xff) as u64;
+                px[0] = (p >> 8) as u8;
+                px[1] = (p >> 24) as u8;
+                px[2] = (p >> 40) as u8;
+            }
+            x += n;
+        }
+    }
+
+    /// Colour and cos² of the pixels `us` of the row at `ry` that show the
+    /// procedural triangle `t` otherwise: the smooth shading times the
+    /// bilinear texture, with the working arrays `lanes`.
+    #[allow(clippy::too_many_arguments)]
+    fn shade_smooth(
+        &self,
+        t: &TriInfo,
+        ry: f32,
+        us: std::ops::Range<usize>,
+        inv_depth: &[f32],
+        cos2: &mut [f32],
+        rgb: &mut [u8],
+        lanes_buf: &mut Lanes,
+    ) {
+        let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+        let rr0 = ry * ry + 1.0;
+        let mask = (TEX_SIZE - 1) as i32;
+        let ray_x = &self.ray_x;
+        let (u, end) = (us.start, us.end);
+        let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
+        let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+        let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
+        let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
+        let albedo = t.albedo_rgb;
+        // Chunks of up to 64 pixels: first the arithmetic, with no
+        // gathers so that it vectorises, then the bilinear texture
+        // lookups (texel centres at integer coordinates).
+        let mut x = u;
+        while x < end {
+            let n = (end - x).min(64);
+            // 64-lane arrays, processed in whole groups of 8 lanes
+            // (lanes past `n` are computed and dropped), so that the
+            // loop vectorises; runs are often a few pixels long.
+            let lanes = ((n + 7) & !7).min(64);
+            // (The lanes hold what an earlier run left, or zeros.)
+            let Lanes {
+                rx,
+                iz,
+                c2,
+                index,
+                wu,
+                wv,
+                shade,
+            } = lanes_buf;
+            rx[..n].copy_from_slice(&ray_x[x..x + n]);
+            iz[..n].copy_from_slice(&inv_depth[x..x + n]);
+            for j in 0..lanes {
+                let (rx, iz) = (rx[j], iz[j]);
+                // Ray r = (rx, ry, 1); point p = r / iz. One division
+                // gives both cos² = (n·r)²/|r|² and z = 1/iz.
+                let nr = na * rx + nb;
+                let rr = rx * rx + rr0;
+                let inv = 1.0 / (rr * iz);
+                c2[j] = nr * nr * iz * inv;
+                let z = rr * inv;
+                let (cu, cv) = (z * (ua * rx + ub) + u0, z * (va * rx + vb) + v0);
+                // floor(c) up to a tie, where either neighbour gives
+                // the same interpolant; the fractions in 1/256.
+                let (iu, iv) = (round_bits(cu - 0.5), round_bits(cv - 0.5));
+                index[j] = ((iv & mask) << 8) | (iu & mask);
+                // (Clamped as floats: baseline x86-64 has no packed
+                // 32-bit integer min and max.)
+                wu[j] = round_bits(((cu - iu as f32) * 256.0).clamp(0.0, 256.0));
+                wv[j] = round_bits(((cv - iv as f32) * 256.0).clamp(0.0, 256.0));
+                // albedo ≤ 1 and shade ≤ 1: every channel ends ≤ 255.
+                shade[j] = round_bits(((z * (sa * rx + sb) + s0) * 256.0).clamp(0.0, 256.0));
+            }
+            cos2[x..x + n].copy_from_slice(&c2[..n]);
+            // The four texels of each pixel in one load (a packed quad),
+            // blended in the 16-bit lanes of one integer: t00 and t10 in
+            // `a`, t01 and t11 in `b`, each lane ≤ 255 · 256.
+            let tex = &self.texture;
+            let out = rgb[3 * x..3 * (x + n)].chunks_exact_mut(3).enumerate();
+            for (j, px) in out {
+                let q = tex[index[j] as usize & (TEX_SIZE * TEX_SIZE - 1)];
+                let (a, b) = (q & 0x00ff_00ff, (q >> 8) & 0x00ff_00ff);
+                let (u1, v1) = (wu[j] as u32, wv[j] as u32);
+                let rows = a * (256 - u1) + b * u1;
+                let level = (rows & 0xffff) * (256 - v1) + (rows >> 16) * v1; // ≤ 255 · 2^16
+                // Texture × shade in 1/256 levels (≤ 255 · 256), then
+                // × albedo (≤ 255) rounded to a level.
+                // (255 · 2^16 · 256 < 2^32.)
+                let lit = (level * shade[j] as u32) >> 16;
+                px[0] = ((albedo[0] * lit + (1 << 15)) >> 16) as u8;
+                px[1] = ((albedo[1] * lit + (1 << 15)) >> 16) as u8;
+                px[2] = ((albedo[2] * lit + (1 << 15)) >> 16) as u8;
+            }
+            x += n;
         }
     }
 
@@ -1397,22 +1428,37 @@ impl Default for Lanes {
     }
 }
 
-/// The function `g·p + h` of a camera-frame point `p` on the plane of
-/// triangle `v` that takes the values `f` at its vertices (barycentric
-/// interpolation); `None` for a degenerate triangle.
-fn linear_on_plane(v: [Vec3A; 3], f: [f32; 3]) -> Option<(Vec3A, f32)> {
-    let [a, b, c] = v;
-    let (e1, e2) = (b - a, c - a);
-    let cross = e1.cross(e2);
-    let nn = cross.length_squared();
-    if !(nn > 0.0) || !nn.is_finite() {
-        return None;
+/// Barycentric coordinates on a camera-frame triangle `a, b, c`: a point
+/// `p` of its plane is `a + s (b − a) + t (c − a)` with `s = sv · (p − a)`
+/// and `t = tv · (p − a)`.
+struct Barycentric {
+    a: Vec3A,
+    sv: Vec3A,
+    tv: Vec3A,
+}
+
+impl Barycentric {
+    /// `None` for a degenerate (or non-finite) triangle.
+    fn of([a, b, c]: [Vec3A; 3]) -> Option<Self> {
+        let (e1, e2) = (b - a, c - a);
+        let cross = e1.cross(e2);
+        let nn = cross.length_squared();
+        if !(nn > 0.0) || !nn.is_finite() {
+            return None;
+        }
+        Some(Self {
+            a,
+            sv: e2.cross(cross) / nn,
+            tv: cross.cross(e1) / nn,
+        })
     }
-    // Barycentric coordinates s, t of p: s = sv·(p − a), t = tv·(p − a).
-    let sv = e2.cross(cross) / nn;
-    let tv = cross.cross(e1) / nn;
-    let g = sv * (f[1] - f[0]) + tv * (f[2] - f[0]);
-    Some((g, f[0] - g.dot(a)))
+
+    /// The function `g·p + h` of a point `p` of the plane that takes the
+    /// values `f` at the vertices (barycentric interpolation), as `(g, h)`.
+    fn linear(&self, f: [f32; 3]) -> (Vec3A, f32) {
+        let g = self.sv * (f[1] - f[0]) + self.tv * (f[2] - f[0]);
+        (g, f[0] - g.dot(self.a))
+    }
 }
 
 /// Packs each texel's 2x2 block (itself, right, below, below-right,
