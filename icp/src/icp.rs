@@ -109,7 +109,7 @@
 //! the still-hand spread further but grow the error after motion (the
 //! mean error over the seeds, the bias, grows with them).
 
-use amb_surfel::{Associator, Match, NO_VIEW, OrganisedCloud, SurfelModel};
+use amb_surfel::{Associator, FacingSet, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 
@@ -469,6 +469,19 @@ pub struct IcpResult {
     pub conditioning: f64,
 }
 
+/// Margin of the back-face cull ([`amb_surfel::FacingSet`]) kept by an
+/// [`Aligner`], metres of camera motion in the model frame: the surfels
+/// that face away from the camera by more than this are left out of the
+/// association until the iterates move the camera farther (then the set
+/// is rebuilt), which changes no match. 10 cm takes a whole 3° / 8 mm
+/// alignment of a hand 0.7 m away (the camera centre moves about 4.5 cm
+/// in the model frame) with the one build at its start, and keeps the
+/// surfels within about 8° of grazing beyond those that face the camera
+/// (on the bench's 19k-surfel hand model 14k instead of 13k); 5 cm
+/// needed three builds a call, 0.2 m kept too many surfels (both slower,
+/// `icp/benches/align.rs`).
+const FACING_MARGIN: f32 = 0.1;
+
 /// Smallest coarse model worth a coarse phase, surfels.
 const COARSE_MIN_SURFELS: usize = 1000;
 /// Step length, in standard deviations of the coarse estimate, below which
@@ -540,18 +553,23 @@ impl System {
     }
 }
 
-/// Per-row accumulation of `JᵀWJ` (upper triangle) and `JᵀWr`.
+/// Per-row accumulation of `JᵀWJ` and `JᵀWr`. All 36 entries, though
+/// only the upper triangle is read: fixed-length rows become packed
+/// `f64` multiplies and adds, where the triangle's varying lengths kept
+/// the loop scalar (the lower entries cost less than the branches saved).
 #[inline]
 fn accumulate(h: &mut [[f64; 6]; 6], g: &mut [f64; 6], j: [f32; 6], r: f32, w: f32) {
     let w = f64::from(w);
     let jd = j.map(f64::from);
     let wr = w * f64::from(r);
-    for a in 0..6 {
-        let wja = w * jd[a];
-        for b in a..6 {
-            h[a][b] += wja * jd[b];
+    for (row, &ja) in h.iter_mut().zip(&jd) {
+        let wja = w * ja;
+        for (entry, &jb) in row.iter_mut().zip(&jd) {
+            *entry += wja * jb;
         }
-        g[a] += jd[a] * wr;
+    }
+    for (ga, &ja) in g.iter_mut().zip(&jd) {
+        *ga += ja * wr;
     }
 }
 
@@ -711,12 +729,24 @@ const GREY_HUBER: f32 = 1.345;
 #[derive(Clone, Debug, Default)]
 pub struct Aligner {
     associator: Associator,
+    /// The model's surfels that can face the camera near the current
+    /// iterate (rebuilt at the start of each call and when the iterates
+    /// leave its margin).
+    facing: FacingSet,
+    /// Every `coarse_stride`-th surfel of `facing`, for the coarse phase
+    /// (made when needed after each rebuild of `facing`).
+    coarse: FacingSet,
+    /// Whether `coarse` is `facing` thinned (reset by each rebuild).
+    coarse_ready: bool,
     matches: Vec<Match>,
     pairs: Vec<Pair>,
     shades: Vec<Shade>,
     scratch: Vec<f32>,
     /// The last lighting fit (the next one starts from it).
     lighting: Option<Lighting>,
+    /// The frame's grey levels and gradients around the model, for the
+    /// refinement phase (built once per call, on its first use).
+    grey: GreyPatch,
 }
 
 impl Aligner {
@@ -764,9 +794,229 @@ fn central_difference(
     ))
 }
 
+#[allow(clippy::too_many_arguments)]
+/// The frame's grey level at a surfel's sub-pixel projection, bilinear
+/// between the four pixel centres of `cell` with `weights`, and its
+/// gradient (grey levels per pixel along u and v): the four corners'
+/// central differences interpolated like the value, so that it is
+/// continuous everywhere (the interpolant's own derivative jumps at every
+/// pixel centre, where a still hand seen by a model made at the same pose
+/// sits); the cell's own differences where a corner's neighbours are not
+/// all valid. [`GreyPatch::sample`] gives the same from a table.
+fn sample_grey(
+    colours: &[[u8; 3]],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    cell: &[usize; 4],
+    weights: [f32; 4],
+) -> (f32, f32, f32) {
+    let [v00, v10, v01, v11] = cell.map(|c| grey(colours[c]));
+    let i: f32 = [v00, v10, v01, v11]
+        .iter()
+        .zip(weights)
+        .map(|(v, w)| v * w)
+        .sum();
+    let mut sum = Vec2::ZERO;
+    for (&q, w_q) in cell.iter().zip(weights) {
+        match central_difference(colours, valid, w, h, q) {
+            Some(g) => sum += g * w_q,
+            None => {
+                let (gu, gv) = cell_differences([v00, v10, v01, v11], weights);
+                return (i, gu, gv);
+            }
+        }
+    }
+    (i, sum.x, sum.y)
+}
+
+/// The gradient of the bilinear interpolant of a cell's corner values
+/// `[v00, v10, v01, v11]` at the point with bilinear `weights` (grey
+/// levels per pixel along u and v).
+#[inline]
+fn cell_differences([v00, v10, v01, v11]: [f32; 4], weights: [f32; 4]) -> (f32, f32) {
+    // Fractional offsets of the point within the cell.
+    let (ax, ay) = (weights[1] + weights[3], weights[2] + weights[3]);
+    (
+        (1.0 - ay) * (v10 - v00) + ay * (v11 - v01),
+        (1.0 - ax) * (v01 - v00) + ax * (v11 - v10),
+    )
+}
+
+/// Per pixel of a rectangle of the frame around the matched points, its
+/// grey level and central differences (NaN where [`central_difference`]
+/// has none), so that the refinement phase reads four table entries per
+/// surfel instead of converting twenty colours and checking sixteen
+/// validity flags. Built once per [`align`] call, on the first iteration
+/// with the photometric term, over the matched points' bounding rectangle
+/// grown by [`GREY_PATCH_MARGIN`] pixels; surfels that project outside it
+/// later are sampled from the frame directly ([`sample_grey`]), with the
+/// same result.
+#[derive(Clone, Debug, Default)]
+struct GreyPatch {
+    u0: usize,
+    v0: usize,
+    width: usize,
+    height: usize,
+    /// `[grey, d/du, d/dv, 0]` per pixel, row-major.
+    texels: Vec<[f32; 4]>,
+    /// Scratch: grey levels of the patch and a ring of one pixel.
+    greys: Vec<f32>,
+}
+
+/// Pixels added on each side of the matched points' rectangle by
+/// [`GreyPatch::build`]: the refinement phase's steps move a projection by
+/// well under a pixel.
+const GREY_PATCH_MARGIN: usize = 4;
+
+impl GreyPatch {
+    fn clear(&mut self) {
+        self.texels.clear();
+        (self.width, self.height) = (0, 0);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.texels.is_empty()
+    }
+
+    fn build(&mut self, cloud: &OrganisedCloud, matches: &[Match]) {
+        self.clear();
+        let (w, h) = (cloud.width() as usize, cloud.height() as usize);
+        let Some(first) = matches.first() else {
+            return;
+        };
+        let (mut lo, mut hi) = ((first.point % w, first.point / w), (0, 0));
+        for m in matches {
+            let (u, v) = (m.point % w, m.point / w);
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+        self.u0 = lo.0.saturating_sub(GREY_PATCH_MARGIN);
+        self.v0 = lo.1.saturating_sub(GREY_PATCH_MARGIN);
+        let u1 = (hi.0 + GREY_PATCH_MARGIN).min(w - 1);
+        let v1 = (hi.1 + GREY_PATCH_MARGIN).min(h - 1);
+        (self.width, self.height) = (u1 - self.u0 + 1, v1 - self.v0 + 1);
+        let (colours, valid) = (cloud.colours(), cloud.valid());
+        // The grey levels first, over the patch and a ring of one pixel
+        // (clipped to the image), then the differences from them: one
+        // conversion per pixel instead of five.
+        let (gu0, gv0) = (self.u0.saturating_sub(1), self.v0.saturating_sub(1));
+        let (gu1, gv1) = ((u1 + 1).min(w - 1), (v1 + 1).min(h - 1));
+        let gw = gu1 - gu0 + 1;
+        let greys = &mut self.greys;
+        greys.clear();
+        for v in gv0..=gv1 {
+            greys.extend(colours[v * w + gu0..=v * w + gu1].iter().map(|&c| grey(c)));
+        }
+        self.texels.reserve(self.width * self.height);
+        for v in self.v0..=v1 {
+            for u in self.u0..=u1 {
+                let q = v * w + u;
+                let g = (v - gv0) * gw + (u - gu0);
+                let inside = u >= 1 && v >= 1 && u + 1 < w && v + 1 < h;
+                // As `central_difference`: NaN at the image border or next
+                // to an invalid slot.
+                let (du, dv) =
+                    if inside && valid[q - 1] && valid[q + 1] && valid[q - w] && valid[q + w] {
+                        (
+                            0.5 * (greys[g + 1] - greys[g - 1]),
+                            0.5 * (greys[g + gw] - greys[g - gw]),
+                        )
+                    } else {
+                        (f32::NAN, f32::NAN)
+                    };
+                self.texels.push([greys[g], du, dv, 0.0]);
+            }
+        }
+    }
+
+    /// [`sample_grey`] from the table, or `None` if a corner of `cell` is
+    /// outside it.
+    #[inline]
+    fn sample(&self, cell: &[usize; 4], weights: [f32; 4]) -> Option<(f32, f32, f32)> {
+        // The cell is 2x2 pixels: its top-left corner and the one below
+        // the bottom-right must both be inside.
+        let row = cell[2] - cell[0];
+        let (u, v) = (cell[0] % row, cell[0] / row);
+        if u < self.u0
+            || v < self.v0
+            || u + 1 >= self.u0 + self.width
+            || v + 1 >= self.v0 + self.height
+        {
+            return None;
+        }
+        let t00 = (v - self.v0) * self.width + (u - self.u0);
+        let t = [
+            self.texels[t00],
+            self.texels[t00 + 1],
+            self.texels[t00 + self.width],
+            self.texels[t00 + self.width + 1],
+        ];
+        let i: f32 = t.iter().zip(weights).map(|(t, w)| t[0] * w).sum();
+        if t.iter().any(|t| t[1].is_nan()) {
+            let (gu, gv) = cell_differences(t.map(|t| t[0]), weights);
+            return Some((i, gu, gv));
+        }
+        let mut sum = Vec2::ZERO;
+        for (t, w_q) in t.iter().zip(weights) {
+            sum += Vec2::new(t[1], t[2]) * w_q;
+        }
+        Some((i, sum.x, sum.y))
+    }
+}
+
+/// Which surfels an iteration of [`align`] pairs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Surfels {
+    /// Every `n`-th surfel that can face the camera, newly associated (the
+    /// coarse phase).
+    Coarse(usize),
+    /// Every surfel, newly associated.
+    All,
+}
+
+/// Projective association of every `stride`-th surfel of `model` that can
+/// face the camera (exact: the [`FacingSet`] is rebuilt unless it covers
+/// the pose) into `work.matches`.
+fn associate(
+    work: &mut Aligner,
+    model: &SurfelModel,
+    stride: usize,
+    cloud: &OrganisedCloud,
+    camera_from_model: Affine3A,
+) -> Result<(), IcpError> {
+    if !work.facing.covers(model, camera_from_model) {
+        work.facing
+            .rebuild(model, camera_from_model, FACING_MARGIN)
+            .map_err(|source| IcpError::Surfel {
+                stage: "back-face culling",
+                source,
+            })?;
+        work.coarse_ready = false;
+    }
+    let set = if stride > 1 {
+        if !work.coarse_ready {
+            work.facing.every_nth(stride, &mut work.coarse);
+            work.coarse_ready = true;
+        }
+        &work.coarse
+    } else {
+        &work.facing
+    };
+    work.associator
+        .associate_facing(model, set, cloud, camera_from_model, &mut work.matches)
+        .map_err(|source| IcpError::Surfel {
+            stage: "association",
+            source,
+        })?;
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn build_system(
     work: &mut Aligner,
     model: &SurfelModel,
+    surfels: Surfels,
     cloud: &OrganisedCloud,
     camera_from_model: Affine3A,
     config: &IcpConfig,
@@ -775,12 +1025,15 @@ fn build_system(
 ) -> Result<System, IcpError> {
     let photometric =
         photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
-    work.associator
-        .associate(model, cloud, camera_from_model, &mut work.matches)
-        .map_err(|source| IcpError::Surfel {
-            stage: "association",
-            source,
-        })?;
+    let stride = match surfels {
+        Surfels::Coarse(stride) => stride,
+        Surfels::All => 1,
+    };
+    associate(work, model, stride, cloud, camera_from_model)?;
+    if photometric && work.grey.is_empty() {
+        work.grey.build(cloud, &work.matches);
+    }
+    let grey_patch = &work.grey;
     let cos_reject = config.max_normal_angle.to_radians().cos();
     let max_d2 = config.max_distance * config.max_distance;
     let (points, normals) = (cloud.points(), cloud.normals());
@@ -855,37 +1108,9 @@ fn build_system(
                 && let Some((cell, weights)) = cell
             {
                 let inv_z = 1.0 / p.z;
-                // Fractional offsets of the projection within the cell.
-                let (ax, ay) = (weights[1] + weights[3], weights[2] + weights[3]);
-                let [v00, v10, v01, v11] = cell.map(|c| grey(colours[c]));
-                let i: f32 = [v00, v10, v01, v11]
-                    .iter()
-                    .zip(weights)
-                    .map(|(v, w)| v * w)
-                    .sum();
-                // The image gradient (grey levels per pixel): the four
-                // corners' central differences interpolated like the value,
-                // so that it is continuous everywhere (the interpolant's
-                // own derivative jumps at every pixel centre, where a still
-                // hand seen by a model made at the same pose sits); the
-                // cell's differences where a corner's neighbours are not
-                // all valid.
-                let corner_gradients: Option<[Vec2; 4]> = (|| {
-                    let mut out = [Vec2::ZERO; 4];
-                    for (o, &q) in out.iter_mut().zip(&cell) {
-                        *o = central_difference(colours, valid, w_img, h_img, q)?;
-                    }
-                    Some(out)
-                })();
-                let (gu, gv) = match corner_gradients {
-                    Some(g) => {
-                        let sum: Vec2 = g.iter().zip(weights).map(|(g, w)| *g * w).sum();
-                        (sum.x, sum.y)
-                    }
-                    None => (
-                        (1.0 - ay) * (v10 - v00) + ay * (v11 - v01),
-                        (1.0 - ax) * (v01 - v00) + ax * (v11 - v10),
-                    ),
+                let (i, gu, gv) = match grey_patch.sample(&cell, weights) {
+                    Some(sample) => sample,
+                    None => sample_grey(colours, valid, w_img, h_img, &cell, weights),
                 };
                 // ∇I · ∂π/∂p.
                 let di_dp = Vec3::new(
@@ -1157,9 +1382,16 @@ fn align_with(
     let mut last_rms = f32::INFINITY;
     // Whether a step has come within `COARSE_SWITCH` standard deviations.
     let mut close = false;
-    let mut coarse = (config.coarse_stride > 1
-        && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS)
-        .then(|| model.every_nth(config.coarse_stride));
+    let mut coarse =
+        config.coarse_stride > 1 && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS;
+    work.facing
+        .rebuild(model, initial, FACING_MARGIN)
+        .map_err(|source| IcpError::Surfel {
+            stage: "back-face culling",
+            source,
+        })?;
+    work.coarse_ready = false;
+    work.grey.clear();
     // The photometric term joins once depth alone has come within
     // `COARSE_SWITCH` standard deviations (or stops making progress, or
     // cannot see every motion): brightness is linearised about the pixel a
@@ -1169,33 +1401,38 @@ fn align_with(
     let mut damping = 1.0f64;
     while iterations < config.max_iterations {
         iterations += 1;
-        let current = coarse.as_ref().unwrap_or(model);
         // The occlusion gate: always in the coarse phase, and in the
         // others once a step has been within `COARSE_SWITCH` standard
         // deviations (before that, pairs far behind may be misaligned
         // rather than hidden).
-        let occlusion_gate = if coarse.is_some() || close {
+        let occlusion_gate = if coarse || close {
             OCCLUDED_BEHIND.max(OCCLUDED_RMS * last_rms)
         } else {
             f32::INFINITY
         };
+        let surfels = if coarse {
+            Surfels::Coarse(config.coarse_stride)
+        } else {
+            Surfels::All
+        };
         let sys = build_system(
             work,
-            current,
+            model,
+            surfels,
             cloud,
             pose,
             config,
-            coarse.is_none() && colour,
+            !coarse && colour,
             occlusion_gate,
         )?;
         last_rms = sys.rms;
         // One 6x6 eigendecomposition per iteration.
         let conditioning = sys.conditioning();
-        if coarse.is_some()
+        if coarse
             && (sys.inliers < config.min_correspondences || conditioning < config.degeneracy_ratio)
         {
             // Too little for the coarse model: go on with every surfel.
-            coarse = None;
+            coarse = false;
             iterations -= 1;
             continue;
         }
@@ -1245,7 +1482,7 @@ fn align_with(
         // pose, and can hold them in a two-cycle): halve the steps from
         // then on.
         close |= sigmas <= COARSE_SWITCH;
-        let in_refinement = colour && coarse.is_none();
+        let in_refinement = colour && !coarse;
         if in_refinement && sigmas > last_sigmas {
             damping = (damping * 0.5).max(MIN_DAMPING);
         }
@@ -1263,14 +1500,14 @@ fn align_with(
         // On the step taken: once damped steps move the pose by less than
         // the tolerances, the iterates have settled.
         let small = omega.length() <= rot_tol && t.length() <= config.translation_tolerance;
-        if coarse.is_some() || (colour_wanted && !colour) {
+        if coarse || (colour_wanted && !colour) {
             // End the coarse phase, then the depth-only one before the
             // refinement, when close or when it stops making progress
             // (sparse surfels can cycle with steps of a few standard
             // deviations).
             if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
-                if coarse.is_some() {
-                    coarse = None;
+                if coarse {
+                    coarse = false;
                 } else {
                     colour = true;
                 }
@@ -1292,7 +1529,16 @@ fn align_with(
     // returned pose.
     let fin = match last {
         Some(sys) => sys,
-        None => build_system(work, model, cloud, pose, config, true, f32::INFINITY)?,
+        None => build_system(
+            work,
+            model,
+            Surfels::All,
+            cloud,
+            pose,
+            config,
+            true,
+            f32::INFINITY,
+        )?,
     };
     Ok(IcpResult {
         camera_from_model: pose,
@@ -1315,6 +1561,83 @@ fn rigid(a: Affine3A) -> Affine3A {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grey_patch_samples_like_the_frame() {
+        use amb_hw::{DepthImage, Intrinsics, RgbdFrame, image::Rgb, image::RgbImage};
+        let k = Intrinsics {
+            width: 64,
+            height: 48,
+            fx: 50.0,
+            fy: 50.0,
+            cx: 31.5,
+            cy: 23.5,
+        };
+        // A wall with a hole (invalid depth) and pseudo-random colours.
+        let depth: Vec<f32> = (0..64 * 48)
+            .map(|i| {
+                let (u, v) = (i % 64, i / 64);
+                if (20..26).contains(&u) && (10..30).contains(&v) {
+                    0.0
+                } else {
+                    1.0 + 0.001 * (u as f32)
+                }
+            })
+            .collect();
+        let colour = RgbImage::from_fn(64, 48, |u, v| {
+            let h = (u.wrapping_mul(2_654_435_761) ^ v.wrapping_mul(40_503)) >> 3;
+            Rgb([h as u8, (h >> 8) as u8, (h >> 16) as u8])
+        });
+        let frame = RgbdFrame {
+            depth: DepthImage::from_vec(64, 48, depth).unwrap(),
+            colour,
+            intrinsics: k,
+            timestamp: 0.0,
+            sequence: 0,
+        };
+        let config = amb_surfel::CloudConfig {
+            erosion_radius: 0,
+            ..Default::default()
+        };
+        let cloud = OrganisedCloud::from_frame(&frame, &config, None).unwrap();
+        // Matches over columns 10..40, rows 5..40: the patch covers them
+        // and 4 more pixels around, clipped to the image.
+        let matches: Vec<Match> = (5..40)
+            .flat_map(|v| (10..40).map(move |u| v * 64 + u))
+            .filter(|&q| cloud.valid()[q])
+            .enumerate()
+            .map(|(surfel, point)| Match { surfel, point })
+            .collect();
+        let mut patch = GreyPatch::default();
+        patch.build(&cloud, &matches);
+        assert!(!patch.is_empty());
+        let (mut inside, mut outside) = (0, 0);
+        for v in 0..47 {
+            for u in 0..63 {
+                let q = v * 64 + u;
+                let cell = [q, q + 1, q + 64, q + 65];
+                if !cell.iter().all(|&c| cloud.valid()[c]) {
+                    continue;
+                }
+                let weights = [0.12, 0.28, 0.18, 0.42];
+                let direct = sample_grey(cloud.colours(), cloud.valid(), 64, 48, &cell, weights);
+                match patch.sample(&cell, weights) {
+                    Some(table) => {
+                        assert_eq!(table, direct, "cell at ({u}, {v})");
+                        inside += 1;
+                    }
+                    None => {
+                        assert!(!(6..=42).contains(&u) || !(1..=42).contains(&v));
+                        outside += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            inside > 900 && outside > 500,
+            "{inside} inside, {outside} outside"
+        );
+    }
 
     #[test]
     fn kernel_weights_are_continuous_and_bounded() {

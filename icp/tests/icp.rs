@@ -245,7 +245,7 @@ fn empty_inputs_and_bad_config_are_typed_errors() {
     assert!(matches!(
         align(&model, &target, nan, &IcpConfig::default()),
         Err(IcpError::Surfel {
-            stage: "association",
+            source: SurfelError::InvalidPose { .. },
             ..
         })
     ));

@@ -67,7 +67,7 @@ pub mod fusion;
 pub mod ply;
 pub mod surfel;
 
-pub use association::{Association, Associator, Match, associate, nearest_neighbours};
+pub use association::{Association, Associator, FacingSet, Match, associate, nearest_neighbours};
 pub use cloud::{
     CloudConfig, OrganisedCloud, OrientedBox, connected_depth_end, erode_mask, surfel_radius,
 };
