@@ -205,12 +205,15 @@ impl Associator {
     }
 
     /// [`Associator::associate`] of the surfels of `facing` only, from
-    /// its packed copy of their positions and normals (faster than
-    /// [`Associator::associate_subset`] on [`FacingSet::indices`], with the
-    /// same matches): exactly the matches of [`Associator::associate`] on
-    /// the whole model, or on [`SurfelModel::every_nth`] for a set thinned
-    /// by [`FacingSet::every_nth`], with surfels named by their index in
-    /// `model`.
+    /// its packed copy of their positions and normals: exactly the matches
+    /// of [`Associator::associate`] on the whole model (or on
+    /// [`SurfelModel::every_nth`] for a set thinned by
+    /// [`FacingSet::every_nth`]), with surfels named by their index in
+    /// `model`, but in pixel order (row-major, as the z-buffer is scanned)
+    /// instead of surfel order. The fast path for ICP, where the order
+    /// does not matter: it saves the gather of
+    /// [`Associator::associate_subset`] on [`FacingSet::indices`] and the
+    /// ordering of the matches.
     ///
     /// # Errors
     /// As [`Associator::associate`], and [`SurfelError::InvalidPose`] if
@@ -388,10 +391,26 @@ impl Associator {
                 }
             }
         }
-        // Pass 3: each surfel that won its pixel meets the point there, in
-        // the surfels' order (so no sort: a scan of the rectangle would
-        // find them in pixel order).
         let valid = cloud.valid();
+        if let Surfels::Packed(_) = surfels {
+            // Pass 3, pixel order: each z-buffer winner meets the point at
+            // its pixel, scanning the rectangle in memory order.
+            for (row, keys) in self.keys.chunks_exact(self.rw).enumerate() {
+                let base = (self.v0 + row) * w + self.u0;
+                for (x, &key) in keys.iter().enumerate() {
+                    let point = base + x;
+                    if key != EMPTY && valid[point] {
+                        matches.push(Match {
+                            surfel: key as u32 as usize,
+                            point,
+                        });
+                    }
+                }
+            }
+            return Ok(visible);
+        }
+        // Pass 3, surfel order: each surfel that won its pixel meets the
+        // point there (no sort needed, as a scan of the rectangle would).
         let keys = &self.keys;
         let mut meet = |surfel: u32, pix: u32| {
             if pix != HIDDEN && keys[local(pix, u0, v0, rw)] as u32 == surfel {
@@ -498,16 +517,6 @@ impl Packed {
     fn clear(&mut self) {
         self.indices.clear();
         self.p.iter_mut().chain(&mut self.n).for_each(Vec::clear);
-    }
-
-    fn push(&mut self, i: u32, p: Vec3, n: Vec3) {
-        self.indices.push(i);
-        for (a, x) in self.p.iter_mut().zip(p.to_array()) {
-            a.push(x);
-        }
-        for (a, x) in self.n.iter_mut().zip(n.to_array()) {
-            a.push(x);
-        }
     }
 }
 
@@ -675,6 +684,7 @@ impl Projector {
 /// let (mut associator, mut all, mut some) = (Associator::new(), Vec::new(), Vec::new());
 /// associator.associate(&model, &cloud, nearby, &mut all)?;
 /// associator.associate_facing(&model, &facing, &cloud, nearby, &mut some)?;
+/// some.sort_unstable_by_key(|m| m.surfel); // they come in pixel order
 /// assert_eq!(all, some);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
@@ -689,6 +699,8 @@ pub struct FacingSet {
     margin: f32,
     /// Length of the model it was built for.
     model_len: usize,
+    /// Scratch of [`FacingSet::every_nth`].
+    positions: Vec<u32>,
 }
 
 impl FacingSet {
@@ -732,8 +744,8 @@ impl FacingSet {
         let c = Vec3::from(camera_from_model.matrix3.transpose() * camera_from_model.translation);
         self.packed.clear();
         let bound = margin + FACING_SLACK;
-        // Eight surfels at a time: the tests vectorise, the pushes do not
-        // (about half the surfels are kept).
+        // Four surfels at a time: the tests vectorise, the pushes do not
+        // (about two thirds of the surfels are kept).
         let chunks = model
             .positions()
             .chunks(LANES)
@@ -761,7 +773,8 @@ impl FacingSet {
             }
         }
         // Then the copies, one coordinate at a time (seven pushes per kept
-        // surfel in the loop above cost three times as much).
+        // surfel in the loop above, or a branch-free compaction writing
+        // every surfel, cost more).
         let packed = &mut self.packed;
         let (positions, normals) = (model.positions(), model.normals());
         let kept = &packed.indices;
@@ -802,15 +815,22 @@ impl FacingSet {
     pub fn every_nth(&self, stride: usize, out: &mut FacingSet) {
         let stride = stride.max(1);
         out.packed.clear();
-        let (p, n) = (&self.packed.p, &self.packed.n);
-        for (k, &i) in self.packed.indices.iter().enumerate() {
-            if i as usize % stride == 0 {
-                out.packed.push(
-                    i,
-                    Vec3::new(p[0][k], p[1][k], p[2][k]),
-                    Vec3::new(n[0][k], n[1][k], n[2][k]),
-                );
-            }
+        let kept = self.packed.indices.iter().enumerate();
+        let picked = kept.filter(|&(_, &i)| i as usize % stride == 0);
+        // Positions in this set, then one coordinate at a time (as in
+        // `rebuild`).
+        out.positions.clear();
+        out.positions.extend(picked.map(|(k, &i)| {
+            out.packed.indices.push(i);
+            k as u32
+        }));
+        let (from, to) = (&self.packed, &mut out.packed);
+        for (dst, src) in
+            to.p.iter_mut()
+                .chain(&mut to.n)
+                .zip(from.p.iter().chain(&from.n))
+        {
+            dst.extend(out.positions.iter().map(|&k| src[k as usize]));
         }
         (out.centre, out.margin, out.model_len) = (self.centre, self.margin, self.model_len);
     }

@@ -1212,8 +1212,13 @@ impl OrganisedCloud {
     pub fn bilinear_cell(&self, p: Vec3) -> Option<([usize; 4], [f32; 4])> {
         let px = self.intrinsics.project(p)?;
         let (w, h) = (self.width() as usize, self.height() as usize);
-        let (x0, y0) = (px.x.floor(), px.y.floor());
-        if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
+        if !(px.x >= 0.0 && px.y >= 0.0 && px.x < w as f32 && px.y < h as f32) {
+            return None;
+        }
+        // Truncation is the floor here (non-negative), and a conversion
+        // instruction where `f32::floor` is a libm call on baseline x86-64.
+        let (x0, y0) = ((px.x as u32) as f32, (px.y as u32) as f32);
+        if !(x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
             return None;
         }
         let q00 = y0 as usize * w + x0 as usize;

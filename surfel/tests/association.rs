@@ -246,6 +246,9 @@ fn facing_sets_leave_out_only_surfels_that_cannot_face_the_camera() {
                 .associate_facing(&model, &facing, &cloud, pose, &mut some)
                 .unwrap();
             assert_eq!(visible_packed, visible_all);
+            // In pixel order.
+            assert!(some.is_sorted_by_key(|m| m.point));
+            some.sort_unstable_by_key(|m| m.surfel);
             assert_eq!(some, all);
             // Thinned, it is the facing set of the every-3rd model.
             let mut thin = FacingSet::new();
@@ -253,6 +256,7 @@ fn facing_sets_leave_out_only_surfels_that_cannot_face_the_camera() {
             associator
                 .associate_facing(&model, &thin, &cloud, pose, &mut some)
                 .unwrap();
+            some.sort_unstable_by_key(|m| m.surfel);
             let coarse = associate(&model.every_nth(3), &cloud, pose).unwrap();
             let renamed: Vec<Match> = coarse
                 .matches
