@@ -85,8 +85,9 @@
 //! terms are weighed by their measured variances (maximum likelihood), and
 //! a colour term that does not fit (misaligned, or a model whose colours
 //! are wrong) weighs little by itself. The term joins in a last,
-//! refinement phase, once depth alone has come within 2 standard
-//! deviations, so the convergence basin stays that of depth. In that
+//! refinement phase, once depth alone has come within 4 standard
+//! deviations (a tenth of a pixel on the bench's hand), so the
+//! convergence basin stays that of depth. In that
 //! phase the point-to-plane pairs also take the frame's points and normals
 //! interpolated bilinearly at each surfel's sub-pixel projection instead
 //! of its pixel's (a continuous residual: the matched pixel's point jumps
@@ -487,6 +488,15 @@ const COARSE_MIN_SURFELS: usize = 1000;
 /// Step length, in standard deviations of the coarse estimate, below which
 /// the coarse phase ends.
 const COARSE_SWITCH: f64 = 2.0;
+/// Step length of the depth-only phase, in standard deviations, below
+/// which the photometric term joins (when [`IcpConfig::photometric_weight`]
+/// is positive). On the bench's hand a step of 4σ turns it by about 0.1°, a tenth
+/// of a pixel at its rim 0.7 m away, well inside the linearisation of
+/// brightness. At 2σ the depth phase there took one more iteration
+/// (cycling between 3 and 5σ before stopping for want of progress) for
+/// the same result: the single-frame error over 30 seeds stayed 0.046°
+/// and the still-hand spread 0.025–0.027° per axis (docs/BENCHMARKS.md).
+const REFINE_SWITCH: f64 = 4.0;
 /// The occlusion gate: a pair whose surfel lies more than
 /// `max(OCCLUDED_BEHIND, OCCLUDED_RMS · rms)` behind its point (camera
 /// depth, metres; `rms` the last iteration's residual RMS) is taken for a
@@ -1259,21 +1269,27 @@ fn add_photometric(
         let huber = Kernel::Huber {
             delta: GREY_HUBER * sigma,
         };
-        let mut a = nalgebra::Matrix4::<f64>::zeros();
-        let mut b = nalgebra::Vector4::<f64>::zeros();
+        // The 4x4 normal equations, all 16 entries in fixed-length rows
+        // (packed multiplies, as in `accumulate`).
+        let (mut ata, mut atb) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
         for s in shades {
             let (f, d_gain, d_m) = light.predict(s);
             let e = s.i - f;
             let w = f64::from(huber.weight(e));
-            let j = nalgebra::Vector4::new(
-                f64::from(d_gain),
-                f64::from(d_m.x),
-                f64::from(d_m.y),
-                f64::from(d_m.z),
-            );
-            a += j * j.transpose() * w;
-            b += j * (w * f64::from(e));
+            let j = [d_gain, d_m.x, d_m.y, d_m.z].map(f64::from);
+            for (row, &ja) in ata.iter_mut().zip(&j) {
+                let wja = w * ja;
+                for (entry, &jb) in row.iter_mut().zip(&j) {
+                    *entry += wja * jb;
+                }
+            }
+            let we = w * f64::from(e);
+            for (bk, &ja) in atb.iter_mut().zip(&j) {
+                *bk += ja * we;
+            }
         }
+        let mut a = nalgebra::Matrix4::from_fn(|r, c| ata[r][c]);
+        let b = nalgebra::Vector4::from_row_slice(&atb);
         // Levenberg–Marquardt damping: directions of `m` the data do not
         // see (every surfel lit now as it was then) stay where they are.
         let damping = 1e-6 * a.trace().max(f64::MIN_POSITIVE);
@@ -1393,7 +1409,7 @@ fn align_with(
     work.coarse_ready = false;
     work.grey.clear();
     // The photometric term joins once depth alone has come within
-    // `COARSE_SWITCH` standard deviations (or stops making progress, or
+    // `REFINE_SWITCH` standard deviations (or stops making progress, or
     // cannot see every motion): brightness is linearised about the pixel a
     // surfel falls in, so from farther away it would pull against depth.
     let colour_wanted = config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
@@ -1505,7 +1521,8 @@ fn align_with(
             // refinement, when close or when it stops making progress
             // (sparse surfels can cycle with steps of a few standard
             // deviations).
-            if small || sigmas <= COARSE_SWITCH || sigmas >= last_sigmas {
+            let switch = if coarse { COARSE_SWITCH } else { REFINE_SWITCH };
+            if small || sigmas <= switch || sigmas >= last_sigmas {
                 if coarse {
                     coarse = false;
                 } else {

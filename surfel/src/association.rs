@@ -816,7 +816,7 @@ impl FacingSet {
         let stride = stride.max(1);
         out.packed.clear();
         let kept = self.packed.indices.iter().enumerate();
-        let picked = kept.filter(|&(_, &i)| i as usize % stride == 0);
+        let picked = kept.filter(|&(_, &i)| (i as usize).is_multiple_of(stride));
         // Positions in this set, then one coordinate at a time (as in
         // `rebuild`).
         out.positions.clear();
