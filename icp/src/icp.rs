@@ -710,9 +710,13 @@ const MIN_DEPTH_SIGMA: f64 = 1e-4;
 const GREY_HUBER: f32 = 1.345;
 
 /// Reusable buffers for [`align`]: the association's z-buffer, the
-/// matches and the pairs of an iteration. Keep one per tracked stream (as
-/// [`crate::Tracker`] does) so that repeated alignments allocate nothing
-/// and clear only the pixels they wrote; [`align`] makes a fresh one per
+/// matches and the pairs of an iteration, and the model's back-face cull
+/// ([`amb_surfel::FacingSet`]). Keep one per tracked stream (as
+/// [`crate::Tracker`] does) so that repeated alignments allocate nothing,
+/// clear only the pixels they wrote, and reuse the cull while the model is
+/// unchanged ([`SurfelModel::revision`]) and the camera has moved less
+/// than its margin (a model fused into every frame is culled anew each
+/// call, about 0.1 ms for 19k surfels); [`align`] makes a fresh one per
 /// call.
 ///
 /// ```
@@ -740,14 +744,15 @@ const GREY_HUBER: f32 = 1.345;
 pub struct Aligner {
     associator: Associator,
     /// The model's surfels that can face the camera near the current
-    /// iterate (rebuilt at the start of each call and when the iterates
-    /// leave its margin).
+    /// iterate (rebuilt when the iterates leave its margin or the model
+    /// changes; kept across calls otherwise).
     facing: FacingSet,
     /// Every `coarse_stride`-th surfel of `facing`, for the coarse phase
     /// (made when needed after each rebuild of `facing`).
     coarse: FacingSet,
-    /// Whether `coarse` is `facing` thinned (reset by each rebuild).
-    coarse_ready: bool,
+    /// The stride `coarse` was thinned with from the current `facing`; 0
+    /// when it is stale.
+    coarse_stride: usize,
     matches: Vec<Match>,
     pairs: Vec<Pair>,
     shades: Vec<Shade>,
@@ -1002,12 +1007,12 @@ fn associate(
                 stage: "back-face culling",
                 source,
             })?;
-        work.coarse_ready = false;
+        work.coarse_stride = 0;
     }
     let set = if stride > 1 {
-        if !work.coarse_ready {
+        if work.coarse_stride != stride {
             work.facing.every_nth(stride, &mut work.coarse);
-            work.coarse_ready = true;
+            work.coarse_stride = stride;
         }
         &work.coarse
     } else {
@@ -1400,13 +1405,9 @@ fn align_with(
     let mut close = false;
     let mut coarse =
         config.coarse_stride > 1 && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS;
-    work.facing
-        .rebuild(model, initial, FACING_MARGIN)
-        .map_err(|source| IcpError::Surfel {
-            stage: "back-face culling",
-            source,
-        })?;
-    work.coarse_ready = false;
+    // The back-face cull is kept from the last call while it covers the
+    // pose and the model is unchanged (`associate` rebuilds it otherwise);
+    // the brightness table is the frame's.
     work.grey.clear();
     // The photometric term joins once depth alone has come within
     // `REFINE_SWITCH` standard deviations (or stops making progress, or

@@ -664,8 +664,9 @@ impl Projector {
 /// surfels, one array per coordinate) or
 /// [`Associator::associate_subset`] on [`FacingSet::indices`] then gives
 /// exactly the matches of [`Associator::associate`]. The set copies the
-/// kept surfels' positions and normals: rebuild it after changing the
-/// model. On a hand model fused
+/// kept surfels' positions and normals, and knows the model's
+/// [`SurfelModel::revision`]: it covers no pose once the model has
+/// changed. On a hand model fused
 /// from a 180° turn about half the surfels face away from any one view.
 ///
 /// ```
@@ -697,8 +698,8 @@ pub struct FacingSet {
     centre: Vec3,
     /// Metres; negative before the first build.
     margin: f32,
-    /// Length of the model it was built for.
-    model_len: usize,
+    /// [`SurfelModel::revision`] of the model it was built for.
+    model_revision: u64,
     /// Scratch of [`FacingSet::every_nth`].
     positions: Vec<u32>,
 }
@@ -786,19 +787,19 @@ impl FacingSet {
         nx.extend(kept.iter().map(|&i| normals[i as usize].x));
         ny.extend(kept.iter().map(|&i| normals[i as usize].y));
         nz.extend(kept.iter().map(|&i| normals[i as usize].z));
-        (self.centre, self.margin, self.model_len) = (c, margin, model.len());
+        (self.centre, self.margin, self.model_revision) = (c, margin, model.revision());
         Ok(())
     }
 
-    /// Whether the set was built for a model of `model`'s length and
-    /// `camera_from_model`'s camera centre is within its margin, so that
-    /// every surfel that faces the camera there is in it. (The set cannot
-    /// tell a model changed in place with its length unchanged: rebuild
-    /// after fusing.)
+    /// Whether the set was built for `model` as it is now (the same
+    /// [`SurfelModel::revision`]: any change to the model since, such as a
+    /// fusion, voids the set) and `camera_from_model`'s camera centre is
+    /// within its margin, so that every surfel that faces the camera there
+    /// is in it.
     pub fn covers(&self, model: &SurfelModel, camera_from_model: Affine3A) -> bool {
         let c = Vec3::from(camera_from_model.matrix3.transpose() * camera_from_model.translation);
         self.margin >= 0.0
-            && self.model_len == model.len()
+            && self.model_revision == model.revision()
             && c.distance(self.centre) <= self.margin
     }
 
@@ -832,7 +833,8 @@ impl FacingSet {
         {
             dst.extend(out.positions.iter().map(|&k| src[k as usize]));
         }
-        (out.centre, out.margin, out.model_len) = (self.centre, self.margin, self.model_len);
+        (out.centre, out.margin, out.model_revision) =
+            (self.centre, self.margin, self.model_revision);
     }
 }
 

@@ -470,6 +470,8 @@ pub fn fuse(
         camera_from_model,
         model_from_camera,
     };
+    // The inputs are valid: the surfels change from here on.
+    model.touch();
     Ok(match &config.rules {
         FusionRules::Thesis => fuse_thesis(model, cloud, poses, config.d_max, &assoc),
         FusionRules::Confidence(rules) => {

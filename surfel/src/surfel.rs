@@ -48,6 +48,34 @@ pub struct SurfelModel {
     created_at: Vec<u32>,
     updated_at: Vec<u32>,
     merge_count: u32,
+    revision: Revision,
+}
+
+/// The identity of a model's contents ([`SurfelModel::revision`]): drawn
+/// from a process-wide counter when a model is made and whenever its
+/// surfels change, and copied by `clone`, so that two models with the
+/// same revision hold the same surfels. Ignored by `==`, which compares
+/// the surfels themselves.
+#[derive(Clone, Copy, Debug)]
+struct Revision(u64);
+
+impl Revision {
+    fn fresh() -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Self(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
+impl Default for Revision {
+    fn default() -> Self {
+        Self::fresh()
+    }
+}
+
+impl PartialEq for Revision {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// The per-surfel bookkeeping of the confidence rules that [`Surfel`] does
@@ -107,7 +135,37 @@ impl SurfelModel {
         for i in cloud.valid_indices() {
             model.push(point_surfel(cloud, i, model_from_camera), view);
         }
+        model.touch();
         Ok(model)
+    }
+
+    /// An identifier of the model's contents, for caches keyed on a model
+    /// (such as [`crate::FacingSet`]): a new value whenever the surfels
+    /// change (push, retain, transform, [`crate::fuse`]), kept by `clone`,
+    /// so that equal revisions mean equal surfels. Not an ordering and not
+    /// stable across runs.
+    ///
+    /// ```
+    /// use amb_surfel::{Surfel, SurfelModel};
+    /// use glam::Vec3;
+    /// let mut m = SurfelModel::new();
+    /// let empty = m.revision();
+    /// m.try_push(Surfel { position: Vec3::Z, normal: -Vec3::Z, radius: 0.001,
+    ///                     colour: [0; 3], observations: 1, view_cos: 1.0 })?;
+    /// assert_ne!(m.revision(), empty);
+    /// assert_eq!(m.clone().revision(), m.revision());
+    /// # Ok::<(), amb_surfel::SurfelError>(())
+    /// ```
+    pub fn revision(&self) -> u64 {
+        self.revision.0
+    }
+
+    /// Marks the surfels changed (a new [`SurfelModel::revision`]). The
+    /// crate-internal writers (`push`, `push_with`, `write`, `truncate`)
+    /// leave it to their callers, once per batch: a counter update per
+    /// written surfel would cost [`crate::fuse`] a tenth of a millisecond.
+    pub(crate) fn touch(&mut self) {
+        self.revision = Revision::fresh();
     }
 
     /// Number of surfels M.
@@ -180,6 +238,7 @@ impl SurfelModel {
             ));
         }
         let now = self.merge_count;
+        self.touch();
         self.push_with(
             Surfel { normal, ..s },
             Bookkeeping {
@@ -227,6 +286,7 @@ impl SurfelModel {
             created_at: pick(&self.created_at, stride),
             updated_at: pick(&self.updated_at, stride),
             merge_count: self.merge_count,
+            revision: Revision::fresh(),
         }
     }
 
@@ -275,12 +335,14 @@ impl SurfelModel {
         pick(&mut self.confidences, keep);
         pick(&mut self.created_at, keep);
         pick(&mut self.updated_at, keep);
+        self.touch();
         Ok(())
     }
 
     /// Appends a surfel with confidence = observations, stamped now, whose
     /// colour was seen from a camera rotated by `colour_view`
-    /// (`camera_from_model`).
+    /// (`camera_from_model`). Leaves the revision to the caller
+    /// ([`SurfelModel::touch`]).
     pub(crate) fn push(&mut self, s: Surfel, colour_view: Quat) {
         let now = self.merge_count;
         self.push_with(
@@ -294,6 +356,8 @@ impl SurfelModel {
         );
     }
 
+    /// Appends a surfel with its bookkeeping. Leaves the revision to the
+    /// caller ([`SurfelModel::touch`]).
     pub(crate) fn push_with(&mut self, s: Surfel, b: Bookkeeping) {
         self.positions.push(s.position);
         self.normals.push(s.normal);
@@ -328,7 +392,8 @@ impl SurfelModel {
         )
     }
 
-    /// Overwrites surfel `i` and its bookkeeping. `i < len()`.
+    /// Overwrites surfel `i` and its bookkeeping. `i < len()`. Leaves the
+    /// revision to the caller ([`SurfelModel::touch`]).
     #[inline(always)]
     pub(crate) fn write(&mut self, i: usize, s: Surfel, b: Bookkeeping) {
         self.positions[i] = s.position;
@@ -344,7 +409,8 @@ impl SurfelModel {
     }
 
     /// Keeps the first `len` surfels of every array (after an in-place,
-    /// order-preserving compaction).
+    /// order-preserving compaction). Leaves the revision to the caller
+    /// ([`SurfelModel::touch`]).
     pub(crate) fn truncate(&mut self, len: usize) {
         self.positions.truncate(len);
         self.normals.truncate(len);
@@ -461,6 +527,7 @@ impl SurfelModel {
     /// [`SurfelError::InvalidPose`] if the transform is not finite.
     pub fn transform(&mut self, new_from_model: Affine3A) -> Result<(), SurfelError> {
         check_pose(new_from_model, "new_from_model")?;
+        self.touch();
         for (p, n) in self.positions.iter_mut().zip(&mut self.normals) {
             *p = new_from_model.transform_point3(*p);
             *n = new_from_model

@@ -290,8 +290,15 @@ fn facing_sets_leave_out_only_surfels_that_cannot_face_the_camera() {
         covered > 10 && uncovered > 10,
         "{covered} covered, {uncovered} not"
     );
-    // A model of another length is not covered.
+    // Another model, or this one once changed, is not covered.
     assert!(!facing.covers(&sphere_model(centre, 0.3, 100), Affine3A::IDENTITY));
+    assert!(facing.covers(&model.clone(), Affine3A::IDENTITY));
+    let mut moved = model.clone();
+    moved.transform(Affine3A::IDENTITY).unwrap();
+    assert!(!facing.covers(&moved, Affine3A::IDENTITY));
+    let mut fused = model.clone();
+    amb_surfel::fuse(&mut fused, &cloud, Affine3A::IDENTITY, &Default::default()).unwrap();
+    assert!(!facing.covers(&fused, Affine3A::IDENTITY));
 }
 
 #[test]
