@@ -275,12 +275,15 @@ def versions(o3d) -> dict:
 # --------------------------------------------------------------------------
 
 
-def run_amb(directory: Path, runs: int, amb_bin: Path | None, built: bool = False) -> list[str]:
+def run_amb(directory: Path, runs: int, amb_bin: Path | None, built: bool = False,
+            extra: list[str] | None = None) -> list[str]:
     """Runs icp_bench so that it writes a fresh export into directory
-    (with --built: the ~15k-surfel model built by turning the wrist)."""
+    (with --built: the ~15k-surfel model built by turning the wrist; extra:
+    more icp_bench arguments, e.g. the measurement setting)."""
     args = ["--out", str(directory), "--seed", "0", "--runs", str(runs)]
     if built:
         args.append("--built")
+    args.extend(extra or [])
     if amb_bin is not None:
         if not amb_bin.is_file():
             raise BenchError(f"{amb_bin}: no such binary (build it with cargo build --release --example icp_bench)")
@@ -575,6 +578,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                    help="pass --built to icp_bench (model built by a 180-degree wrist turn)")
     p.add_argument("--run-amb", action=argparse.BooleanOptionalAction, default=True,
                    help="run icp_bench first (default on), so all are timed in the same run")
+    p.add_argument("--amb-args", type=shlex.split, default=[],
+                   help="more icp_bench arguments, quoted as one, e.g. "
+                        "--amb-args '--erosion 1 --photometric-weight 0.5' (the measurement setting)")
     p.add_argument("--amb-bin", type=Path, default=None,
                    help="prebuilt icp_bench binary to run instead of cargo run --release --example icp_bench")
     p.add_argument("--distances", type=lambda s: [float(x) for x in s.split(",")], default=[0.02, 0.05],
@@ -600,7 +606,7 @@ def main(argv: list[str]) -> int:
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
     amb_cmd = (
-        run_amb(directory, args.runs, args.amb_bin.resolve() if args.amb_bin else None, args.built)
+        run_amb(directory, args.runs, args.amb_bin.resolve() if args.amb_bin else None, args.built, args.amb_args)
         if args.run_amb
         else None
     )

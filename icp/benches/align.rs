@@ -14,7 +14,7 @@ use amb_sim::stage::HandStage;
 use amb_surfel::{
     Associator, CloudConfig, FusionConfig, OrganisedCloud, OrientedBox, SurfelModel, fuse,
 };
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use glam::{Affine3A, Vec3};
 use std::hint::black_box;
 
@@ -126,6 +126,23 @@ fn benches(c: &mut Criterion) {
                 &s.frame_eroded_1,
                 &precise,
             );
+            // The same when the model changed since the last call (as when
+            // fusing every frame): the Aligner culls it anew.
+            g.bench_function(format!("{name}_full_frame_precise_changed_model"), |b| {
+                b.iter_batched(
+                    || {
+                        let mut changed = model.clone();
+                        changed.transform(Affine3A::IDENTITY).expect("transform");
+                        changed
+                    },
+                    |changed| {
+                        aligner
+                            .align(&changed, &s.frame_eroded_1, Affine3A::IDENTITY, &precise)
+                            .expect("align")
+                    },
+                    BatchSize::LargeInput,
+                )
+            });
         }
         let mut associator = Associator::new();
         let mut matches = Vec::new();

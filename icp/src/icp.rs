@@ -29,9 +29,14 @@
 //! within 2 standard deviations: wherever the visible surfels leave a
 //! pixel free (many at the coarse phase's quarter density, some at any
 //! new pose) hidden surfels that face the camera, such as a finger behind
-//! a finger in a fused hand, win the z-buffer. Keep an [`Aligner`] to
-//! reuse the buffers between calls. On this machine a 19k-surfel hand model
-//! converges against a 640x480 frame in 1.3–1.4 ms, 5 iterations
+//! a finger in a fused hand, win the z-buffer. The association projects
+//! only the surfels that can face the camera
+//! ([`amb_surfel::FacingSet`], an exact back-face cull kept while the
+//! camera moves less than 10 cm in the model frame and the model is
+//! unchanged) and takes its matches in pixel order, so that the frame's
+//! arrays are read in memory order. Keep an [`Aligner`] to reuse the
+//! buffers and the cull between calls. On this machine a 19k-surfel hand
+//! model converges against a 640x480 frame in 0.67 ms, 5 iterations
 //! (docs/BENCHMARKS.md).
 //!
 //! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
@@ -100,15 +105,16 @@
 //! rotation spread of repeated measurements of a still hand by about a
 //! third (0.034–0.036° against 0.044–0.052° per axis, mean of three
 //! noise seeds), and tracks a 180° turn without losing a frame, but costs
-//! 0.7–2 ms more per alignment, so it is off by default. Measuring
-//! against a complete model with frames eroded by one pixel instead of
-//! two (`amb_surfel::CloudConfig::erosion_radius`, whose docs say when)
-//! and weight 0.5, the spread is 0.025–0.027° per axis and the error
-//! after a 3° / 8 mm motion 0.046° (RMS over 30 noise seeds, model made
-//! from one frame; 0.051° for the model built by a 180° turn), at
-//! 2.97 ms an alignment on the 19k-surfel model. Heavier weights lower
-//! the still-hand spread further but grow the error after motion (the
-//! mean error over the seeds, the bias, grows with them).
+//! about 0.8 ms more per alignment (1.45 against 0.67 ms on the
+//! 19k-surfel model), so it is off by default. Measuring against a
+//! complete model with frames eroded by one pixel instead of two
+//! (`amb_surfel::CloudConfig::erosion_radius`, whose docs say when) and
+//! weight 0.5, the spread is 0.025–0.027° per axis and the error after a
+//! 3° / 8 mm motion 0.046° (RMS over 30 noise seeds, model made from one
+//! frame; 0.051° for the model built by a 180° turn), at 1.65–1.69 ms an
+//! alignment on the 19k-surfel model. Heavier weights lower the
+//! still-hand spread further but grow the error after motion (the mean
+//! error over the seeds, the bias, grows with them).
 
 use amb_surfel::{Associator, FacingSet, Match, NO_VIEW, OrganisedCloud, SurfelModel};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -295,9 +301,10 @@ pub struct IcpConfig {
     /// [`Metric::PointToPlane`] only, once depth alone has nearly
     /// converged, together with interpolated point-to-plane pairs (see the
     /// module docs). Default 0 (off): on the simulated hand, 1 lowers the
-    /// spread of repeated measurements by about a third and costs 0.7–2 ms
-    /// more per alignment (docs/BENCHMARKS.md); above 1 the spread falls
-    /// further but the error after a motion grows (module docs).
+    /// spread of repeated measurements by about a third and costs about
+    /// 0.8 ms more per alignment of a 19k-surfel model (docs/BENCHMARKS.md);
+    /// above 1 the spread falls further but the error after a motion grows
+    /// (module docs).
     pub photometric_weight: f32,
 }
 
@@ -1398,6 +1405,10 @@ fn align_with(
     // (of the coarse estimate) or fails; convergence is only declared on
     // the full model.
     let mut last_sigmas = f64::INFINITY;
+    // The last step of the coarse or depth-only phase, and whether it
+    // reversed the one before (see the phase switch below).
+    let mut last_step: Option<Vector6<f64>> = None;
+    let mut last_reversed = false;
     // The residual RMS of the last iteration, metres (for the occlusion
     // gate; none before the first).
     let mut last_rms = f32::INFINITY;
@@ -1450,6 +1461,7 @@ fn align_with(
         {
             // Too little for the coarse model: go on with every surfel.
             coarse = false;
+            (last_step, last_reversed) = (None, false);
             iterations -= 1;
             continue;
         }
@@ -1521,9 +1533,25 @@ fn align_with(
             // End the coarse phase, then the depth-only one before the
             // refinement, when close or when it stops making progress
             // (sparse surfels can cycle with steps of a few standard
-            // deviations).
+            // deviations). In the depth-only phase a step that reverses
+            // the last one (`xᵀ H x_last < 0`) is the correction of an
+            // overshoot, which is progress, unless the last step reversed
+            // too (a cycle): on frames eroded by one pixel the first step
+            // from a 3° offset can overshoot twofold, and ending the phase
+            // there left the refinement 17σ to go, four of its costlier
+            // iterations instead of two.
             let switch = if coarse { COARSE_SWITCH } else { REFINE_SWITCH };
-            if small || sigmas <= switch || sigmas >= last_sigmas {
+            let reversed = last_step.is_some_and(|last| x.dot(&(sys.h * last)) < 0.0);
+            let stalled = if coarse {
+                sigmas >= last_sigmas
+            } else if reversed {
+                last_reversed
+            } else {
+                sigmas >= last_sigmas
+            };
+            (last_step, last_reversed) = (Some(x), reversed);
+            if small || sigmas <= switch || stalled {
+                (last_step, last_reversed) = (None, false);
                 if coarse {
                     coarse = false;
                 } else {
