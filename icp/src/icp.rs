@@ -764,6 +764,9 @@ pub struct Aligner {
     pairs: Vec<Pair>,
     shades: Vec<Shade>,
     scratch: Vec<f32>,
+    /// Per shade, its brightness residual and derivatives at the lighting
+    /// of the moment (see `add_photometric`).
+    evaluated: Vec<[f32; 5]>,
     /// The last lighting fit (the next one starts from it).
     lighting: Option<Lighting>,
     /// The frame's grey levels and gradients around the model, for the
@@ -884,6 +887,9 @@ struct GreyPatch {
     texels: Vec<[f32; 4]>,
     /// Scratch: grey levels of the patch and a ring of one pixel.
     greys: Vec<f32>,
+    /// Width of the frame, pixels, and its reciprocal.
+    image_width: usize,
+    inv_image_width: f64,
 }
 
 /// Pixels added on each side of the matched points' rectangle by
@@ -897,6 +903,21 @@ impl GreyPatch {
         (self.width, self.height) = (0, 0);
     }
 
+    /// `(u, v)` of slot `q` of the frame, by a multiplication with the
+    /// reciprocal of the image width and a correction of one: an integer
+    /// division per surfel was a tenth of the refinement's pass.
+    #[inline]
+    fn pixel(&self, q: usize) -> (usize, usize) {
+        let w = self.image_width.max(1);
+        let mut v = (q as f64 * self.inv_image_width) as usize;
+        if v * w > q {
+            v -= 1;
+        } else if (v + 1) * w <= q {
+            v += 1;
+        }
+        (q - v * w, v)
+    }
+
     fn is_empty(&self) -> bool {
         self.texels.is_empty()
     }
@@ -904,12 +925,13 @@ impl GreyPatch {
     fn build(&mut self, cloud: &OrganisedCloud, matches: &[Match]) {
         self.clear();
         let (w, h) = (cloud.width() as usize, cloud.height() as usize);
+        (self.image_width, self.inv_image_width) = (w, 1.0 / w.max(1) as f64);
         let Some(first) = matches.first() else {
             return;
         };
-        let (mut lo, mut hi) = ((first.point % w, first.point / w), (0, 0));
+        let (mut lo, mut hi) = (self.pixel(first.point), (0, 0));
         for m in matches {
-            let (u, v) = (m.point % w, m.point / w);
+            let (u, v) = self.pixel(m.point);
             lo = (lo.0.min(u), lo.1.min(v));
             hi = (hi.0.max(u), hi.1.max(v));
         }
@@ -958,8 +980,7 @@ impl GreyPatch {
     fn sample(&self, cell: &[usize; 4], weights: [f32; 4]) -> Option<(f32, f32, f32)> {
         // The cell is 2x2 pixels: its top-left corner and the one below
         // the bottom-right must both be inside.
-        let row = cell[2] - cell[0];
-        let (u, v) = (cell[0] % row, cell[0] / row);
+        let (u, v) = self.pixel(cell[0]);
         if u < self.u0
             || v < self.v0
             || u + 1 >= self.u0 + self.width
@@ -1205,6 +1226,7 @@ fn build_system(
             centroid,
             sigma_d2 * f64::from(config.photometric_weight),
             &mut work.scratch,
+            &mut work.evaluated,
             &mut work.lighting,
         );
     }
@@ -1244,14 +1266,25 @@ fn add_photometric(
     centroid: Vec3,
     scale: f64,
     scratch: &mut Vec<f32>,
+    evaluated: &mut Vec<[f32; 5]>,
     lighting: &mut Option<Lighting>,
 ) {
     if shades.len() < MIN_SHADED_PAIRS {
         return;
     }
-    let robust_sigma = |light: &Lighting, scratch: &mut Vec<f32>| {
+    // Per shade, `[r, ∂f/∂gain, ∂f/∂m]` at `light`: one prediction per
+    // shade serves both the robust scale and the fit (or the accumulation)
+    // that follows it.
+    let evaluate = |light: &Lighting, evaluated: &mut Vec<[f32; 5]>| {
+        evaluated.clear();
+        evaluated.extend(shades.iter().map(|s| {
+            let (f, d_gain, d_m) = light.predict(s);
+            [s.i - f, d_gain, d_m.x, d_m.y, d_m.z]
+        }));
+    };
+    let robust_sigma = |evaluated: &[[f32; 5]], scratch: &mut Vec<f32>| {
         scratch.clear();
-        scratch.extend(shades.iter().map(|s| (s.i - light.predict(s).0).abs()));
+        scratch.extend(evaluated.iter().map(|e| e[0].abs()));
         let mid = scratch.len() / 2;
         let (_, median, _) = scratch.select_nth_unstable_by(mid, f32::total_cmp);
         (1.4826 * *median).max(MIN_GREY_SIGMA)
@@ -1277,18 +1310,17 @@ fn add_photometric(
         LIGHTING_STEPS
     };
     for _ in 0..steps {
-        let sigma = robust_sigma(&light, scratch);
+        evaluate(&light, evaluated);
+        let sigma = robust_sigma(evaluated, scratch);
         let huber = Kernel::Huber {
             delta: GREY_HUBER * sigma,
         };
         // The 4x4 normal equations, all 16 entries in fixed-length rows
         // (packed multiplies, as in `accumulate`).
         let (mut ata, mut atb) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
-        for s in shades {
-            let (f, d_gain, d_m) = light.predict(s);
-            let e = s.i - f;
+        for &[e, d_gain, dmx, dmy, dmz] in evaluated.iter() {
             let w = f64::from(huber.weight(e));
-            let j = [d_gain, d_m.x, d_m.y, d_m.z].map(f64::from);
+            let j = [d_gain, dmx, dmy, dmz].map(f64::from);
             for (row, &ja) in ata.iter_mut().zip(&j) {
                 let wja = w * ja;
                 for (entry, &jb) in row.iter_mut().zip(&j) {
@@ -1321,7 +1353,8 @@ fn add_photometric(
         light = next;
     }
     *lighting = Some(light);
-    let sigma = robust_sigma(&light, scratch);
+    evaluate(&light, evaluated);
+    let sigma = robust_sigma(evaluated, scratch);
     if !sigma.is_finite() {
         return;
     }
@@ -1329,9 +1362,9 @@ fn add_photometric(
         delta: GREY_HUBER * sigma,
     };
     let lambda = (scale / f64::from(sigma * sigma)) as f32;
-    for s in shades {
+    for (s, e) in shades.iter().zip(evaluated.iter()) {
         let pair = &pairs[s.pair as usize];
-        let r = s.i - light.predict(s).0;
+        let r = e[0];
         let arm = pair.p - centroid;
         let axd = arm.cross(s.di_dp);
         let d = s.di_dp;
@@ -1607,6 +1640,25 @@ fn rigid(a: Affine3A) -> Affine3A {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grey_patch_pixels_are_the_division() {
+        for w in [1usize, 7, 640, 641, 1920, 65_535] {
+            let patch = GreyPatch {
+                image_width: w,
+                inv_image_width: 1.0 / w as f64,
+                ..GreyPatch::default()
+            };
+            let h = 65_535usize;
+            // Every multiple of the width and its neighbours, through the
+            // whole image.
+            for v in (0..h).step_by(97).chain([h - 1]) {
+                for q in [v * w, v * w + w / 2, v * w + w - 1] {
+                    assert_eq!(patch.pixel(q), (q % w, q / w), "w {w}, q {q}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn grey_patch_samples_like_the_frame() {
