@@ -484,10 +484,10 @@ pub struct IcpResult {
 /// is rebuilt), which changes no match. 10 cm takes a whole 3° / 8 mm
 /// alignment of a hand 0.7 m away (the camera centre moves about 4.5 cm
 /// in the model frame) with the one build at its start, and keeps the
-/// surfels within about 8° of grazing beyond those that face the camera
-/// (on the bench's 19k-surfel hand model 14k instead of 13k); 5 cm
-/// needed three builds a call, 0.2 m kept too many surfels (both slower,
-/// `icp/benches/align.rs`).
+/// surfels within about 8° of grazing beyond those that face the camera.
+/// On the align bench's fused model, measured with the cull rebuilt every
+/// call: 5 cm needed three builds a call and 0.2 m kept too many
+/// surfels, both slower than 10 cm.
 const FACING_MARGIN: f32 = 0.1;
 
 /// Smallest coarse model worth a coarse phase, surfels.
@@ -819,7 +819,6 @@ fn central_difference(
     ))
 }
 
-#[allow(clippy::too_many_arguments)]
 /// The frame's grey level at a surfel's sub-pixel projection, bilinear
 /// between the four pixel centres of `cell` with `weights`, and its
 /// gradient (grey levels per pixel along u and v): the four corners'
@@ -904,8 +903,8 @@ impl GreyPatch {
     }
 
     /// `(u, v)` of slot `q` of the frame, by a multiplication with the
-    /// reciprocal of the image width and a correction of one: an integer
-    /// division per surfel was a tenth of the refinement's pass.
+    /// reciprocal of the image width and a correction of one, instead of
+    /// an integer division per surfel and iteration.
     #[inline]
     fn pixel(&self, q: usize) -> (usize, usize) {
         let w = self.image_width.max(1);
@@ -1008,16 +1007,6 @@ impl GreyPatch {
     }
 }
 
-/// Which surfels an iteration of [`align`] pairs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Surfels {
-    /// Every `n`-th surfel that can face the camera, newly associated (the
-    /// coarse phase).
-    Coarse(usize),
-    /// Every surfel, newly associated.
-    All,
-}
-
 /// Projective association of every `stride`-th surfel of `model` that can
 /// face the camera (exact: the [`FacingSet`] is rebuilt unless it covers
 /// the pose) into `work.matches`.
@@ -1059,7 +1048,7 @@ fn associate(
 fn build_system(
     work: &mut Aligner,
     model: &SurfelModel,
-    surfels: Surfels,
+    stride: usize,
     cloud: &OrganisedCloud,
     camera_from_model: Affine3A,
     config: &IcpConfig,
@@ -1068,10 +1057,6 @@ fn build_system(
 ) -> Result<System, IcpError> {
     let photometric =
         photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
-    let stride = match surfels {
-        Surfels::Coarse(stride) => stride,
-        Surfels::All => 1,
-    };
     associate(work, model, stride, cloud, camera_from_model)?;
     if photometric && work.grey.is_empty() {
         work.grey.build(cloud, &work.matches);
@@ -1471,15 +1456,11 @@ fn align_with(
         } else {
             f32::INFINITY
         };
-        let surfels = if coarse {
-            Surfels::Coarse(config.coarse_stride)
-        } else {
-            Surfels::All
-        };
+        let stride = if coarse { config.coarse_stride } else { 1 };
         let sys = build_system(
             work,
             model,
-            surfels,
+            stride,
             cloud,
             pose,
             config,
@@ -1608,16 +1589,7 @@ fn align_with(
     // returned pose.
     let fin = match last {
         Some(sys) => sys,
-        None => build_system(
-            work,
-            model,
-            Surfels::All,
-            cloud,
-            pose,
-            config,
-            true,
-            f32::INFINITY,
-        )?,
+        None => build_system(work, model, 1, cloud, pose, config, true, f32::INFINITY)?,
     };
     Ok(IcpResult {
         camera_from_model: pose,

@@ -162,8 +162,9 @@ impl SurfelModel {
 
     /// Marks the surfels changed (a new [`SurfelModel::revision`]). The
     /// crate-internal writers (`push`, `push_with`, `write`, `truncate`)
-    /// leave it to their callers, once per batch: a counter update per
-    /// written surfel would cost [`crate::fuse`] a tenth of a millisecond.
+    /// leave it to their callers, once per batch, rather than take a
+    /// fresh value from the shared atomic counter for every surfel that
+    /// [`crate::fuse`] writes.
     pub(crate) fn touch(&mut self) {
         self.revision = Revision::fresh();
     }

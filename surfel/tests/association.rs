@@ -6,7 +6,7 @@ use amb_surfel::{
     Associator, CloudConfig, FacingSet, Match, OrganisedCloud, Surfel, SurfelError, SurfelModel,
     associate, nearest_neighbours,
 };
-use common::{frame_from, plane_depth, small_camera, sphere_depth};
+use common::{centred_uniform, frame_from, plane_depth, small_camera, sphere_depth};
 use glam::{Affine3A, Vec3};
 
 fn no_erosion() -> CloudConfig {
@@ -26,11 +26,7 @@ fn projective_association_agrees_with_brute_force_on_small_motions() {
         ),
         frame_from(k, sphere_depth(k, Vec3::new(0.05, 0.0, 1.0), 0.35)),
     ];
-    let mut state = 7u32;
-    let mut rand = move || {
-        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-    };
+    let mut rand = centred_uniform(7);
     let mut compared = 0;
     for frame in &scenes {
         let cloud = OrganisedCloud::from_frame(frame, &no_erosion(), None).unwrap();
@@ -216,11 +212,7 @@ fn facing_sets_leave_out_only_surfels_that_cannot_face_the_camera() {
     );
     assert!(kept > cap && kept < 2000, "{kept} of 4000 kept");
     assert!(facing.indices().windows(2).all(|w| w[0] < w[1]));
-    let mut state = 11u32;
-    let mut rand = move || {
-        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-    };
+    let mut rand = centred_uniform(11);
     let (mut associator, mut all, mut some) = (Associator::new(), Vec::new(), Vec::new());
     let (mut covered, mut uncovered) = (0, 0);
     for _ in 0..60 {

@@ -362,6 +362,14 @@ struct PrintPlane {
     print: u32,
 }
 
+/// `(a, b)` of the linear function `x ↦ a·x + b` that `f(p) = c · p`
+/// becomes along the image row at `ry` (for `p` on the ray `(x, ry, 1)`
+/// scaled by depth): `a = c.x`, `b = c.y·ry + c.z`.
+#[inline(always)]
+fn on_row(c: Vec3A, ry: f32) -> (f32, f32) {
+    (c.x, c.y * ry + c.z)
+}
+
 /// Per-triangle data gathered in the visibility pass.
 #[derive(Clone, Copy, Debug)]
 struct TriInfo {
@@ -993,7 +1001,7 @@ impl Renderer {
             }
             let t = &self.tris[id as usize];
             // Per run: the ray-dependent parts are affine in rx.
-            let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+            let (na, nb) = on_row(t.normal, ry);
             let rr0 = ry * ry + 1.0;
             if t.tex != NO_TEX {
                 // Image-textured: cos² here, the colour from the texture.
@@ -1032,13 +1040,13 @@ impl Renderer {
         cos2: &mut [f32],
         rgb: &mut [u8],
     ) {
-        let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+        let (na, nb) = on_row(t.normal, ry);
         let rr0 = ry * ry + 1.0;
         let mask = (TEX_SIZE - 1) as i32;
         let ray_x = &self.ray_x;
         let (u, end) = (us.start, us.end);
-        let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
-        let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
+        let (ua, ub) = on_row(t.tex_u, ry);
+        let (va, vb) = on_row(t.tex_v, ry);
         let base =
             t.base_rgb[0] as u64 | (t.base_rgb[1] as u64) << 16 | (t.base_rgb[2] as u64) << 32;
         let (u0, v0) = (t.tex_u0, t.tex_v0);
@@ -1092,14 +1100,14 @@ impl Renderer {
         rgb: &mut [u8],
         lanes_buf: &mut Lanes,
     ) {
-        let (na, nb) = (t.normal.x, t.normal.y * ry + t.normal.z);
+        let (na, nb) = on_row(t.normal, ry);
         let rr0 = ry * ry + 1.0;
         let mask = (TEX_SIZE - 1) as i32;
         let ray_x = &self.ray_x;
         let (u, end) = (us.start, us.end);
-        let (ua, ub) = (t.tex_u.x, t.tex_u.y * ry + t.tex_u.z);
-        let (va, vb) = (t.tex_v.x, t.tex_v.y * ry + t.tex_v.z);
-        let (sa, sb) = (t.shade.x, t.shade.y * ry + t.shade.z);
+        let (ua, ub) = on_row(t.tex_u, ry);
+        let (va, vb) = on_row(t.tex_v, ry);
+        let (sa, sb) = on_row(t.shade, ry);
         let (u0, v0, s0) = (t.tex_u0, t.tex_v0, t.shade0);
         let albedo = t.albedo_rgb;
         // Chunks of up to 64 pixels: first the arithmetic, with no

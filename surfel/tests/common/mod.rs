@@ -63,3 +63,14 @@ pub fn sphere_depth(k: Intrinsics, c: Vec3, r: f32) -> impl Fn(u32, u32) -> f32 
         if t > 0.0 { t } else { 0.0 }
     }
 }
+
+/// A deterministic uniform generator on `[-0.5, 0.5)` (a linear
+/// congruential generator seeded with `seed`), for reproducible test
+/// motions.
+pub fn centred_uniform(seed: u32) -> impl FnMut() -> f32 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+    }
+}
