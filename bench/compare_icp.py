@@ -33,6 +33,13 @@ Protocol and fairness choices
   is reported as a warning.
 * Wall time with ``time.perf_counter`` around the per-frame work only; the
   median over ``--runs`` runs is reported, after one untimed warm-up call.
+* Rounds: with ``--rounds R`` (default 3) the whole sequence (amb, Open3D,
+  small_gicp) runs R times, interleaved, so that a change of the machine's
+  speed while the script runs (on a shared machine timings drift by up to
+  half within minutes) reaches every library alike. Each method's figure
+  is the median of its R round medians, and each speed-up is the median of
+  the R ratios taken within a round (its range is reported too). The data
+  are the same every round (icp_bench is deterministic for a seed).
   Converting numpy arrays into each library's point-cloud type is a copy of
   the input, not registration work, and is done outside the timed section
   (amb's figure likewise starts from its own in-memory cloud).
@@ -542,16 +549,55 @@ def fmt(value, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
-def markdown_table(results: list[Result], amb_ms: float) -> str:
+def one_round(o3d, sg, data: Dataset, args: argparse.Namespace, point: np.ndarray) -> list[Result]:
+    """Every method once on data, amb's figure from its metrics.json."""
+    print(f"model {len(data.model_xyz)} points, frame {len(data.frame_xyz)} points; "
+          f"score point {np.round(point, 4).tolist()}", file=sys.stderr, flush=True)
+    results = amb_results(data.metrics)
+    for d in args.distances:
+        print(f"Open3D point-to-plane d={d:g} ...", file=sys.stderr, flush=True)
+        results.append(bench_open3d(o3d, data, d, args.runs, point))
+    for method in SG_METHODS:
+        for d in args.distances:
+            print(f"small_gicp {method} d={d:g} ...", file=sys.stderr, flush=True)
+            results.append(bench_small_gicp(sg, data, method, d, args.runs, point))
+    if args.downsample > 0:
+        for d in args.distances:
+            print(f"small_gicp GICP d={d:g} voxel {args.downsample:g} ...", file=sys.stderr, flush=True)
+            results.append(bench_small_gicp(sg, data, "GICP", d, args.runs, point, args.downsample))
+    return results
+
+
+def combine_rounds(rounds: list[list[Result]]) -> list[Result]:
+    """Per method, the median of its round medians, its round medians
+    (``extra["round_ms"]``) and the speed-ups of amb within each round
+    (``extra["round_speedups"]``: their ms / amb's ms of the same round;
+    ``speedup`` is their median). Errors and iterations are the last
+    round's (every round computes the same)."""
+    combined = []
+    for i, last in enumerate(rounds[-1]):
+        ms = [r[i].median_ms for r in rounds]
+        speedups = [r[i].median_ms / r[0].median_ms for r in rounds]
+        extra = dict(last.extra)
+        extra.update(round_ms=ms, round_speedups=speedups, speedup=statistics.median(speedups))
+        combined.append(Result(**{**last.__dict__, "median_ms": statistics.median(ms), "extra": extra}))
+    return combined
+
+
+def markdown_table(results: list[Result]) -> str:
+    rounds = len(results[0].extra.get("round_ms", [None]))
     lines = [
-        "| method | median ms (1 thread) | rot err ° | trans err mm | iterations | speed-up of amb (their ms / amb ms) |",
+        f"| method | median ms (1 thread; median of {rounds} rounds) | rot err ° | trans err mm | iterations "
+        "| speed-up of amb (their ms / amb ms; median of the rounds' ratios, and their range) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         its = fmt(r.iterations, "d")
         if r.converged is False and r.iterations is not None:
             its += " (cap)" if r.iterations >= MAX_ITERATIONS else " (not conv.)"
-        speed = "1.00 (ref)" if r is results[0] else f"{r.median_ms / amb_ms:.2f}×"
+        ratios = r.extra["round_speedups"]
+        spread = f" ({min(ratios):.1f}–{max(ratios):.1f})" if len(ratios) > 1 else ""
+        speed = "1.00 (ref)" if r is results[0] else f"{r.extra['speedup']:.2f}×{spread}"
         lines.append(
             f"| {r.name} | {r.median_ms:.2f} | {r.rot_err_deg:.4f} | {r.trans_err_mm:.4f} | {its} | {speed} |"
         )
@@ -574,6 +620,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--dir", type=Path, default=DEFAULT_DIR,
                    help=f"icp_bench export folder (default: {DEFAULT_DIR.relative_to(REPO_ROOT)} under the repo root)")
     p.add_argument("--runs", type=int, default=30, help="timed runs per method (default 30)")
+    p.add_argument("--rounds", type=int, default=3,
+                   help="interleaved rounds of all methods; figures are medians over rounds (default 3)")
     p.add_argument("--built", action="store_true",
                    help="pass --built to icp_bench (model built by a 180-degree wrist turn)")
     p.add_argument("--run-amb", action=argparse.BooleanOptionalAction, default=True,
@@ -594,6 +642,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.runs < 1:
         p.error("--runs must be at least 1")
+    if args.rounds < 1:
+        p.error("--rounds must be at least 1")
     if not args.distances or any(d <= 0 for d in args.distances):
         p.error("--distances must be positive")
     return args
@@ -605,13 +655,17 @@ def main(argv: list[str]) -> int:
     o3d, sg = import_libraries()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
-    amb_cmd = (
-        run_amb(directory, args.runs, args.amb_bin.resolve() if args.amb_bin else None, args.built, args.amb_args)
-        if args.run_amb
-        else None
-    )
-    data = load_dataset(directory)
-    point, point_source = score_point(data, args.score_point)
+    rounds: list[list[Result]] = []
+    amb_cmd = None
+    for k in range(args.rounds):
+        print(f"round {k + 1} of {args.rounds}", file=sys.stderr, flush=True)
+        if args.run_amb:
+            amb_bin = args.amb_bin.resolve() if args.amb_bin else None
+            amb_cmd = run_amb(directory, args.runs, amb_bin, args.built, args.amb_args)
+        data = load_dataset(directory)
+        point, point_source = score_point(data, args.score_point)
+        rounds.append(one_round(o3d, sg, data, args, point))
+    results = combine_rounds(rounds)
     notes = []
     if "score_point" not in data.metrics and args.score_point is None:
         notes.append(
@@ -619,21 +673,6 @@ def main(argv: list[str]) -> int:
             f"model.ply's centroid {np.round(point, 4).tolist()}, amb's at whatever point icp_bench used "
             "(the figures differ by at most rot_err * distance between the two points)."
         )
-    print(f"model {len(data.model_xyz)} points, frame {len(data.frame_xyz)} points; "
-          f"score point {np.round(point, 4).tolist()} ({point_source})", file=sys.stderr, flush=True)
-
-    results = amb_results(data.metrics)
-    for d in args.distances:
-        print(f"Open3D point-to-plane d={d:g} ...", file=sys.stderr, flush=True)
-        results.append(bench_open3d(o3d, data, d, args.runs, point))
-    for method in SG_METHODS:
-        for d in args.distances:
-            print(f"small_gicp {method} d={d:g} ...", file=sys.stderr, flush=True)
-            results.append(bench_small_gicp(sg, data, method, d, args.runs, point))
-    if args.downsample > 0:
-        for d in args.distances:
-            print(f"small_gicp GICP d={d:g} voxel {args.downsample:g} ...", file=sys.stderr, flush=True)
-            results.append(bench_small_gicp(sg, data, "GICP", d, args.runs, point, args.downsample))
     for r in results:
         if r.cpu_wall_ratio is not None and r.cpu_wall_ratio > CPU_WALL_WARN:
             notes.append(f"{r.name}: CPU/wall {r.cpu_wall_ratio:.2f} > {CPU_WALL_WARN}: it used more than one thread")
@@ -646,7 +685,7 @@ def main(argv: list[str]) -> int:
             "inflated; re-run on an idle machine (amb's figure may or may not have been taken under the same load)."
         )
 
-    table = markdown_table(results, results[0].median_ms)
+    table = markdown_table(results)
     print(table)
     for n in notes:
         print(f"\nnote: {n}")
@@ -677,8 +716,9 @@ def write_reports(directory: Path, runs: int, data: Dataset, results: list[Resul
         "cpu_count": os.cpu_count(),
         "threads": {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"), "small_gicp_num_threads": 1},
         "amb_metrics": data.metrics,
+        "rounds": len(results[0].extra.get("round_ms", [None])),
         "results": [
-            {**r.__dict__, "speedup_of_amb": r.median_ms / amb_ms} for r in results
+            {**r.__dict__, "speedup_of_amb": r.extra.get("speedup", r.median_ms / amb_ms)} for r in results
         ],
         "notes": notes,
     }
@@ -687,7 +727,8 @@ def write_reports(directory: Path, runs: int, data: Dataset, results: list[Resul
         "# ICP comparison: amb vs Open3D vs small_gicp",
         "",
         f"Data: `{directory}` (model {len(data.model_xyz)} points, frame {len(data.frame_xyz)} points); "
-        f"{runs} timed runs per Python method, amb {data.metrics.get('runs', '?')} runs; "
+        f"{runs} timed runs per Python method, amb {data.metrics.get('runs', '?')} runs, in "
+        f"{len(results[0].extra.get('round_ms', [None]))} interleaved rounds; "
         f"translation error at {np.round(point, 4).tolist()} ({point_source}). "
         "Iterations: amb and small_gicp as reported (small_gicp's 0-based index + 1); Open3D's is the "
         "smallest max_iteration giving the same transform (within 1e-9). \"(cap)\": stopped by the 30-iteration cap.",
