@@ -966,23 +966,39 @@ impl GreyPatch {
             greys.extend(colours[v * w + gu0..=v * w + gu1].iter().map(|&c| grey(c)));
         }
         self.texels.reserve(self.width * self.height);
+        // As `central_difference`: NaN at the image border or next to an
+        // invalid slot. The validity tests are `&` of the four flags, not
+        // `&&`: at the hand's rim short-circuit branches mispredict.
+        const NO_DIFFERENCE: f32 = f32::NAN;
         for v in self.v0..=v1 {
+            let row = (v - gv0) * gw;
+            if v == 0 || v + 1 >= h {
+                self.texels.extend(
+                    (self.u0..=u1)
+                        .map(|u| [greys[row + u - gu0], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]),
+                );
+                continue;
+            }
+            let (up, mid, down) = (
+                &valid[(v - 1) * w..v * w],
+                &valid[v * w..(v + 1) * w],
+                &valid[(v + 1) * w..(v + 2) * w],
+            );
             for u in self.u0..=u1 {
-                let q = v * w + u;
-                let g = (v - gv0) * gw + (u - gu0);
-                let inside = u >= 1 && v >= 1 && u + 1 < w && v + 1 < h;
-                // As `central_difference`: NaN at the image border or next
-                // to an invalid slot.
-                let (du, dv) =
-                    if inside && valid[q - 1] && valid[q + 1] && valid[q - w] && valid[q + w] {
-                        (
-                            0.5 * (greys[g + 1] - greys[g - 1]),
-                            0.5 * (greys[g + gw] - greys[g - gw]),
-                        )
-                    } else {
-                        (f32::NAN, f32::NAN)
-                    };
-                self.texels.push([greys[g], du, dv, 0.0]);
+                let g = row + (u - gu0);
+                if u == 0 || u + 1 >= w {
+                    self.texels
+                        .push([greys[g], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]);
+                    continue;
+                }
+                let ok = mid[u - 1] & mid[u + 1] & up[u] & down[u];
+                let du = 0.5 * (greys[g + 1] - greys[g - 1]);
+                let dv = 0.5 * (greys[g + gw] - greys[g - gw]);
+                self.texels.push(if ok {
+                    [greys[g], du, dv, 0.0]
+                } else {
+                    [greys[g], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]
+                });
             }
         }
     }
