@@ -21,9 +21,8 @@
 //!    estimate, or after [`IcpConfig::max_iterations`].
 //!
 //! Beyond the thesis, for speed: while the steps are large the iterations
-//! use every [`IcpConfig::coarse_stride`]-th surfel (coarse-to-fine),
-//! and the first iteration of the photometric refinement every second
-//! one; convergence is only declared on the full model. A pair whose surfel
+//! use every [`IcpConfig::coarse_stride`]-th surfel (coarse-to-fine);
+//! convergence is only declared on the full model. A pair whose surfel
 //! lies well behind its point (more than 1 cm, or three times the last
 //! residual RMS if that is more) is dropped as occluded, in the coarse
 //! phase from its second iteration and in the others once a step has come
@@ -290,13 +289,8 @@ pub struct IcpConfig {
     /// Coarse-to-fine: while the steps are large, iterate on every
     /// `coarse_stride`-th surfel only (when that leaves at least 1000),
     /// then on all of them; convergence is decided on the full model, so
-    /// the result's accuracy is the full model's. The first iteration of
-    /// the photometric refinement likewise uses every second surfel when
-    /// `coarse_stride` is at least 2 and that leaves at least 1000. 1
-    /// disables both. Default 4: on a 19k-surfel hand model, the early
-    /// iterations cost a quarter. (Every third surfel of a 3.3k-surfel
-    /// model made from one frame was faster on `icp_bench`'s pair but lost
-    /// the convergence basin's test, 10° and 3 cm: too sparse.)
+    /// the result's accuracy is the full model's. 1 disables. Default 4:
+    /// on a 19k-surfel hand model, the early iterations cost a quarter.
     pub coarse_stride: usize,
     /// Weight of the photometric term (beyond the thesis), dimensionless;
     /// 0 turns it off (depth only). See the [module
@@ -498,15 +492,6 @@ const FACING_MARGIN: f32 = 0.1;
 
 /// Smallest coarse model worth a coarse phase, surfels.
 const COARSE_MIN_SURFELS: usize = 1000;
-
-/// Stride of the refinement phase's first iteration (see
-/// [`IcpConfig::coarse_stride`]). It starts up to [`REFINE_SWITCH`]
-/// standard deviations from the optimum, farther than the half model's
-/// extra noise (√2 times the full model's) takes it; the full-model
-/// iterations after it decide convergence. On `icp_bench`'s pair (3.3k
-/// surfels, measurement setting) the refinement still takes three
-/// iterations, the first at half the cost.
-const REFINE_FIRST_STRIDE: usize = 2;
 /// Step length, in standard deviations of the coarse estimate, below which
 /// the coarse phase ends.
 const COARSE_SWITCH: f64 = 2.0;
@@ -769,11 +754,12 @@ pub struct Aligner {
     /// iterate (rebuilt when the iterates leave its margin or the model
     /// changes; kept across calls otherwise).
     facing: FacingSet,
-    /// Every k-th surfel of `facing`, for the coarse phase and the first
-    /// refinement iteration (made when needed after each rebuild of
-    /// `facing`), with the stride `k` each was thinned with from the
-    /// current `facing` (0 when stale).
-    thinned: [(usize, FacingSet); 2],
+    /// Every `coarse_stride`-th surfel of `facing`, for the coarse phase
+    /// (made when needed after each rebuild of `facing`).
+    coarse: FacingSet,
+    /// The stride `coarse` was thinned with from the current `facing`; 0
+    /// when it is stale.
+    coarse_stride: usize,
     matches: Vec<Match>,
     pairs: Vec<Pair>,
     shades: Vec<Shade>,
@@ -1054,23 +1040,14 @@ fn associate(
                 stage: "back-face culling",
                 source,
             })?;
-        for (k, _) in &mut work.thinned {
-            *k = 0;
-        }
+        work.coarse_stride = 0;
     }
     let set = if stride > 1 {
-        // Two slots: the coarse phase's stride and the refinement's.
-        let slot = match work.thinned.iter().position(|(k, _)| *k == stride) {
-            Some(i) => i,
-            None => {
-                let i = usize::from(work.thinned[0].0 != 0 && work.thinned[1].0 == 0);
-                let (k, set) = &mut work.thinned[i];
-                work.facing.every_nth(stride, set);
-                *k = stride;
-                i
-            }
-        };
-        &work.thinned[slot].1
+        if work.coarse_stride != stride {
+            work.facing.every_nth(stride, &mut work.coarse);
+            work.coarse_stride = stride;
+        }
+        &work.coarse
     } else {
         &work.facing
     };
@@ -1473,10 +1450,6 @@ fn align_with(
     let mut close = false;
     let mut coarse =
         config.coarse_stride > 1 && model.len() / config.coarse_stride >= COARSE_MIN_SURFELS;
-    // Whether the next refinement iteration is its first, on a thinned
-    // model (see `REFINE_FIRST_STRIDE`).
-    let mut thin_refinement = config.coarse_stride >= REFINE_FIRST_STRIDE
-        && model.len() / REFINE_FIRST_STRIDE >= COARSE_MIN_SURFELS;
     // The back-face cull is kept from the last call while it covers the
     // pose and the model is unchanged (`associate` rebuilds it otherwise);
     // the brightness table is the frame's.
@@ -1499,14 +1472,7 @@ fn align_with(
         } else {
             f32::INFINITY
         };
-        let thin = colour && !coarse && thin_refinement;
-        let stride = if coarse {
-            config.coarse_stride
-        } else if thin {
-            REFINE_FIRST_STRIDE
-        } else {
-            1
-        };
+        let stride = if coarse { config.coarse_stride } else { 1 };
         let sys = build_system(
             work,
             model,
@@ -1529,14 +1495,6 @@ fn align_with(
             iterations -= 1;
             continue;
         }
-        if thin {
-            thin_refinement = false;
-            if sys.inliers < config.min_correspondences || conditioning < config.degeneracy_ratio {
-                // Too little for the thinned model: refine with every one.
-                iterations -= 1;
-                continue;
-            }
-        }
         if colour_wanted
             && !colour
             && sys.inliers >= config.min_correspondences
@@ -1544,7 +1502,6 @@ fn align_with(
         {
             // Depth alone does not see every motion: try with the colours.
             colour = true;
-            thin_refinement = false;
             last_sigmas = f64::INFINITY;
             iterations -= 1;
             continue;
@@ -1629,19 +1586,11 @@ fn align_with(
                     coarse = false;
                 } else {
                     colour = true;
-                    // From within `COARSE_SWITCH` standard deviations a
-                    // thinned step would add more noise than it removes.
-                    thin_refinement &= sigmas > COARSE_SWITCH;
                 }
                 last_sigmas = f64::INFINITY;
             } else {
                 last_sigmas = sigmas;
             }
-            continue;
-        }
-        if thin {
-            // Not comparable with the full model's steps, nor final.
-            last_sigmas = f64::INFINITY;
             continue;
         }
         last_sigmas = sigmas;
