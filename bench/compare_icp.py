@@ -585,7 +585,7 @@ def combine_rounds(rounds: list[list[Result]]) -> list[Result]:
 
 
 def markdown_table(results: list[Result]) -> str:
-    rounds = len(results[0].extra.get("round_ms", [None]))
+    rounds = len(results[0].extra["round_ms"])
     lines = [
         f"| method | median ms (1 thread; median of {rounds} rounds) | rot err ° | trans err mm | iterations "
         "| speed-up of amb (their ms / amb ms; median of the rounds' ratios, and their range) |",
@@ -698,7 +698,6 @@ def write_reports(directory: Path, runs: int, data: Dataset, results: list[Resul
                   notes: list[str], vers: dict, amb_cmd: list[str] | None,
                   point: np.ndarray, point_source: str) -> None:
     """Writes DIR/compare.json (every number) and DIR/compare.md (the table)."""
-    amb_ms = results[0].median_ms
     command = shlex.join([sys.executable, *sys.argv])
     load = os.getloadavg()
     report = {
@@ -716,9 +715,9 @@ def write_reports(directory: Path, runs: int, data: Dataset, results: list[Resul
         "cpu_count": os.cpu_count(),
         "threads": {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"), "small_gicp_num_threads": 1},
         "amb_metrics": data.metrics,
-        "rounds": len(results[0].extra.get("round_ms", [None])),
+        "rounds": len(results[0].extra["round_ms"]),
         "results": [
-            {**r.__dict__, "speedup_of_amb": r.extra.get("speedup", r.median_ms / amb_ms)} for r in results
+            {**r.__dict__, "speedup_of_amb": r.extra["speedup"]} for r in results
         ],
         "notes": notes,
     }
@@ -728,7 +727,7 @@ def write_reports(directory: Path, runs: int, data: Dataset, results: list[Resul
         "",
         f"Data: `{directory}` (model {len(data.model_xyz)} points, frame {len(data.frame_xyz)} points); "
         f"{runs} timed runs per Python method, amb {data.metrics.get('runs', '?')} runs, in "
-        f"{len(results[0].extra.get('round_ms', [None]))} interleaved rounds; "
+        f"{len(results[0].extra['round_ms'])} interleaved rounds; "
         f"translation error at {np.round(point, 4).tolist()} ({point_source}). "
         "Iterations: amb and small_gicp as reported (small_gicp's 0-based index + 1); Open3D's is the "
         "smallest max_iteration giving the same transform (within 1e-9). \"(cap)\": stopped by the 30-iteration cap.",

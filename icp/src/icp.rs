@@ -953,15 +953,13 @@ impl GreyPatch {
         }
         self.texels.reserve(self.width * self.height);
         // As `central_difference`: NaN at the image border or next to an
-        // invalid slot. The validity tests are `&` of the four flags, not
-        // `&&`: at the hand's rim short-circuit branches mispredict.
-        const NO_DIFFERENCE: f32 = f32::NAN;
+        // invalid slot. The four neighbours' flags are combined with `&`,
+        // not `&&`: at the hand's rim short-circuit branches mispredict.
         for v in self.v0..=v1 {
             let row = (v - gv0) * gw;
             if v == 0 || v + 1 >= h {
                 self.texels.extend(
-                    (self.u0..=u1)
-                        .map(|u| [greys[row + u - gu0], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]),
+                    (self.u0..=u1).map(|u| [greys[row + u - gu0], f32::NAN, f32::NAN, 0.0]),
                 );
                 continue;
             }
@@ -972,19 +970,16 @@ impl GreyPatch {
             );
             for u in self.u0..=u1 {
                 let g = row + (u - gu0);
-                if u == 0 || u + 1 >= w {
-                    self.texels
-                        .push([greys[g], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]);
-                    continue;
-                }
-                let ok = mid[u - 1] & mid[u + 1] & up[u] & down[u];
-                let du = 0.5 * (greys[g + 1] - greys[g - 1]);
-                let dv = 0.5 * (greys[g + gw] - greys[g - gw]);
-                self.texels.push(if ok {
-                    [greys[g], du, dv, 0.0]
+                let ok = u >= 1 && u + 1 < w && mid[u - 1] & mid[u + 1] & up[u] & down[u];
+                let (du, dv) = if ok {
+                    (
+                        0.5 * (greys[g + 1] - greys[g - 1]),
+                        0.5 * (greys[g + gw] - greys[g - gw]),
+                    )
                 } else {
-                    [greys[g], NO_DIFFERENCE, NO_DIFFERENCE, 0.0]
-                });
+                    (f32::NAN, f32::NAN)
+                };
+                self.texels.push([greys[g], du, dv, 0.0]);
             }
         }
     }
