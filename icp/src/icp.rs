@@ -117,7 +117,7 @@
 //! error over the seeds, the bias, grows with them).
 
 use amb_surfel::{Associator, FacingSet, Match, NO_VIEW, OrganisedCloud, SurfelModel};
-use glam::{Affine3A, Quat, Vec2, Vec3};
+use glam::{Affine3A, Quat, Vec2, Vec3, Vec4};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 
 use crate::IcpError;
@@ -570,24 +570,138 @@ impl System {
     }
 }
 
-/// Per-row accumulation of `JᵀWJ` and `JᵀWr`. All 36 entries, though
-/// only the upper triangle is read: fixed-length rows become packed
-/// `f64` multiplies and adds, where the triangle's varying lengths kept
-/// the loop scalar (the lower entries cost less than the branches saved).
-#[inline]
-fn accumulate(h: &mut [[f64; 6]; 6], g: &mut [f64; 6], j: [f32; 6], r: f32, w: f32) {
-    let w = f64::from(w);
-    let jd = j.map(f64::from);
-    let wr = w * f64::from(r);
-    for (row, &ja) in h.iter_mut().zip(&jd) {
-        let wja = w * ja;
-        for (entry, &jb) in row.iter_mut().zip(&jd) {
-            *entry += wja * jb;
+/// Rows of `JᵀWJ` and `JᵀWr` gathered in blocks of [`BLOCK_ROWS`],
+/// column by column (structure of arrays), and summed block by block:
+/// each of the upper triangle's `N(N+1)/2` entries and each of the `N` of
+/// `JᵀWr` is a dot product of two columns in packed `f32` lanes
+/// ([`Vec4`]: SIMD on x86-64 and aarch64, where the per-row update of a
+/// 6x6 matrix is a chain of scalar and two-wide `f64` operations), added
+/// to `f64` totals. On the bench's pair this halves the instructions of
+/// the accumulation (docs/BENCHMARKS.md). A block's `f32` sums carry a
+/// relative rounding error of about 1e-7 times the square root of its
+/// rows per lane, far below the sampling noise of the sums (which grows
+/// with the square root of the pairs), and the `f64` totals keep large
+/// models to the same order.
+#[derive(Clone, Debug)]
+struct NormalEquations<const N: usize> {
+    /// Upper triangle of `JᵀWJ` (the lower one is not written).
+    h: [[f64; N]; N],
+    /// `JᵀWr`.
+    g: [f64; N],
+    /// Rows in the current block, below [`BLOCK_ROWS`].
+    len: usize,
+    /// `J`, column by column, four rows a lane vector.
+    j: [[Vec4; BLOCK_VECTORS]; N],
+    /// The rows' weights `w`.
+    w: [Vec4; BLOCK_VECTORS],
+    /// The rows' residuals `r`.
+    r: [Vec4; BLOCK_VECTORS],
+}
+
+/// Rows per block of [`NormalEquations`] (a power of two, a multiple of
+/// its lanes).
+const BLOCK_ROWS: usize = 64;
+/// Lane vectors of four rows per column of a block.
+const BLOCK_VECTORS: usize = BLOCK_ROWS / 4;
+
+impl<const N: usize> NormalEquations<N> {
+    fn new() -> Self {
+        Self {
+            h: [[0.0; N]; N],
+            g: [0.0; N],
+            len: 0,
+            j: [[Vec4::ZERO; BLOCK_VECTORS]; N],
+            w: [Vec4::ZERO; BLOCK_VECTORS],
+            r: [Vec4::ZERO; BLOCK_VECTORS],
         }
     }
-    for (ga, &ja) in g.iter_mut().zip(&jd) {
-        *ga += ja * wr;
+
+    /// Adds the row `j` with residual `r` and weight `w`.
+    #[inline]
+    fn push(&mut self, j: [f32; N], r: f32, w: f32) {
+        // `len < BLOCK_ROWS` always (a full block is flushed at once); the
+        // mask tells the compiler so, and drops the bounds checks.
+        let k = self.len & (BLOCK_ROWS - 1);
+        let (v, lane) = (k / 4, k % 4);
+        for (column, ja) in self.j.iter_mut().zip(j) {
+            column[v][lane] = ja;
+        }
+        (self.w[v][lane], self.r[v][lane]) = (w, r);
+        self.len = k + 1;
+        if self.len == BLOCK_ROWS {
+            self.flush();
+        }
     }
+
+    /// Adds the row `j` with residual `r` and weight `w` to the `f64`
+    /// totals at once, in the order the rows come: the depth-only phases
+    /// use this (see [`build_system`]).
+    #[inline]
+    fn push_exact(&mut self, j: [f32; N], r: f32, w: f32) {
+        // All N² entries, though only the upper triangle is read:
+        // fixed-length rows become packed `f64` multiplies and adds.
+        let w = f64::from(w);
+        let jd = j.map(f64::from);
+        let wr = w * f64::from(r);
+        for (row, &ja) in self.h.iter_mut().zip(&jd) {
+            let wja = w * ja;
+            for (entry, &jb) in row.iter_mut().zip(&jd) {
+                *entry += wja * jb;
+            }
+        }
+        for (ga, &ja) in self.g.iter_mut().zip(&jd) {
+            *ga += ja * wr;
+        }
+    }
+
+    /// Sums the current block into the totals.
+    fn flush(&mut self) {
+        if self.len == 0 {
+            return;
+        }
+        // A partial block: the rows past its end count for nothing (zero
+        // weight, and zero entries, which are finite).
+        for k in self.len..BLOCK_ROWS {
+            let (v, lane) = (k / 4, k % 4);
+            for column in self.j.iter_mut() {
+                column[v][lane] = 0.0;
+            }
+            (self.w[v][lane], self.r[v][lane]) = (0.0, 0.0);
+        }
+        for a in 0..N {
+            let wj: [Vec4; BLOCK_VECTORS] = std::array::from_fn(|i| self.w[i] * self.j[a][i]);
+            for b in a..N {
+                self.h[a][b] += dot(&wj, &self.j[b]);
+            }
+            self.g[a] += dot(&wj, &self.r);
+        }
+        self.len = 0;
+    }
+
+    /// The totals, `(JᵀWJ, JᵀWr)`, with `JᵀWJ` filled in both triangles.
+    fn finish(mut self) -> ([[f64; N]; N], [f64; N]) {
+        self.flush();
+        let mut h = self.h;
+        for a in 0..N {
+            for b in 0..a {
+                h[a][b] = h[b][a];
+            }
+        }
+        (h, self.g)
+    }
+}
+
+/// `Σ x_k y_k` over a block, in two accumulators of four `f32` lanes,
+/// summed in `f64`.
+#[inline]
+fn dot(x: &[Vec4; BLOCK_VECTORS], y: &[Vec4; BLOCK_VECTORS]) -> f64 {
+    let (mut even, mut odd) = (Vec4::ZERO, Vec4::ZERO);
+    for (xs, ys) in x.chunks_exact(2).zip(y.chunks_exact(2)) {
+        even += xs[0] * ys[0];
+        odd += xs[1] * ys[1];
+    }
+    let lanes = (even.as_dvec4() + odd.as_dvec4()).to_array();
+    lanes.iter().sum()
 }
 
 /// The valid cloud slot nearest to `p` (camera frame) in the
@@ -904,11 +1018,14 @@ impl GreyPatch {
 
     /// `(u, v)` of slot `q` of the frame, by a multiplication with the
     /// reciprocal of the image width and a correction of one, instead of
-    /// an integer division per surfel and iteration.
+    /// an integer division per surfel and iteration. The conversions go
+    /// through `i64` (one instruction each way on x86-64, where `usize` ↔
+    /// `f64` takes a branchy sequence); slots are below 2³² (images of at
+    /// most 65535 x 65535 pixels, as the association requires).
     #[inline]
     fn pixel(&self, q: usize) -> (usize, usize) {
         let w = self.image_width.max(1);
-        let mut v = (q as f64 * self.inv_image_width) as usize;
+        let mut v = (q as i64 as f64 * self.inv_image_width) as i64 as usize;
         if v * w > q {
             v -= 1;
         } else if (v + 1) * w <= q {
@@ -1183,8 +1300,15 @@ fn build_system(
         Vec3::ZERO
     };
     // Pass 2: accumulate about the centroid (step p' = p + ω×(p − c) + t).
-    let mut h = [[0.0f64; 6]; 6];
-    let mut g = [0.0f64; 6];
+    // The refinement phase sums its rows in `f32` blocks (half the
+    // instructions; it starts within a few standard deviations, where
+    // their rounding is ~1e-7 of the noise). The depth-only phases, which
+    // decide the convergence basin, sum every row in `f64` in order: from
+    // 10° and 3 cm about the optical axis (the hand test's basin case)
+    // the first run slides for 30 iterations and ends suspect only for
+    // running out of them, and block sums ended it one iteration early,
+    // "converged" at a wrong pose, which the tracker then kept.
+    let mut normal = NormalEquations::<6>::new();
     let (mut sum_r2, mut sum_a2) = (0.0f64, 0.0f64);
     for &Pair { p, q, n_q, w } in pairs.iter() {
         let a = p - centroid;
@@ -1194,20 +1318,19 @@ fn build_system(
             Metric::PointToPlane => {
                 let r = d.dot(n_q);
                 let axn = a.cross(n_q);
-                accumulate(
-                    &mut h,
-                    &mut g,
-                    [axn.x, axn.y, axn.z, n_q.x, n_q.y, n_q.z],
-                    r,
-                    w,
-                );
+                let j = [axn.x, axn.y, axn.z, n_q.x, n_q.y, n_q.z];
+                if photometric {
+                    normal.push(j, r, w);
+                } else {
+                    normal.push_exact(j, r, w);
+                }
                 sum_r2 += f64::from(r * r);
             }
             Metric::PointToPoint => {
                 // Rows of J = [−[a]×, I]: ∂(ω × a)/∂ω = −[a]×.
-                accumulate(&mut h, &mut g, [0.0, a.z, -a.y, 1.0, 0.0, 0.0], d.x, w);
-                accumulate(&mut h, &mut g, [-a.z, 0.0, a.x, 0.0, 1.0, 0.0], d.y, w);
-                accumulate(&mut h, &mut g, [a.y, -a.x, 0.0, 0.0, 0.0, 1.0], d.z, w);
+                normal.push_exact([0.0, a.z, -a.y, 1.0, 0.0, 0.0], d.x, w);
+                normal.push_exact([-a.z, 0.0, a.x, 0.0, 1.0, 0.0], d.y, w);
+                normal.push_exact([a.y, -a.x, 0.0, 0.0, 0.0, 1.0], d.z, w);
                 sum_r2 += f64::from(d.length_squared());
             }
         }
@@ -1215,8 +1338,7 @@ fn build_system(
     if photometric && n > 0 {
         let sigma_d2 = (sum_r2 / n as f64).max(MIN_DEPTH_SIGMA * MIN_DEPTH_SIGMA);
         add_photometric(
-            &mut h,
-            &mut g,
+            &mut normal,
             &work.shades,
             pairs,
             centroid,
@@ -1226,7 +1348,8 @@ fn build_system(
             &mut work.lighting,
         );
     }
-    let h = Matrix6::from_fn(|i, j| if i <= j { h[i][j] } else { h[j][i] });
+    let (h, g) = normal.finish();
+    let h = Matrix6::from_fn(|i, j| h[i][j]);
     let (spread, rms) = if n > 0 {
         (
             (sum_a2 / n as f64).sqrt(),
@@ -1255,8 +1378,7 @@ fn build_system(
 /// (`scale` = their variance, m²).
 #[allow(clippy::too_many_arguments)]
 fn add_photometric(
-    h: &mut [[f64; 6]; 6],
-    g: &mut [f64; 6],
+    normal: &mut NormalEquations<6>,
     shades: &[Shade],
     pairs: &[Pair],
     centroid: Vec3,
@@ -1311,23 +1433,11 @@ fn add_photometric(
         let huber = Kernel::Huber {
             delta: GREY_HUBER * sigma,
         };
-        // The 4x4 normal equations, all 16 entries in fixed-length rows
-        // (packed multiplies, as in `accumulate`).
-        let (mut ata, mut atb) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
+        let mut fit = NormalEquations::<4>::new();
         for &[e, d_gain, dmx, dmy, dmz] in evaluated.iter() {
-            let w = f64::from(huber.weight(e));
-            let j = [d_gain, dmx, dmy, dmz].map(f64::from);
-            for (row, &ja) in ata.iter_mut().zip(&j) {
-                let wja = w * ja;
-                for (entry, &jb) in row.iter_mut().zip(&j) {
-                    *entry += wja * jb;
-                }
-            }
-            let we = w * f64::from(e);
-            for (bk, &ja) in atb.iter_mut().zip(&j) {
-                *bk += ja * we;
-            }
+            fit.push([d_gain, dmx, dmy, dmz], e, huber.weight(e));
         }
+        let (ata, atb) = fit.finish();
         let mut a = nalgebra::Matrix4::from_fn(|r, c| ata[r][c]);
         let b = nalgebra::Vector4::from_row_slice(&atb);
         // Levenberg–Marquardt damping: directions of `m` the data do not
@@ -1364,9 +1474,7 @@ fn add_photometric(
         let arm = pair.p - centroid;
         let axd = arm.cross(s.di_dp);
         let d = s.di_dp;
-        accumulate(
-            h,
-            g,
+        normal.push(
             [axd.x, axd.y, axd.z, d.x, d.y, d.z],
             r,
             lambda * pair.w * huber.weight(r),
