@@ -13,8 +13,9 @@
 //! 3. weight each pair with the robust [`Kernel`] (one step of iteratively
 //!    reweighted least squares);
 //! 4. with the rotation linearised (`R ≈ I + [ω]×`), accumulate the 6x6
-//!    normal equations `JᵀWJ x = −JᵀWr` in `f64` and solve them once
-//!    (Cholesky);
+//!    normal equations `JᵀWJ x = −JᵀWr` (in `f64` row by row; in the
+//!    photometric refinement phase below, in `f32` blocks of 64 rows added
+//!    to `f64` totals) and solve them once (Cholesky);
 //! 5. apply the step on the left of `camera_from_model` and stop when it is
 //!    below the pose thresholds or shorter than
 //!    [`IcpConfig::insignificant_step`] standard deviations of the
@@ -96,9 +97,14 @@
 //! phase the point-to-plane pairs also take the frame's points and normals
 //! interpolated bilinearly at each surfel's sub-pixel projection instead
 //! of its pixel's (a continuous residual: the matched pixel's point jumps
-//! from pixel to pixel, and the iterates cycle).
-//! [`IcpResult::information`] includes the term, in the point-to-plane
-//! units.
+//! from pixel to pixel, and the iterates cycle). Its steps move a surfel's
+//! projection by well under a pixel, so after its first iteration the
+//! phase keeps that iteration's matches (which surfels are visible, and
+//! where) instead of associating again, and the lighting fit, carried
+//! from the last iteration, takes its step from the same evaluation of
+//! the residuals that the pose's rows use (the lighting one iteration
+//! behind the pose). [`IcpResult::information`] includes the term, in
+//! the point-to-plane units.
 //!
 //! On the simulated hand (docs/BENCHMARKS.md, measured 2026-12-22 after
 //! the simulator's smooth shading) the refinement phase lowers the
@@ -1172,6 +1178,12 @@ fn associate(
     Ok(())
 }
 
+/// The normal equations of one iteration at `camera_from_model`: the
+/// association (unless `reassociate` is false and the last iteration's
+/// matches are kept, as the refinement phase does after its first
+/// iteration), the pairs that pass the rejection tests and
+/// `occlusion_gate` (metres), and with `photometric` the brightness rows
+/// and interpolated point-to-plane pairs of the refinement phase.
 #[allow(clippy::too_many_arguments)]
 fn build_system(
     work: &mut Aligner,
@@ -1182,10 +1194,13 @@ fn build_system(
     config: &IcpConfig,
     photometric: bool,
     occlusion_gate: f32,
+    reassociate: bool,
 ) -> Result<System, IcpError> {
     let photometric =
         photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
-    associate(work, model, stride, cloud, camera_from_model)?;
+    if reassociate || work.matches.is_empty() {
+        associate(work, model, stride, cloud, camera_from_model)?;
+    }
     if photometric && work.grey.is_empty() {
         work.grey.build(cloud, &work.matches);
     }
@@ -1407,8 +1422,14 @@ fn add_photometric(
         let (_, median, _) = scratch.select_nth_unstable_by(mid, f32::total_cmp);
         (1.4826 * *median).max(MIN_GREY_SIGMA)
     };
-    let mut light = match *lighting {
-        Some(l) if l.gain.is_finite() && l.m.is_finite() => l,
+    // A fresh fit takes `LIGHTING_STEPS` steps before the pose's rows use
+    // it; a fit carried over from the last iteration (or call) is used as
+    // it is, and takes its one step from the same evaluation after the
+    // rows are added, for the next iteration: one prediction per shade
+    // and iteration instead of two, the lighting one iteration behind the
+    // pose (it changes by far less than its noise between iterations).
+    let (mut light, carried) = match *lighting {
+        Some(l) if l.gain.is_finite() && l.m.is_finite() => (l, true),
         _ => {
             let (ci, cc) = shades.iter().fold((0.0f64, 0.0f64), |(ci, cc), s| {
                 (ci + f64::from(s.c * s.i), cc + f64::from(s.c * s.c))
@@ -1416,51 +1437,26 @@ fn add_photometric(
             // Start with a light of the ambient's strength from behind the
             // camera (the kink of max(0, ·) at m = 0 would hold the fit
             // there).
-            Lighting {
+            let initial = Lighting {
                 gain: (ci / cc.max(f64::MIN_POSITIVE)) as f32,
                 m: Vec3::NEG_Z,
+            };
+            (initial, false)
+        }
+    };
+    if !carried {
+        for _ in 0..LIGHTING_STEPS {
+            evaluate(&light, evaluated);
+            let sigma = robust_sigma(evaluated, scratch);
+            match lighting_step(light, evaluated, sigma) {
+                Some(next) => light = next,
+                None => break,
             }
         }
-    };
-    let steps = if lighting.is_some() {
-        1
-    } else {
-        LIGHTING_STEPS
-    };
-    for _ in 0..steps {
-        evaluate(&light, evaluated);
-        let sigma = robust_sigma(evaluated, scratch);
-        let huber = Kernel::Huber {
-            delta: GREY_HUBER * sigma,
-        };
-        let mut fit = NormalEquations::<4>::new();
-        for &[e, d_gain, dmx, dmy, dmz] in evaluated.iter() {
-            fit.push([d_gain, dmx, dmy, dmz], e, huber.weight(e));
-        }
-        let (ata, atb) = fit.finish();
-        let mut a = nalgebra::Matrix4::from_fn(|r, c| ata[r][c]);
-        let b = nalgebra::Vector4::from_row_slice(&atb);
-        // Levenberg–Marquardt damping: directions of `m` the data do not
-        // see (every surfel lit now as it was then) stay where they are.
-        let damping = 1e-6 * a.trace().max(f64::MIN_POSITIVE);
-        for k in 0..4 {
-            a[(k, k)] += damping;
-        }
-        let Some(step) = a.cholesky().map(|ch| ch.solve(&b)) else {
-            break;
-        };
-        let next = Lighting {
-            gain: light.gain + step[0] as f32,
-            m: light.m + Vec3::new(step[1] as f32, step[2] as f32, step[3] as f32),
-        };
-        if !(next.gain.is_finite() && next.m.is_finite()) {
-            break;
-        }
-        light = next;
     }
-    *lighting = Some(light);
     evaluate(&light, evaluated);
     let sigma = robust_sigma(evaluated, scratch);
+    *lighting = Some(light);
     if !sigma.is_finite() {
         return;
     }
@@ -1480,6 +1476,38 @@ fn add_photometric(
             lambda * pair.w * huber.weight(r),
         );
     }
+    if carried && let Some(next) = lighting_step(light, evaluated, sigma) {
+        *lighting = Some(next);
+    }
+}
+
+/// One Gauss–Newton step of the [`Lighting`] fit from `light`, with Huber
+/// weights at [`GREY_HUBER`] `sigma`, given each shade's
+/// `[r, ∂f/∂gain, ∂f/∂m]` at `light` (`evaluated`); `None` if the normal
+/// equations are singular or the step is not finite.
+fn lighting_step(light: Lighting, evaluated: &[[f32; 5]], sigma: f32) -> Option<Lighting> {
+    let huber = Kernel::Huber {
+        delta: GREY_HUBER * sigma,
+    };
+    let mut fit = NormalEquations::<4>::new();
+    for &[e, d_gain, dmx, dmy, dmz] in evaluated {
+        fit.push([d_gain, dmx, dmy, dmz], e, huber.weight(e));
+    }
+    let (ata, atb) = fit.finish();
+    let mut a = nalgebra::Matrix4::from_fn(|r, c| ata[r][c]);
+    let b = nalgebra::Vector4::from_row_slice(&atb);
+    // Levenberg–Marquardt damping: directions of `m` the data do not see
+    // (every surfel lit now as it was then) stay where they are.
+    let damping = 1e-6 * a.trace().max(f64::MIN_POSITIVE);
+    for k in 0..4 {
+        a[(k, k)] += damping;
+    }
+    let step = a.cholesky()?.solve(&b);
+    let next = Lighting {
+        gain: light.gain + step[0] as f32,
+        m: light.m + Vec3::new(step[1] as f32, step[2] as f32, step[3] as f32),
+    };
+    (next.gain.is_finite() && next.m.is_finite()).then_some(next)
 }
 
 /// Aligns `model` with `cloud` by ICP with projective association
@@ -1563,6 +1591,9 @@ fn align_with(
     // surfel falls in, so from farther away it would pull against depth.
     let colour_wanted = config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
     let mut colour = false;
+    // Whether a refinement iteration has run: the later ones keep its
+    // matches (see `build_system`'s `reassociate`).
+    let mut refined = false;
     let mut damping = 1.0f64;
     while iterations < config.max_iterations {
         iterations += 1;
@@ -1585,7 +1616,9 @@ fn align_with(
             config,
             !coarse && colour,
             occlusion_gate,
+            !refined,
         )?;
+        refined |= colour && !coarse;
         last_rms = sys.rms;
         // One 6x6 eigendecomposition per iteration.
         let conditioning = sys.conditioning();
@@ -1708,7 +1741,17 @@ fn align_with(
     // returned pose.
     let fin = match last {
         Some(sys) => sys,
-        None => build_system(work, model, 1, cloud, pose, config, true, f32::INFINITY)?,
+        None => build_system(
+            work,
+            model,
+            1,
+            cloud,
+            pose,
+            config,
+            true,
+            f32::INFINITY,
+            !refined,
+        )?,
     };
     Ok(IcpResult {
         camera_from_model: pose,
