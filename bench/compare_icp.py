@@ -33,6 +33,11 @@ Protocol and fairness choices
   is reported as a warning.
 * Wall time with ``time.perf_counter`` around the per-frame work only; the
   median over ``--runs`` runs is reported, after one untimed warm-up call.
+  amb runs ``--amb-runs`` times (default 1000): its 30 runs would last
+  about 45 ms against Open3D's 1.5 s, and on a shared machine a slow spell
+  of a few hundred milliseconds then holds all of amb's sample or none of
+  it (one round's ratio came out 57x and the next 34x); a sample that
+  spans about as long as the others' meets the machine as they do.
 * Rounds: with ``--rounds R`` (default 3) the whole sequence (amb, Open3D,
   small_gicp) runs R times, interleaved, so that a change of the machine's
   speed while the script runs (on a shared machine timings drift by up to
@@ -620,6 +625,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--dir", type=Path, default=DEFAULT_DIR,
                    help=f"icp_bench export folder (default: {DEFAULT_DIR.relative_to(REPO_ROOT)} under the repo root)")
     p.add_argument("--runs", type=int, default=30, help="timed runs per method (default 30)")
+    p.add_argument("--amb-runs", type=int, default=1000,
+                   help="timed runs of amb (icp_bench --runs; default 1000): amb's runs take about "
+                        "1.5 ms, so that its sample spans about as long as the others' 30 runs")
     p.add_argument("--rounds", type=int, default=3,
                    help="interleaved rounds of all methods; figures are medians over rounds (default 3)")
     p.add_argument("--built", action="store_true",
@@ -640,8 +648,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                    help="point (frame-A camera coords, m) for translation errors; "
                         "default metrics.json's score_point, else model.ply's centroid")
     args = p.parse_args(argv)
-    if args.runs < 1:
-        p.error("--runs must be at least 1")
+    if args.runs < 1 or args.amb_runs < 1:
+        p.error("--runs and --amb-runs must be at least 1")
     if args.rounds < 1:
         p.error("--rounds must be at least 1")
     if not args.distances or any(d <= 0 for d in args.distances):
@@ -661,7 +669,7 @@ def main(argv: list[str]) -> int:
         print(f"round {k + 1} of {args.rounds}", file=sys.stderr, flush=True)
         if args.run_amb:
             amb_bin = args.amb_bin.resolve() if args.amb_bin else None
-            amb_cmd = run_amb(directory, args.runs, amb_bin, args.built, args.amb_args)
+            amb_cmd = run_amb(directory, args.amb_runs, amb_bin, args.built, args.amb_args)
         data = load_dataset(directory)
         point, point_source = score_point(data, args.score_point)
         rounds.append(one_round(o3d, sg, data, args, point))

@@ -596,12 +596,12 @@ struct NormalEquations<const N: usize> {
     g: [f64; N],
     /// Rows in the current block, below [`BLOCK_ROWS`].
     len: usize,
-    /// `J`, column by column, four rows a lane vector.
-    j: [[Vec4; BLOCK_VECTORS]; N],
+    /// `J`, column by column.
+    j: [[f32; BLOCK_ROWS]; N],
     /// The rows' weights `w`.
-    w: [Vec4; BLOCK_VECTORS],
+    w: [f32; BLOCK_ROWS],
     /// The rows' residuals `r`.
-    r: [Vec4; BLOCK_VECTORS],
+    r: [f32; BLOCK_ROWS],
 }
 
 /// Rows per block of [`NormalEquations`] (a power of two, a multiple of
@@ -616,9 +616,9 @@ impl<const N: usize> NormalEquations<N> {
             h: [[0.0; N]; N],
             g: [0.0; N],
             len: 0,
-            j: [[Vec4::ZERO; BLOCK_VECTORS]; N],
-            w: [Vec4::ZERO; BLOCK_VECTORS],
-            r: [Vec4::ZERO; BLOCK_VECTORS],
+            j: [[0.0; BLOCK_ROWS]; N],
+            w: [0.0; BLOCK_ROWS],
+            r: [0.0; BLOCK_ROWS],
         }
     }
 
@@ -628,11 +628,10 @@ impl<const N: usize> NormalEquations<N> {
         // `len < BLOCK_ROWS` always (a full block is flushed at once); the
         // mask tells the compiler so, and drops the bounds checks.
         let k = self.len & (BLOCK_ROWS - 1);
-        let (v, lane) = (k / 4, k % 4);
         for (column, ja) in self.j.iter_mut().zip(j) {
-            column[v][lane] = ja;
+            column[k] = ja;
         }
-        (self.w[v][lane], self.r[v][lane]) = (w, r);
+        (self.w[k], self.r[k]) = (w, r);
         self.len = k + 1;
         if self.len == BLOCK_ROWS {
             self.flush();
@@ -667,19 +666,22 @@ impl<const N: usize> NormalEquations<N> {
         }
         // A partial block: the rows past its end count for nothing (zero
         // weight, and zero entries, which are finite).
-        for k in self.len..BLOCK_ROWS {
-            let (v, lane) = (k / 4, k % 4);
-            for column in self.j.iter_mut() {
-                column[v][lane] = 0.0;
-            }
-            (self.w[v][lane], self.r[v][lane]) = (0.0, 0.0);
+        for column in self.j.iter_mut() {
+            column[self.len..].fill(0.0);
         }
+        self.w[self.len..].fill(0.0);
+        self.r[self.len..].fill(0.0);
+        let lanes = |column: &[f32; BLOCK_ROWS]| -> [Vec4; BLOCK_VECTORS] {
+            std::array::from_fn(|i| Vec4::from_slice(&column[4 * i..4 * i + 4]))
+        };
+        let (w, r) = (lanes(&self.w), lanes(&self.r));
+        let j: [[Vec4; BLOCK_VECTORS]; N] = std::array::from_fn(|a| lanes(&self.j[a]));
         for a in 0..N {
-            let wj: [Vec4; BLOCK_VECTORS] = std::array::from_fn(|i| self.w[i] * self.j[a][i]);
+            let wj: [Vec4; BLOCK_VECTORS] = std::array::from_fn(|i| w[i] * j[a][i]);
             for b in a..N {
-                self.h[a][b] += dot(&wj, &self.j[b]);
+                self.h[a][b] += dot(&wj, &j[b]);
             }
-            self.g[a] += dot(&wj, &self.r);
+            self.g[a] += dot(&wj, &r);
         }
         self.len = 0;
     }
