@@ -37,8 +37,8 @@
 //! unchanged) and takes its matches in pixel order, so that the frame's
 //! arrays are read in memory order. Keep an [`Aligner`] to reuse the
 //! buffers and the cull between calls. On this machine a 19k-surfel hand
-//! model converges against a 640x480 frame in 0.67 ms, 5 iterations
-//! (docs/BENCHMARKS.md).
+//! model converges against a 640x480 frame in 0.45 ms, 5 iterations
+//! (docs/BENCHMARKS.md, 2026-12-25).
 //!
 //! Before each solve, the 6x6 `JᵀWJ`, taken about the matched points'
 //! centroid and with its rotation block scaled by the points' RMS spread
@@ -110,15 +110,15 @@
 //! the simulator's smooth shading) the refinement phase lowers the
 //! rotation spread of repeated measurements of a still hand by about a
 //! third (0.034–0.036° against 0.044–0.052° per axis, mean of three
-//! noise seeds), and tracks a 180° turn without losing a frame, but costs
-//! about 0.8 ms more per alignment (1.45 against 0.67 ms on the
-//! 19k-surfel model), so it is off by default. Measuring against a
+//! noise seeds), and tracks a 180° turn without losing a frame, but about
+//! doubles the time of an alignment (0.88 against 0.45 ms on the
+//! 19k-surfel model, 2026-12-25), so it is off by default. Measuring against a
 //! complete model with frames eroded by one pixel instead of two
 //! (`amb_surfel::CloudConfig::erosion_radius`, whose docs say when) and
-//! weight 0.5, the spread is 0.025–0.027° per axis and the error after a
-//! 3° / 8 mm motion 0.046° (RMS over 30 noise seeds, model made from one
-//! frame; 0.051° for the model built by a 180° turn), at 1.65–1.69 ms an
-//! alignment on the 19k-surfel model. Heavier weights lower the
+//! weight 0.5, the spread is 0.026–0.027° per axis and the error after a
+//! 3° / 8 mm motion 0.047° (RMS over 30 noise seeds, model made from one
+//! frame; 0.052° for the model built by a 180° turn), at 0.89 ms an
+//! alignment on the 19k-surfel model (2026-12-25). Heavier weights lower the
 //! still-hand spread further but grow the error after motion (the mean
 //! error over the seeds, the bias, grows with them).
 
@@ -308,7 +308,8 @@ pub struct IcpConfig {
     /// converged, together with interpolated point-to-plane pairs (see the
     /// module docs). Default 0 (off): on the simulated hand, 1 lowers the
     /// spread of repeated measurements by about a third and costs about
-    /// 0.8 ms more per alignment of a 19k-surfel model (docs/BENCHMARKS.md);
+    /// twice the time per alignment of a 19k-surfel model (0.88
+    /// against 0.45 ms, docs/BENCHMARKS.md);
     /// above 1 the spread falls further but the error after a motion grows
     /// (module docs).
     pub photometric_weight: f32,
@@ -676,10 +677,10 @@ impl<const N: usize> NormalEquations<N> {
         };
         let (w, r) = (lanes(&self.w), lanes(&self.r));
         let j: [[Vec4; BLOCK_VECTORS]; N] = std::array::from_fn(|a| lanes(&self.j[a]));
-        for a in 0..N {
-            let wj: [Vec4; BLOCK_VECTORS] = std::array::from_fn(|i| w[i] * j[a][i]);
-            for b in a..N {
-                self.h[a][b] += dot(&wj, &j[b]);
+        for (a, (row, ja)) in self.h.iter_mut().zip(&j).enumerate() {
+            let wj: [Vec4; BLOCK_VECTORS] = std::array::from_fn(|i| w[i] * ja[i]);
+            for (entry, jb) in row.iter_mut().zip(&j).skip(a) {
+                *entry += dot(&wj, jb);
             }
             self.g[a] += dot(&wj, &r);
         }
@@ -689,12 +690,10 @@ impl<const N: usize> NormalEquations<N> {
     /// The totals, `(JᵀWJ, JᵀWr)`, with `JᵀWJ` filled in both triangles.
     fn finish(mut self) -> ([[f64; N]; N], [f64; N]) {
         self.flush();
-        let mut h = self.h;
-        for a in 0..N {
-            for b in 0..a {
-                h[a][b] = h[b][a];
-            }
-        }
+        let upper = self.h;
+        let h = std::array::from_fn(|a| {
+            std::array::from_fn(|b| if a <= b { upper[a][b] } else { upper[b][a] })
+        });
         (h, self.g)
     }
 }
@@ -1871,6 +1870,55 @@ mod tests {
             inside > 900 && outside > 500,
             "{inside} inside, {outside} outside"
         );
+    }
+
+    #[test]
+    fn block_sums_match_the_exact_row_sums() {
+        // 150 rows: two full blocks and a partial one, entries of mixed
+        // scale (arms ~0.05 m, normals ~1) as in the pose's rows.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let (mut blocks, mut exact) = (NormalEquations::<6>::new(), NormalEquations::<6>::new());
+        for _ in 0..150 {
+            let j = [
+                0.05 * next(),
+                0.05 * next(),
+                0.05 * next(),
+                next(),
+                next(),
+                next(),
+            ];
+            let (r, w) = (0.003 * next(), 0.5 + 0.5 * next());
+            blocks.push(j, r, w);
+            exact.push_exact(j, r, w);
+        }
+        let ((hb, gb), (he, ge)) = (blocks.finish(), exact.finish());
+        let scale = he.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, (row_b, row_e)) in hb.iter().zip(&he).enumerate() {
+            for (b, (x, y)) in row_b.iter().zip(row_e).enumerate() {
+                assert!(
+                    (x - y).abs() <= 1e-6 * scale,
+                    "H[{a}][{b}]: {x} against {y}"
+                );
+            }
+        }
+        let g_scale = ge.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (x, y) in gb.iter().zip(&ge) {
+            assert!((x - y).abs() <= 1e-6 * g_scale, "g: {x} against {y}");
+        }
+        // Symmetric, and nothing is left over from a flushed block.
+        for (a, row) in hb.iter().enumerate() {
+            for (b, &x) in row.iter().enumerate() {
+                assert_eq!(x, hb[b][a]);
+            }
+        }
+        let (empty, g) = NormalEquations::<4>::new().finish();
+        assert!(empty.iter().flatten().chain(&g).all(|&v| v == 0.0));
     }
 
     #[test]
