@@ -665,10 +665,10 @@ def main(argv: list[str]) -> int:
 
     rounds: list[list[Result]] = []
     amb_cmd = None
+    amb_bin = args.amb_bin.resolve() if args.amb_bin else None
     for k in range(args.rounds):
         print(f"round {k + 1} of {args.rounds}", file=sys.stderr, flush=True)
         if args.run_amb:
-            amb_bin = args.amb_bin.resolve() if args.amb_bin else None
             amb_cmd = run_amb(directory, args.amb_runs, amb_bin, args.built, args.amb_args)
         data = load_dataset(directory)
         point, point_source = score_point(data, args.score_point)

@@ -1199,7 +1199,7 @@ fn build_system(
 ) -> Result<System, IcpError> {
     let photometric =
         photometric && config.photometric_weight > 0.0 && config.metric == Metric::PointToPlane;
-    if reassociate || work.matches.is_empty() {
+    if reassociate {
         associate(work, model, stride, cloud, camera_from_model)?;
     }
     if photometric && work.grey.is_empty() {
@@ -1875,13 +1875,12 @@ mod tests {
     #[test]
     fn block_sums_match_the_exact_row_sums() {
         // 150 rows: two full blocks and a partial one, entries of mixed
-        // scale (arms ~0.05 m, normals ~1) as in the pose's rows.
-        let mut state = 0x2545_f491_4f6c_dd1du64;
+        // scale (arms ~0.05 m, normals ~1) as in the pose's rows, spread
+        // over [-1, 1] by an irrational rotation of the phase.
+        let mut k = 0u32;
         let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+            k += 1;
+            (k as f32 * 2.399_963).sin()
         };
         let (mut blocks, mut exact) = (NormalEquations::<6>::new(), NormalEquations::<6>::new());
         for _ in 0..150 {
@@ -1911,7 +1910,7 @@ mod tests {
         for (x, y) in gb.iter().zip(&ge) {
             assert!((x - y).abs() <= 1e-6 * g_scale, "g: {x} against {y}");
         }
-        // Symmetric, and nothing is left over from a flushed block.
+        // Both triangles filled alike; an empty one sums to zero.
         for (a, row) in hb.iter().enumerate() {
             for (b, &x) in row.iter().enumerate() {
                 assert_eq!(x, hb[b][a]);
